@@ -1,0 +1,15 @@
+// Light-space transform: one matrix whose rows give clip x, clip y, linear depth and clip w.
+// Linear depth is 0 at the nearest possible occluder and 1 at the furthest sample; it is not
+// divided by w, so it stays linear for perspective lights too.
+uniform mat4 u_light_matrix;
+uniform int u_light_res;        // side of the light grid, texels
+
+vec4 light_transform(vec3 p) {
+    return u_light_matrix * vec4(p, 1.0);
+}
+
+// Texel of the light grid a point projects to (clamped to the grid).
+ivec2 light_texel(vec4 lc) {
+    vec2 uv = lc.xy / lc.w * 0.5 + 0.5;
+    return clamp(ivec2(floor(uv * float(u_light_res))), ivec2(0), ivec2(u_light_res - 1));
+}

@@ -1,0 +1,13 @@
+// Shadow-ray origins: the pixel's surface point moved off the surface along its normal.
+// The same formula is izbshadow.reference.ray_origins (keep the two identical).
+uniform vec3 u_eye_local;       // camera position, scene-local
+uniform vec3 u_view_forward;    // unit camera viewing direction
+uniform float u_pixel_angle;    // 2 / (proj[1][1] * H): one pixel's size at unit depth
+uniform float u_ray_offset;     // Settings.ray_offset, in pixel footprints
+
+vec3 ray_origin(vec3 p, vec3 n) {
+    float eye_depth = dot(p - u_eye_local, u_view_forward);
+    float magnitude = max(abs(p.x), max(abs(p.y), abs(p.z)));
+    float bias = u_ray_offset * eye_depth * u_pixel_angle + 1e-6 * magnitude;
+    return p + n * bias;
+}

@@ -1,0 +1,50 @@
+#version 430
+// Pass 6, final render (paper 5.6): Lambert shading x visibility, plus the final masks.
+#include "common/encode.glsl"
+#include "common/light.glsl"
+#ifndef SPP
+#error "SPP must be defined (visibility samples per pixel)"
+#endif
+#ifndef SHADOW_SOURCE_PCF
+#error "SHADOW_SOURCE_PCF must be defined (0: IZB masks, 1: shadow-map PCF fractions)"
+#endif
+
+layout(binding = 0) uniform sampler2D u_gposition;
+layout(binding = 1) uniform sampler2D u_gnormal;
+layout(binding = 2) uniform sampler2D u_galbedo;
+layout(rgba32f, binding = 0) readonly uniform image2D u_samples;
+layout(std430, binding = 1) readonly buffer OccludedMasks { uint occluded[]; };
+layout(std430, binding = 3) readonly buffer LitFractions { float pcf_lit[]; };
+uniform int u_screen_width;
+uniform vec3 u_light_color;
+uniform float u_ambient;
+uniform vec3 u_background;
+
+layout(location = 0) out vec4 out_color;    // linear RGB
+layout(location = 1) out uvec2 out_mask;    // (visibility mask, flags: 1 surface, 2 valid)
+
+const uint FULL_MASK = SPP == 32 ? 0xffffffffu : ((1u << SPP) - 1u);
+
+void main() {
+    ivec2 pix = ivec2(gl_FragCoord.xy);
+    uint node = uint(pix.y * u_screen_width + pix.x);
+    vec4 gp = texelFetch(u_gposition, pix, 0);
+    if (gp.w == 0.0) {
+        out_color = vec4(u_background, 1.0);
+        out_mask = uvec2(FULL_MASK, 0u);
+        return;
+    }
+    bool valid = imageLoad(u_samples, pix).w == SAMPLE_VALID;
+    uint visibility = valid ? (~occluded[node] & FULL_MASK) : FULL_MASK;
+#if SHADOW_SOURCE_PCF
+    float lit = valid ? pcf_lit[node] : 1.0;
+#else
+    float lit = float(bitCount(visibility)) / float(SPP);
+#endif
+    vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
+    float n_dot_l = max(dot(n, to_light(gp.xyz)), 0.0) * spot_factor(gp.xyz);
+    vec3 albedo = texelFetch(u_galbedo, pix, 0).rgb;
+    vec3 direct = u_light_color * (n_dot_l * lit * (1.0 - u_ambient));
+    out_color = vec4(albedo * (vec3(u_ambient) + direct), 1.0);
+    out_mask = uvec2(visibility, valid ? 3u : 1u);
+}

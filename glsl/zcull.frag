@@ -1,0 +1,11 @@
+#version 430
+// Pass 4, light-space culling prepass (paper 5.4): depth = the texel's furthest node,
+// 0 where the list is empty, so early-z drops light-space fragments that cannot shadow anything.
+// The stored depth is nudged up so the depth buffer's fixed-point rounding never culls a
+// fragment that is in front of the furthest node.
+layout(r32ui, binding = 2) readonly uniform uimage2D u_zmax;
+
+void main() {
+    uint furthest = imageLoad(u_zmax, ivec2(gl_FragCoord.xy)).x;
+    gl_FragDepth = furthest == 0u ? 0.0 : min(uintBitsToFloat(furthest) + 1e-6, 1.0);
+}

@@ -1,0 +1,65 @@
+"""Typed errors raised by izbshadow.
+
+Every error says what went wrong and what to change. Bad values in arguments
+raise plain ``ValueError`` (a subclass, :class:`IzbValueError`, so callers can
+catch either); problems with the GL platform raise the classes below.
+"""
+
+from __future__ import annotations
+
+
+class IzbError(Exception):
+    """Base class of every error izbshadow raises on purpose."""
+
+
+class IzbValueError(IzbError, ValueError):
+    """An argument or input array is invalid; the message names it and the fix."""
+
+
+class IzbContextError(IzbError, RuntimeError):
+    """No usable OpenGL 4.3 context could be made.
+
+    ``attempts`` lists ``(backend, reason)`` for every backend that was tried.
+    """
+
+    def __init__(self, message: str, attempts: list[tuple[str, str]] | None = None) -> None:
+        super().__init__(message)
+        self.attempts: list[tuple[str, str]] = list(attempts or [])
+
+
+class ShaderCompileError(IzbError, RuntimeError):
+    """A GLSL program failed to compile or link.
+
+    ``file`` and ``line`` point at the original GLSL source (after ``#include``
+    mapping); ``source_line`` is that line's text.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        file: str | None = None,
+        line: int | None = None,
+        source_line: str | None = None,
+        log: str = "",
+    ) -> None:
+        super().__init__(message)
+        self.file = file
+        self.line = line
+        self.source_line = source_line
+        self.log = log
+
+
+class IzbLimitError(IzbError, ValueError):
+    """A buffer or dispatch would exceed the context's limits; names the setting to lower."""
+
+
+class RendererReleasedError(IzbError, RuntimeError):
+    """The renderer was released; create a new ``ShadowRenderer``."""
+
+
+class IzbOverflowWarning(UserWarning):
+    """IZB nodes did not fit the preallocated pool; counted in ``counters['overflow']``."""
+
+
+class EmptySceneWarning(UserWarning):
+    """The scene has no triangles; the render is fully lit."""

@@ -1,0 +1,137 @@
+"""Per-frame GPU targets (owned, reallocated only when sizes change) and the Frame record."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import moderngl
+import numpy as np
+
+from .gpu_scene import SceneBuffers
+from .light_fit import LightFrustum
+from .lights import Light
+from .passes.common import COUNTER_COUNT
+from .settings import Settings
+
+
+class ScreenTargets:
+    """Everything sized by the image: G-buffer, samples, list nodes, masks, final outputs."""
+
+    def __init__(self, ctx: moderngl.Context, width: int, height: int) -> None:
+        self.size = (width, height)
+        pixels = width * height
+        self.position = ctx.texture(self.size, 4, dtype="f4")
+        self.normal = ctx.texture(self.size, 4, dtype="f4")
+        self.albedo = ctx.texture(self.size, 4, dtype="f1")
+        self.depth = ctx.depth_texture(self.size)
+        for tex in (self.position, self.normal, self.albedo):
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.gbuffer = ctx.framebuffer([self.position, self.normal, self.albedo], self.depth)
+        self.samples = ctx.texture(self.size, 4, dtype="f4")  # ray origin xyz, kind w
+        self.next_nodes = ctx.buffer(reserve=pixels * 4)
+        self.occluded = ctx.buffer(reserve=pixels * 4)
+        self.pcf_lit = ctx.buffer(reserve=pixels * 4)
+        self.color = ctx.texture(self.size, 4, dtype="f4")
+        self.mask = ctx.texture(self.size, 2, dtype="u4")
+        self.output = ctx.framebuffer([self.color, self.mask])
+
+    @property
+    def nbytes(self) -> int:
+        w, h = self.size
+        return w * h * (16 + 16 + 4 + 4 + 16 + 4 + 4 + 4 + 16 + 8)
+
+    def release(self) -> None:
+        for obj in (
+            self.gbuffer,
+            self.output,
+            self.position,
+            self.normal,
+            self.albedo,
+            self.depth,
+            self.samples,
+            self.next_nodes,
+            self.occluded,
+            self.pcf_lit,
+            self.color,
+            self.mask,
+        ):
+            obj.release()
+
+
+class LightTargets:
+    """Everything sized by the light grid: list heads, furthest-node depth, z-cull buffer."""
+
+    def __init__(self, ctx: moderngl.Context, resolution: int) -> None:
+        self.resolution = resolution
+        size = (resolution, resolution)
+        self.heads = ctx.texture(size, 1, dtype="u4")
+        self.zmax = ctx.texture(size, 1, dtype="u4")
+        self.list_length = ctx.texture(size, 1, dtype="u4")
+        self.zcull_depth = ctx.depth_texture(size)
+        self.framebuffer = ctx.framebuffer(depth_attachment=self.zcull_depth)
+
+    @property
+    def nbytes(self) -> int:
+        return self.resolution**2 * 16
+
+    def release(self) -> None:
+        for obj in (self.framebuffer, self.heads, self.zmax, self.list_length, self.zcull_depth):
+            obj.release()
+
+
+class ShadowMapTargets:
+    """The shadow-map baseline's depth map."""
+
+    def __init__(self, ctx: moderngl.Context, resolution: int) -> None:
+        self.resolution = resolution
+        self.depth = ctx.depth_texture((resolution, resolution))
+        self.depth.compare_func = ""
+        self.depth.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.framebuffer = ctx.framebuffer(depth_attachment=self.depth)
+
+    @property
+    def nbytes(self) -> int:
+        return self.resolution**2 * 4
+
+    def release(self) -> None:
+        self.framebuffer.release()
+        self.depth.release()
+
+
+class FrameBuffers:
+    """Small fixed buffers: counters and the bounds reduction."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.counters = ctx.buffer(reserve=COUNTER_COUNT * 4)
+        self.bounds = ctx.buffer(reserve=8 * 4)
+
+    def clear_counters(self) -> None:
+        self.counters.write(np.zeros(COUNTER_COUNT, np.uint32).tobytes())
+
+    def release(self) -> None:
+        self.counters.release()
+        self.bounds.release()
+
+
+@dataclass
+class Frame:
+    """What one render call works on; passes read it and fill in what they produce."""
+
+    width: int
+    height: int
+    settings: Settings
+    scene: SceneBuffers
+    light: Light
+    screen: ScreenTargets
+    lights: LightTargets
+    buffers: FrameBuffers
+    view_proj_local: np.ndarray
+    uniforms: dict[str, Any]
+    light_defines: dict[str, int]
+    frustum: LightFrustum | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def light_resolution(self) -> int:
+        return self.lights.resolution

@@ -1,0 +1,61 @@
+"""A scene's triangles on the GPU: positions, indices and packed per-face colours."""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from .scene import Scene
+
+
+def pack_rgba8(colors: np.ndarray) -> np.ndarray:
+    """(M, 3) float colours in [0, 1] to (M,) uint32 RGBA8 (GLSL ``unpackUnorm4x8``)."""
+    c = np.clip(np.round(np.asarray(colors, np.float64) * 255.0), 0, 255).astype(np.uint32)
+    return c[:, 0] | (c[:, 1] << 8) | (c[:, 2] << 16) | (np.uint32(255) << 24)
+
+
+class SceneBuffers:
+    """GPU copies of one Scene; owned by a renderer, which releases them."""
+
+    def __init__(self, ctx: moderngl.Context, scene: Scene) -> None:
+        self.scene = scene
+        self.triangle_count = scene.triangle_count
+        self.vertices = ctx.buffer(
+            np.ascontiguousarray(scene.vertices_local, np.float32).tobytes()
+            if len(scene.vertices_local)
+            else np.zeros(3, np.float32).tobytes()
+        )
+        faces = scene.faces if len(scene.faces) else np.zeros((1, 3), np.uint32)
+        self.indices = ctx.buffer(np.ascontiguousarray(faces, np.uint32).tobytes())
+        colors = pack_rgba8(scene.face_colors) if len(scene.faces) else np.zeros(1, np.uint32)
+        self.face_colors = ctx.buffer(colors.tobytes())
+        self._vaos: dict[int, moderngl.VertexArray] = {}
+        self._ctx = ctx
+
+    @property
+    def nbytes(self) -> int:
+        return self.vertices.size + self.indices.size + self.face_colors.size
+
+    def vertex_array(self, program: moderngl.Program) -> moderngl.VertexArray:
+        """A VAO binding ``in_position`` of ``program`` to the positions (cached per program)."""
+        key = program.glo
+        if key not in self._vaos:
+            self._vaos[key] = self._ctx.vertex_array(
+                program,
+                [(self.vertices, "3f", "in_position")],
+                index_buffer=self.indices,
+                index_element_size=4,
+            )
+        return self._vaos[key]
+
+    def draw(self, program: moderngl.Program) -> None:
+        """Draw every triangle with ``program``."""
+        if self.triangle_count:
+            self.vertex_array(program).render(moderngl.TRIANGLES, vertices=3 * self.triangle_count)
+
+    def release(self) -> None:
+        for vao in self._vaos.values():
+            vao.release()
+        self._vaos.clear()
+        for buf in (self.vertices, self.indices, self.face_colors):
+            buf.release()

@@ -1,0 +1,19 @@
+"""The pipeline's passes, one module each, named like their GLSL files (DESIGN.md section 3)."""
+
+from .bounds import BoundsPass
+from .build_izb import BuildIzbPass
+from .gbuffer import GBufferPass
+from .light_raster import LightRasterPass
+from .shade import ShadePass
+from .shadow_map import ShadowMapPass
+from .zcull import ZCullPass
+
+__all__ = [
+    "BoundsPass",
+    "BuildIzbPass",
+    "GBufferPass",
+    "LightRasterPass",
+    "ShadePass",
+    "ShadowMapPass",
+    "ZCullPass",
+]

@@ -1,0 +1,86 @@
+"""Plumbing shared by the passes: uniforms, split dispatches, counters, full-screen draws."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import moderngl
+import numpy as np
+
+# Counter slots; the GLSL side is glsl/common/encode.glsl (CTR_*).
+COUNTER_SLOTS = (
+    "pixels",
+    "izb_nodes",
+    "light_fragments",
+    "visibility_tests",
+    "nodes_removed",
+    "mask_updates",
+    "max_list_length",
+    "overflow",
+    "valid_pixels",
+    "triangles_rasterized",
+)
+COUNTER_COUNT = 16
+
+# llvmpipe silently ignores a dispatch of more than this many groups in one dimension.
+MAX_GROUPS_PER_DIMENSION = 65535
+
+
+def set_uniforms(program: moderngl.Program | moderngl.ComputeShader, values: Mapping[str, Any]) -> None:
+    """Set every uniform in ``values`` that the program uses (the compiler drops unused ones).
+
+    4x4 matrices are given as numpy (4, 4) arrays in row-major maths order and uploaded
+    column-major as GLSL expects.
+    """
+    for name, value in values.items():
+        if name not in program:
+            continue
+        member = program[name]
+        if isinstance(value, np.ndarray) and value.shape == (4, 4):
+            member.write(np.ascontiguousarray(value.T, dtype=np.float32).tobytes())
+        elif isinstance(value, np.ndarray):
+            member.value = tuple(float(v) for v in value.reshape(-1))
+        else:
+            member.value = value
+
+
+def dispatch_2d(
+    shader: moderngl.ComputeShader, groups_x: int, groups_y: int, limit: int = MAX_GROUPS_PER_DIMENSION
+) -> int:
+    """Run ``shader`` over a groups_x x groups_y grid in tiles of at most ``limit`` per axis.
+
+    The shader adds ``u_group_offset`` to ``gl_WorkGroupID.xy``. Returns the dispatch count.
+    """
+    dispatches = 0
+    for y0 in range(0, groups_y, limit):
+        for x0 in range(0, groups_x, limit):
+            if "u_group_offset" in shader:
+                shader["u_group_offset"].value = (x0, y0)
+            shader.run(min(limit, groups_x - x0), min(limit, groups_y - y0), 1)
+            dispatches += 1
+    return dispatches
+
+
+def groups_for(size: int, tile: int = 16) -> int:
+    """Workgroups of ``tile`` threads needed to cover ``size`` items."""
+    return (int(size) + tile - 1) // tile
+
+
+def read_counters(buffer: moderngl.Buffer) -> dict[str, int]:
+    """Decode the counters SSBO into named integers."""
+    raw = np.frombuffer(buffer.read(), dtype=np.uint32)
+    return {name: int(raw[i]) for i, name in enumerate(COUNTER_SLOTS)}
+
+
+class FullscreenTriangle:
+    """An empty vertex array that draws one viewport-covering triangle (glsl/fullscreen.vert)."""
+
+    def __init__(self, ctx: moderngl.Context, program: moderngl.Program) -> None:
+        self.vao = ctx.vertex_array(program, [])
+
+    def draw(self) -> None:
+        self.vao.render(moderngl.TRIANGLES, vertices=3)
+
+    def release(self) -> None:
+        self.vao.release()

@@ -1,0 +1,43 @@
+"""Pass 1: eye-space z-prepass and G-buffer (paper 5.1)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import moderngl
+
+from ..shaders import ShaderLibrary
+from .common import set_uniforms
+
+if TYPE_CHECKING:
+    from ..frame import Frame
+
+
+class GBufferPass:
+    """Rasterise the scene from the camera: scene-local position, camera-facing normal, colour.
+
+    Reads: the scene's triangles. Writes: ``frame.screen.gbuffer`` (position, normal, albedo).
+    """
+
+    name = "gbuffer"
+
+    def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary) -> None:
+        self.ctx = ctx
+        self.shaders = shaders
+
+    def execute(self, frame: Frame) -> None:
+        program = self.shaders.program("gbuffer.vert", "gbuffer.frag", "gbuffer.geom", label="izb.gbuffer")
+        set_uniforms(program, {"u_view_proj": frame.view_proj_local, **frame.uniforms})
+        fbo = frame.screen.gbuffer
+        fbo.use()
+        self.ctx.viewport = (0, 0, frame.width, frame.height)
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.ctx.disable(moderngl.CULL_FACE)
+        self.ctx.depth_func = "<"
+        fbo.depth_mask = True
+        frame.scene.face_colors.bind_to_storage_buffer(0)
+        frame.scene.draw(program)
+
+    def release(self) -> None:
+        """Nothing of its own: programs belong to the shader library, targets to the renderer."""

@@ -1,0 +1,82 @@
+"""The shadow-map baseline (paper section 2) over the same fitted light frustum."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import moderngl
+
+from ..shaders import ShaderLibrary
+from .common import dispatch_2d, groups_for, set_uniforms
+
+if TYPE_CHECKING:
+    from ..frame import Frame, ShadowMapTargets
+
+
+class ShadowMapPass:
+    """Render a depth map from the light, then resolve each pixel with bias and PCF.
+
+    Reads: the scene, sample image, G-buffer normal, ``frame.frustum``. Writes: occlusion
+    masks (lit fraction < 0.5 = occluded) and per-pixel PCF lit fractions.
+    """
+
+    name = "shadow_map"
+
+    def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary) -> None:
+        self.ctx = ctx
+        self.shaders = shaders
+        self.targets: ShadowMapTargets | None = None
+
+    def _targets(self, resolution: int) -> ShadowMapTargets:
+        from ..frame import ShadowMapTargets
+
+        if self.targets is None or self.targets.resolution != resolution:
+            if self.targets is not None:
+                self.targets.release()
+            self.targets = ShadowMapTargets(self.ctx, resolution)
+        return self.targets
+
+    def execute(self, frame: Frame) -> None:
+        settings = frame.settings
+        resolution = settings.effective_shadow_map_resolution
+        targets = self._targets(resolution)
+        assert frame.frustum is not None
+        uniforms = {**frame.uniforms, "u_light_res": resolution}
+        depth_program = self.shaders.program("shadow_map.vert", "shadow_map.frag", label="izb.shadow_map")
+        set_uniforms(depth_program, uniforms)
+        targets.framebuffer.use()
+        self.ctx.viewport = (0, 0, resolution, resolution)
+        targets.framebuffer.depth_mask = True
+        targets.framebuffer.clear(depth=1.0)
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.ctx.depth_func = "<"
+        self.ctx.disable(moderngl.CULL_FACE)
+        frame.scene.draw(depth_program)
+        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+
+        resolve = self.shaders.compute(
+            "shadow_map_resolve.comp",
+            {**frame.light_defines, "PCF_TAPS": settings.pcf},
+            label="izb.shadow_map_resolve",
+        )
+        set_uniforms(
+            resolve,
+            {
+                **uniforms,
+                "u_map_res": resolution,
+                "u_bias": tuple(float(b) for b in settings.shadow_map_bias),
+                "u_texel_depth": frame.frustum.texel_depth(resolution),
+            },
+        )
+        frame.screen.normal.use(0)
+        targets.depth.use(1)
+        frame.screen.samples.bind_to_image(0, read=True, write=False)
+        frame.screen.occluded.bind_to_storage_buffer(1)
+        frame.screen.pcf_lit.bind_to_storage_buffer(3)
+        dispatch_2d(resolve, groups_for(frame.width), groups_for(frame.height))
+        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+
+    def release(self) -> None:
+        if self.targets is not None:
+            self.targets.release()
+            self.targets = None

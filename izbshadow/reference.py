@@ -1,0 +1,243 @@
+"""Ground-truth hard shadows: one Embree shadow ray per pixel (``pip install embreex``).
+
+The GPU renderer and this reference start their shadow rays from the same points
+(:func:`ray_origins`) towards the same light (:func:`shadow_rays`), so a correct IZB
+render agrees with :func:`visibility` bit for bit away from float32 ties.
+
+Embree facts relied on (embreex 4.x ``EmbreeScene.run``): inputs must be float32;
+``query="OCCLUDED"`` returns int32, ``-1`` where the ray is unoccluded and ``0``
+(a geometry id) where it hits; ``dists`` is each ray's tfar (float, or a float32 array,
+left unchanged); tnear is fixed at 0; both interval ends count as hits, so tfar is
+lowered by one float32 ulp here to make the upper end open as the contract says.
+The BVH is built lazily by the first ``run`` call.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from .errors import IzbValueError
+from .lights import DirectionalLight, Light, PointLight, SpotLight
+from .scene import Scene
+
+DEFAULT_CHUNK = 1 << 20
+#: Relative part of the ray bias, times the largest |coordinate| of the point.
+RELATIVE_BIAS = 1e-6
+#: Positional lights: tfar = distance * (1 - TFAR_SHRINK), so the light's own
+#: position (or a triangle at or beyond it) never shadows.
+TFAR_SHRINK = 1e-6
+
+_INSTALL_HINT = (
+    'the Embree reference needs embreex: pip install "izbshadow[reference]" (or pip install embreex)'
+)
+
+
+class EmbreeScene:
+    """Embree BVH over a Scene's local triangles; owns the embreex scene.
+
+    ``build_seconds`` is the time to hand the triangles over and commit the BVH.
+    ``chunk_size`` rays go to Embree per call, which bounds the float32 copies.
+    """
+
+    build_seconds: float
+
+    def __init__(self, scene: Scene, *, chunk_size: int = DEFAULT_CHUNK) -> None:
+        try:
+            from embreex import mesh_construction, rtcore_scene
+        except ImportError as exc:
+            raise ImportError(_INSTALL_HINT) from exc
+        if int(chunk_size) < 1:
+            raise IzbValueError(f"chunk_size must be >= 1 ray, got {chunk_size}")
+        self.chunk_size = int(chunk_size)
+        self.origin = np.asarray(scene.origin, np.float64)
+        self.triangle_count = scene.triangle_count
+        start = time.perf_counter()
+        self._scene: Any = rtcore_scene.EmbreeScene(robust=True)
+        if self.triangle_count:
+            tris = np.ascontiguousarray(scene.triangles_local(), dtype=np.float32)
+            self._mesh: Any = mesh_construction.TriangleMesh(self._scene, tris)
+            # run() commits the BVH on first use; do it now so build_seconds covers it.
+            self._scene.run(
+                np.zeros((1, 3), np.float32), np.array([[0, 0, 1]], np.float32), dists=0.0, query="OCCLUDED"
+            )
+        self.build_seconds = time.perf_counter() - start
+
+    def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: np.ndarray | float) -> np.ndarray:
+        """(K,) bool: True where a triangle lies at t in [0, tfar) along the ray.
+
+        ``origins``, ``directions``: (K, 3), scene-local; ``tfar``: scalar or (K,).
+        Rays with a non-finite origin or direction, or tfar <= 0, count as unoccluded.
+        """
+        org = np.asarray(origins, np.float64).reshape(-1, 3)
+        dirs = np.asarray(directions, np.float64).reshape(-1, 3)
+        k = len(org)
+        if dirs.shape != (k, 3):
+            raise IzbValueError(f"directions must have shape ({k}, 3), got {dirs.shape}")
+        far = np.broadcast_to(np.asarray(tfar, np.float64), (k,))
+        out = np.zeros(k, dtype=bool)
+        ok = np.isfinite(org).all(1) & np.isfinite(dirs).all(1) & (far > 0)
+        if not self.triangle_count or not ok.any():
+            return out
+        idx = np.flatnonzero(ok)
+        for lo in range(0, len(idx), self.chunk_size):
+            sel = idx[lo : lo + self.chunk_size]
+            o32 = np.ascontiguousarray(org[sel], dtype=np.float32)
+            d32 = np.ascontiguousarray(dirs[sel], dtype=np.float32)
+            f32 = far[sel].astype(np.float32)
+            f32 = np.nextafter(f32, np.float32(0))  # Embree's [tnear, tfar] -> [0, tfar)
+            hit = self._scene.run(o32, d32, dists=f32, query="OCCLUDED")
+            out[sel] = np.asarray(hit) != -1
+        return out
+
+
+def ray_origins(res: Any, settings_ray_offset: float | None = None) -> np.ndarray:
+    """(H, W, 3) float64 scene-local shadow-ray origins; NaN where background.
+
+    The contract the GPU shares (float64 maths on the float32 inputs)::
+
+        O = P + n * bias
+        bias = ray_offset * footprint + 1e-6 * max(|P.x|, |P.y|, |P.z|)
+        footprint = eye_depth * 2 / (proj[1, 1] * H)      # world size of a pixel
+        eye_depth = -(view[2, :3] @ P + view[2, :3] @ origin + view[2, 3])
+
+    with P = ``res.position_local``, n = ``res.normal`` (unit, facing the camera),
+    ``origin`` = ``res.origin``, H the image height and ``ray_offset`` from
+    ``res.settings`` unless ``settings_ray_offset`` is given.
+    """
+    pos = np.asarray(res.position_local, np.float32).astype(np.float64)
+    nrm = np.asarray(res.normal, np.float32).astype(np.float64)
+    if pos.ndim != 3 or pos.shape[2] != 3 or nrm.shape != pos.shape:
+        raise IzbValueError(
+            f"position_local and normal must both be (H, W, 3), got {pos.shape} and {nrm.shape}"
+        )
+    offset = res.settings.ray_offset if settings_ray_offset is None else settings_ray_offset
+    offset = float(offset)
+    view = np.asarray(res.view, np.float64)
+    proj = np.asarray(res.proj, np.float64)
+    origin = np.asarray(res.origin, np.float64)
+    height = pos.shape[0]
+    row = view[2, :3]
+    eye_depth = -(pos @ row + float(row @ origin) + view[2, 3])
+    footprint = eye_depth * 2.0 / (proj[1, 1] * height)
+    bias = offset * footprint + RELATIVE_BIAS * np.abs(pos).max(axis=-1)
+    out = pos + nrm * bias[..., None]
+    out[~np.isfinite(pos).all(-1)] = np.nan
+    return out
+
+
+def shadow_rays(res: Any, light: Light, origins: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions (H, W, 3) towards ``light`` and tfar (H, W), scene-local.
+
+    Directional: ``-light.direction``, tfar = inf. Spot and point:
+    ``L = position - res.origin``, direction = normalize(L - O),
+    tfar = |L - O| * (1 - 1e-6).
+    """
+    org = np.asarray(origins, np.float64)
+    if isinstance(light, DirectionalLight):
+        dirs = np.broadcast_to(-np.asarray(light.direction, np.float64), org.shape).copy()
+        dirs[~np.isfinite(org).all(-1)] = np.nan
+        return dirs, np.full(org.shape[:-1], np.inf)
+    if isinstance(light, (SpotLight, PointLight)):
+        to_light = np.asarray(light.position, np.float64) - np.asarray(res.origin, np.float64)
+        diff = to_light - org
+        dist = np.linalg.norm(diff, axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            dirs = diff / dist[..., None]
+        return dirs, dist * (1.0 - TFAR_SHRINK)
+    raise IzbValueError(
+        f"light must be a DirectionalLight, SpotLight or PointLight, got {type(light).__name__}"
+    )
+
+
+def _check_spp(spp: int) -> int:
+    if spp != 1:
+        raise ValueError(
+            f"spp={spp}: the Embree reference casts one ray per pixel (spp=1) for now; "
+            "multi-sample references arrive with the 32-spp work"
+        )
+    return spp
+
+
+def _lit_bits(spp: int) -> int:
+    return (1 << spp) - 1
+
+
+def visibility(
+    scene: Scene,
+    res: Any,
+    light: Light,
+    spp: int | None = None,
+    *,
+    embree: EmbreeScene | None = None,
+) -> np.ndarray:
+    """(H, W) uint32 reference mask, laid out like the GPU's: bit i set = sample i lit.
+
+    Only ``res.valid`` pixels are cast; the others (and background) are fully lit.
+    Pass ``embree`` to reuse a BVH across calls.
+    """
+    spp = _check_spp(int(res.settings.spp if spp is None else spp))
+    if embree is None:
+        embree = EmbreeScene(scene)
+    origins = ray_origins(res)
+    dirs, tfar = shadow_rays(res, light, origins)
+    valid = np.asarray(res.valid, bool)
+    if valid.shape != origins.shape[:2]:
+        raise IzbValueError(f"valid must be {origins.shape[:2]}, got {valid.shape}")
+    cast = valid & np.isfinite(origins).all(-1)
+    # Rays are generated relative to res.origin; the BVH is relative to the scene's.
+    shift = np.asarray(res.origin, np.float64) - embree.origin
+    occ = embree.occluded(origins[cast] + shift, dirs[cast], tfar[cast])
+    mask = np.full(valid.shape, _lit_bits(spp), dtype=np.uint32)
+    mask[cast] = np.where(occ, 0, _lit_bits(spp)).astype(np.uint32)
+    return mask
+
+
+def _popcount32(x: np.ndarray) -> np.ndarray:
+    x = np.ascontiguousarray(x, dtype=np.uint32)
+    return np.unpackbits(x.view(np.uint8).reshape(*x.shape, 4), axis=-1).sum(-1)
+
+
+def _pairs(a: np.ndarray, b: np.ndarray, valid: np.ndarray, spp: int):
+    if not 1 <= int(spp) <= 32:
+        raise IzbValueError(f"spp must be in [1, 32], got {spp}")
+    a = np.asarray(a).astype(np.uint32)
+    b = np.asarray(b).astype(np.uint32)
+    valid = np.asarray(valid, bool)
+    if a.shape != b.shape or a.shape != valid.shape:
+        raise IzbValueError(f"masks and valid must share one shape, got {a.shape}, {b.shape}, {valid.shape}")
+    bits = np.uint32(_lit_bits(int(spp)))
+    return a[valid] & bits, b[valid] & bits
+
+
+def agreement(a: np.ndarray, b: np.ndarray, valid: np.ndarray, spp: int = 1) -> float:
+    """Fraction of valid (pixel, sample) pairs whose bits 0..spp-1 agree; 1.0 if none."""
+    va, vb = _pairs(a, b, valid, spp)
+    if va.size == 0:
+        return 1.0
+    return 1.0 - float(_popcount32(va ^ vb).sum()) / (va.size * int(spp))
+
+
+def mismatch_report(a: np.ndarray, b: np.ndarray, valid: np.ndarray, spp: int = 1) -> dict[str, Any]:
+    """Where mask ``a`` (tested) and ``b`` (reference) disagree over valid pixels.
+
+    Counts are (pixel, sample) pairs (= pixels at spp=1): ``mismatched``, ``leaks`` (lit
+    in ``a``, shadowed in ``b``), ``false_shadows`` (shadowed in ``a``, lit in ``b``);
+    ``rate`` = mismatched / (valid_pixels * spp). ``mismatched_pixels`` counts pixels
+    with any differing sample.
+    """
+    va, vb = _pairs(a, b, valid, spp)
+    diff = va ^ vb
+    mismatched = int(_popcount32(diff).sum())
+    samples = va.size * int(spp)
+    return {
+        "valid_pixels": int(va.size),
+        "spp": int(spp),
+        "mismatched": mismatched,
+        "mismatched_pixels": int(np.count_nonzero(diff)),
+        "rate": mismatched / samples if samples else 0.0,
+        "leaks": int(_popcount32(va & ~vb & diff).sum()),
+        "false_shadows": int(_popcount32(~va & vb & diff).sum()),
+    }

@@ -1,0 +1,107 @@
+"""The result of one render: numpy arrays, counters and timings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .settings import Settings
+
+COUNTER_NAMES = (
+    "pixels",
+    "izb_nodes",
+    "light_fragments",
+    "visibility_tests",
+    "nodes_removed",
+    "mask_updates",
+    "max_list_length",
+    "overflow",
+)
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """Everything one ``ShadowRenderer.render`` call produced. Row 0 is the top of the image.
+
+    Attributes
+    ----------
+    visibility : (H, W) uint32
+        Bit i set = sample i of the pixel is lit; 1 spp uses bit 0. Pixels facing away from
+        the light and background pixels are fully lit (see ``valid``).
+    lit : (H, W) float32
+        ``popcount(visibility) / spp``. For ``method="shadow_map"``, the PCF-filtered
+        fraction (its ``visibility`` bit is ``lit >= 0.5``).
+    valid : (H, W) bool
+        True where a surface faces the light (N.L > 0, and inside a spot light's cone).
+    position : (H, W, 3) float32
+        World position seen at the pixel centre; NaN where background.
+    position_local : (H, W, 3) float32
+        ``position - origin``: the scene-relative coordinates the GPU worked in (exact
+        values, free of the rounding a far-from-origin world position has).
+    normal : (H, W, 3) float32
+        Unit geometric normal facing the camera; NaN where background.
+    color : (H, W, 3) float32
+        Linear RGB of the final render.
+    view, proj : (4, 4) float64
+        Camera matrices, OpenGL convention (clip = proj @ view @ p, world coordinates).
+    light_view, light_proj : (4, 4) float64
+        The fitted light frustum, relative to ``origin`` (clip = light_proj @ light_view @ p_local).
+    origin : (3,) float64
+        World point the scene's GPU coordinates are relative to.
+    counters : dict[str, int]
+        Work done, counted on the GPU: ``pixels`` (pixels with a surface), ``izb_nodes``,
+        ``light_fragments`` (after z-cull), ``visibility_tests``, ``nodes_removed``,
+        ``mask_updates``, ``max_list_length``, ``overflow``, plus extras.
+    timings_ms : dict[str, float]
+        Milliseconds per pass and ``"total"``, measured with ``clock``.
+    clock : str
+        ``"wall"`` (wall clock after ``ctx.finish()``) or ``"gpu"`` (GL timer queries).
+    settings : Settings
+        The settings used.
+    """
+
+    visibility: np.ndarray
+    lit: np.ndarray
+    valid: np.ndarray
+    position: np.ndarray
+    position_local: np.ndarray
+    normal: np.ndarray
+    color: np.ndarray
+    view: np.ndarray
+    proj: np.ndarray
+    light_view: np.ndarray
+    light_proj: np.ndarray
+    origin: np.ndarray
+    counters: dict[str, int]
+    timings_ms: dict[str, float]
+    clock: str
+    settings: Settings
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def width(self) -> int:
+        return int(self.visibility.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.visibility.shape[0])
+
+    @property
+    def surface(self) -> np.ndarray:
+        """(H, W) bool: True where a surface was seen."""
+        return ~np.isnan(self.position[..., 0])
+
+    @property
+    def table1(self) -> dict[str, float]:
+        """The paper's Table 1 work columns from the counters."""
+        c = self.counters
+        frags = max(c.get("light_fragments", 0), 1)
+        pixels = max(c.get("pixels", 0), 1)
+        return {
+            "light_fragments": c.get("light_fragments", 0),
+            "visibility_tests": c.get("visibility_tests", 0),
+            "tests_per_fragment": c.get("visibility_tests", 0) / frags,
+            "tests_per_pixel": c.get("visibility_tests", 0) / pixels,
+        }

@@ -1,0 +1,154 @@
+"""Render settings: one frozen dataclass, validated on construction.
+
+Every optimisation of the paper is a switch here so its gain can be measured;
+turning one off changes speed only, never the visibility mask.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Any, Literal
+
+from .errors import IzbValueError
+
+Method = Literal["izb", "shadow_map"]
+Conservative = Literal["auto", "geometry", "nv"]
+Clock = Literal["auto", "wall", "gpu"]
+
+SUPPORTED_SPP = (1,)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How to render shadows.
+
+    Parameters
+    ----------
+    spp
+        Visibility samples per pixel. 1 = exact ray-triangle tests at the pixel centre.
+    method
+        ``"izb"`` (irregular z-buffer, exact) or ``"shadow_map"`` (the classic baseline
+        over the same light frustum, for comparisons).
+    light_resolution
+        Side of the light-space grid of IZB list heads, in texels (paper 6.3: 1400-2500
+        is the sweet spot at 1080p). Changes speed, never the mask.
+    shadow_map_resolution
+        Side of the baseline's depth map; ``None`` uses ``light_resolution``. Up to 8192.
+    shadow_map_bias
+        ``(constant, slope)`` depth bias of the baseline, in light texels.
+    pcf
+        Percentage-closer filter taps per side for the baseline: 1, 3 or 5.
+    ray_offset
+        How far each shadow ray's origin is moved off the surface along its normal, in
+        units of the pixel's footprint on the surface (eye depth x pixel angle). The
+        Embree reference uses the same origins.
+    nl_culling
+        Skip pixels facing away from the light when building the IZB (paper 6.5).
+    zcull
+        Light-space z-cull prepass so early-z drops fragments over empty or nearer texels
+        (paper 5.4).
+    node_removal
+        Unlink fully shadowed pixels from their lists (paper 6.6).
+    skip_unchanged_masks
+        Only write a pixel's mask when a test adds occluded samples (paper 6.7).
+    pipelining
+        Load the next list node before testing the current one (paper 6.8).
+    conservative
+        Conservative raster: ``"geometry"`` (geometry-shader dilation, Hasselgren et al.),
+        ``"nv"`` (``GL_NV_conservative_raster``) or ``"auto"`` (NV when the context has it).
+    dilation
+        Conservative-raster dilation in light texels; ``None`` = 0.5 (exact coverage).
+    ambient
+        Ambient fraction of the final shading.
+    background
+        Linear RGB of pixels with no surface.
+    clock
+        ``"wall"`` = wall clock after ``ctx.finish()`` per pass; ``"gpu"`` = GL timer
+        queries; ``"auto"`` = GPU timers except on drivers whose timers are meaningless
+        (llvmpipe).
+    counters
+        Count work on the GPU (fragments, tests, removals...). Off saves a few atomics.
+    """
+
+    spp: int = 1
+    method: Method = "izb"
+    light_resolution: int = 2048
+    shadow_map_resolution: int | None = None
+    shadow_map_bias: tuple[float, float] = (1.0, 2.0)
+    pcf: int = 1
+    ray_offset: float = 0.1
+    nl_culling: bool = True
+    zcull: bool = True
+    node_removal: bool = True
+    skip_unchanged_masks: bool = True
+    pipelining: bool = True
+    conservative: Conservative = "auto"
+    dilation: float | None = None
+    ambient: float = 0.08
+    background: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    clock: Clock = "auto"
+    counters: bool = True
+
+    def __post_init__(self) -> None:
+        if self.spp not in SUPPORTED_SPP:
+            raise IzbValueError(
+                f"spp={self.spp} is not available yet; this version renders spp=1 "
+                f"(supported: {SUPPORTED_SPP})"
+            )
+        _choice("method", self.method, ("izb", "shadow_map"))
+        _choice("conservative", self.conservative, ("auto", "geometry", "nv"))
+        _choice("clock", self.clock, ("auto", "wall", "gpu"))
+        _int_range("light_resolution", self.light_resolution, 16, 16384)
+        if self.shadow_map_resolution is not None:
+            _int_range("shadow_map_resolution", self.shadow_map_resolution, 16, 16384)
+        if self.pcf not in (1, 3, 5):
+            raise IzbValueError(f"pcf must be 1, 3 or 5 taps per side, got {self.pcf}")
+        if len(self.shadow_map_bias) != 2 or any(not _finite(b) or b < 0 for b in self.shadow_map_bias):
+            raise IzbValueError(
+                f"shadow_map_bias must be (constant, slope), both >= 0, got {self.shadow_map_bias}"
+            )
+        if not _finite(self.ray_offset) or self.ray_offset < 0:
+            raise IzbValueError(f"ray_offset must be a finite value >= 0, got {self.ray_offset}")
+        if self.dilation is not None and (not _finite(self.dilation) or not 0.5 <= self.dilation <= 4):
+            raise IzbValueError(
+                f"dilation must be in [0.5, 4] texels (0.5 is exact coverage), got {self.dilation}"
+            )
+        if not _finite(self.ambient) or not 0 <= self.ambient <= 1:
+            raise IzbValueError(f"ambient must be in [0, 1], got {self.ambient}")
+        if len(self.background) != 3 or any(not _finite(c) for c in self.background):
+            raise IzbValueError(f"background must be 3 finite numbers, got {self.background}")
+
+    @property
+    def effective_dilation(self) -> float:
+        """Dilation in texels actually used by the light-space raster."""
+        return 0.5 if self.dilation is None else float(self.dilation)
+
+    @property
+    def effective_shadow_map_resolution(self) -> int:
+        return self.light_resolution if self.shadow_map_resolution is None else self.shadow_map_resolution
+
+    def replace(self, **changes: Any) -> Settings:
+        """A copy with some fields changed (validated again)."""
+        return replace(self, **changes)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict of every field, for JSON and file headers."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def _finite(value: object) -> bool:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return False
+    return v == v and v not in (float("inf"), float("-inf"))
+
+
+def _choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise IzbValueError(f"{name} must be one of {allowed}, got {value!r}")
+
+
+def _int_range(name: str, value: object, lo: int, hi: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
+        raise IzbValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")

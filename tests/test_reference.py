@@ -1,0 +1,271 @@
+"""Embree reference: analytic shadows of a floating square over a ground quad (no GL)."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from importlib.util import find_spec
+
+import numpy as np
+import pytest
+
+from izbshadow.camera import Camera
+from izbshadow.lights import DirectionalLight, PointLight, SpotLight
+from izbshadow.reference import (
+    EmbreeScene,
+    agreement,
+    mismatch_report,
+    ray_origins,
+    shadow_rays,
+    visibility,
+)
+from izbshadow.result import RenderResult
+from izbshadow.scene import Scene
+from izbshadow.settings import Settings
+
+_no_embree = pytest.mark.skipif(find_spec("embreex") is None, reason="needs embreex")
+
+
+def needs_embree(fn):
+    return pytest.mark.reference(_no_embree(fn))
+
+
+OFFSET = np.array([100.0, 5.0, -50.0])  # world placement, so local != world coordinates
+OCC_Y, OCC_HALF, GROUND_HALF = 1.0, 0.5, 3.0
+MARGIN = 0.02  # world units kept clear of the analytic shadow boundary
+
+
+def at(x: float, y: float, z: float) -> np.ndarray:
+    """World point relative to the scene placement OFFSET."""
+    return OFFSET + np.array([x, y, z])
+
+
+def quad_scene() -> Scene:
+    def quad(y: float, h: float) -> np.ndarray:
+        return np.array([[-h, y, -h], [h, y, -h], [h, y, h], [-h, y, h]]) + OFFSET
+
+    verts = np.vstack([quad(0.0, GROUND_HALF), quad(OCC_Y, OCC_HALF)])
+    faces = np.array([[0, 2, 1], [0, 3, 2], [4, 6, 5], [4, 7, 6]])
+    return Scene(verts, faces, name="quads")
+
+
+def make_result(
+    pos_world: np.ndarray, normal: np.ndarray, valid: np.ndarray, view: np.ndarray,
+    proj: np.ndarray, origin: np.ndarray, settings: Settings | None = None,
+) -> RenderResult:
+    h, w = valid.shape
+    local = (pos_world - origin).astype(np.float32)
+    return RenderResult(
+        visibility=np.zeros((h, w), np.uint32), lit=np.zeros((h, w), np.float32),
+        valid=valid, position=pos_world.astype(np.float32), position_local=local,
+        normal=normal.astype(np.float32), color=np.zeros((h, w, 3), np.float32),
+        view=view, proj=proj, light_view=np.eye(4), light_proj=np.eye(4),
+        origin=np.asarray(origin, np.float64), counters={}, timings_ms={}, clock="wall",
+        settings=settings or Settings(),
+    )
+
+
+def render(scene: Scene, light, h: int = 96, w: int = 128):
+    """Analytic primary hits of quad_scene() plus the expected shadow and boundary margin."""
+    eye = at(0.3, 6.0, 4.5)
+    cam = Camera.look_at(eye, OFFSET, fov_y=50.0)
+    view, proj = cam.view, cam.projection(w / h, 0.1, 50.0)
+    jj, ii = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    d_view = np.stack([(jj / w * 2 - 1) / proj[0, 0], (1 - ii / h * 2) / proj[1, 1],
+                       -np.ones_like(jj)], -1)
+    d = d_view @ view[:3, :3]  # view -> world rotation (inverse = transpose)
+    best = np.full((h, w), np.inf)
+    for y, half in ((0.0, GROUND_HALF), (OCC_Y, OCC_HALF)):
+        t = (OFFSET[1] + y - eye[1]) / d[..., 1]
+        p = eye + t[..., None] * d - OFFSET
+        inside = (t > 0) & (np.abs(p[..., 0]) <= half) & (np.abs(p[..., 2]) <= half)
+        best = np.where(inside & (t < best), t, best)
+    surface = np.isfinite(best)
+    pos = np.where(surface[..., None], eye + best[..., None] * d, np.nan)
+    rel = pos - OFFSET
+    normal = np.where(surface[..., None], np.array([0.0, 1.0, 0.0]), np.nan)
+    on_ground = surface & (np.abs(rel[..., 1]) < 1e-9)
+    if isinstance(light, DirectionalLight):
+        to_light = np.broadcast_to(-light.direction, rel.shape)
+        reaches_occ = True
+        s = OCC_Y / to_light[..., 1]
+    else:
+        lp = light.position - OFFSET
+        to_light = lp - rel
+        reaches_occ = lp[1] > OCC_Y
+        s = OCC_Y / to_light[..., 1]
+    valid = surface & ((normal * to_light).sum(-1) > 0)
+    q = rel + s[..., None] * to_light
+    dist = np.maximum(np.abs(q[..., 0]), np.abs(q[..., 2]))
+    shadow = on_ground & (dist < OCC_HALF) & reaches_occ
+    margin = np.where(on_ground & reaches_occ, np.abs(dist - OCC_HALF), np.inf)
+    return make_result(pos, normal, valid, view, proj, scene.origin), shadow, margin
+
+
+def _check_analytic(light, min_shadow: int) -> np.ndarray:
+    scene = quad_scene()
+    res, shadow, margin = render(scene, light)
+    mask = visibility(scene, res, light)
+    assert mask.dtype == np.uint32 and mask.shape == res.valid.shape
+    assert set(np.unique(mask)) <= {0, 1}
+    clear = res.valid & (margin > MARGIN)
+    expected = np.where(shadow, 0, 1)
+    np.testing.assert_array_equal(mask[clear], expected[clear])
+    assert int((shadow & clear).sum()) >= min_shadow
+    assert np.all(mask[~res.valid] == 1)  # invalid and background pixels are lit
+    return mask
+
+
+@needs_embree
+@pytest.mark.parametrize("direction", [(0.3, -1.0, 0.2), (-0.5, -1.0, 0.0)])
+def test_directional_matches_analytic(direction):
+    _check_analytic(DirectionalLight(direction), min_shadow=100)
+
+
+@pytest.mark.parametrize("make", [
+    lambda p: PointLight(p), lambda p: SpotLight(p, (0.0, -1.0, 0.0), angle=150.0)])
+@needs_embree
+def test_positional_matches_analytic(make):
+    _check_analytic(make(at(0.4, 3.0, -0.2)), min_shadow=100)
+
+
+@needs_embree
+def test_occluder_beyond_point_light_does_not_shadow():
+    light = PointLight(at(0.1, 0.8, 0.0))  # below the floating square
+    scene = quad_scene()
+    res, shadow, _ = render(scene, light)
+    assert not shadow.any()
+    mask = visibility(scene, res, light)
+    assert np.all(mask == 1)
+    assert res.valid.sum() > 1000  # the ground was really cast
+
+
+@needs_embree
+def test_invalid_and_background_pixels_lit():
+    light = DirectionalLight((0.3, -1.0, 0.2))
+    scene = quad_scene()
+    res, shadow, margin = render(scene, light)
+    background = np.isnan(res.position_local[..., 0])
+    assert background.any() and shadow.any()
+    emb = EmbreeScene(scene)
+    assert np.all(visibility(scene, res, light, embree=emb)[shadow & (margin > MARGIN)] == 0)
+    valid = res.valid & ~shadow  # mark every shadowed pixel invalid: now reported lit
+    mask = visibility(scene, dataclasses.replace(res, valid=valid), light, embree=emb)
+    assert np.all(mask[shadow] == 1) and np.all(mask[background] == 1)
+
+
+@needs_embree
+def test_chunking_is_invisible():
+    scene = quad_scene()
+    light = PointLight(at(0.4, 3.0, -0.2))
+    res, _, _ = render(scene, light, h=40, w=50)
+    big = visibility(scene, res, light, embree=EmbreeScene(scene))
+    tiny = EmbreeScene(scene, chunk_size=7)
+    assert tiny.build_seconds >= 0.0
+    np.testing.assert_array_equal(visibility(scene, res, light, embree=tiny), big)
+
+
+@needs_embree
+def test_occluded_interval_and_bad_rays():
+    scene = quad_scene()
+    emb = EmbreeScene(scene, chunk_size=2)
+    occ_y = OCC_Y + OFFSET[1] - scene.origin[1]  # occluder height in local coordinates
+    y0 = occ_y - 0.25  # between the ground and the occluder
+    org = np.array([[0, y0, 0], [0, y0, 0], [0, y0, 0], [5, y0, 0], [np.nan, y0, 0],
+                    [0, occ_y - 1.0, 0]]) + (OFFSET - scene.origin) * (1, 0, 1)
+    dirs = np.tile([0.0, 1.0, 0.0], (len(org), 1))
+    got = emb.occluded(org, dirs, np.array([0.5, 0.25, 0.1, 2.0, 2.0, 0.1]))
+    # t == tfar is open (a triangle at the light does not shadow); Embree's tnear is 0
+    # and a triangle through the origin itself (the ground, last ray) counts as a hit.
+    np.testing.assert_array_equal(got, [True, False, False, False, False, True])
+    assert emb.occluded(np.zeros((0, 3)), np.zeros((0, 3)), 1.0).shape == (0,)
+
+
+def test_spp_other_than_one_refused():
+    scene = quad_scene()
+    res, _, _ = render(scene, DirectionalLight((0, -1, 0)), h=4, w=4)
+    with pytest.raises(ValueError, match="32-spp"):
+        visibility(scene, res, DirectionalLight((0, -1, 0)), spp=32)
+
+
+def test_missing_embreex_says_how_to_install(monkeypatch):
+    for name in ("embreex", "embreex.rtcore_scene", "embreex.mesh_construction"):
+        monkeypatch.setitem(sys.modules, name, None)
+    with pytest.raises(ImportError, match=r'pip install "izbshadow\[reference\]"'):
+        EmbreeScene(quad_scene())
+
+
+def test_ray_origin_bias_hand_computed():
+    # fov 90 -> proj[1,1] = 1; eye 10 in front of the point; H = 4 -> footprint = 5.
+    cam = Camera.look_at((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), fov_y=90.0)
+    proj = cam.projection(1.0, 0.1, 100.0)
+    assert proj[1, 1] == pytest.approx(1.0)
+    origin = np.array([1.0, 2.0, 3.0])
+    pos = np.full((4, 4, 3), np.nan)
+    pos[1, 2] = (0.0, 0.0, 0.0)  # local (-1, -2, -3)
+    normal = np.full((4, 4, 3), np.nan)
+    normal[1, 2] = (0.0, 0.0, 1.0)
+    valid = np.zeros((4, 4), bool)
+    valid[1, 2] = True
+    res = make_result(pos, normal, valid, cam.view, proj, origin, Settings(ray_offset=0.1))
+    o = ray_origins(res)
+    assert o.dtype == np.float64 and o.shape == (4, 4, 3)
+    np.testing.assert_allclose(o[1, 2], (-1.0, -2.0, -3.0 + 0.1 * 5.0 + 3e-6), rtol=0, atol=1e-12)
+    assert np.isnan(o[0, 0]).all()
+    o0 = ray_origins(res, settings_ray_offset=0.0)
+    np.testing.assert_allclose(o0[1, 2], (-1.0, -2.0, -3.0 + 3e-6), rtol=0, atol=1e-12)
+    dirs, tfar = shadow_rays(res, PointLight((1.0, 2.0, 8.0)), o0)  # local (0, 0, 5)
+    expect = np.array([1.0, 2.0, 8.0 - 3e-6])  # L_local - O
+    np.testing.assert_allclose(dirs[1, 2], expect / np.linalg.norm(expect), atol=1e-12)
+    assert tfar[1, 2] == pytest.approx(np.linalg.norm(expect) * (1 - 1e-6), rel=1e-12)
+    dirs, tfar = shadow_rays(res, DirectionalLight((0.0, 0.0, -2.0)), o)
+    np.testing.assert_array_equal(dirs[1, 2], (0.0, 0.0, 1.0))
+    assert tfar[1, 2] == np.inf
+
+
+def test_agreement_and_mismatch_report():
+    a = np.array([[1, 1, 0], [0, 1, 1]], np.uint32)
+    b = np.array([[1, 0, 0], [1, 1, 0]], np.uint32)
+    valid = np.array([[True, True, True], [True, False, True]])
+    # valid pairs: (1,1) (1,0)leak (0,0) (0,1)false (1,0)leak -> 3 of 5 differ
+    assert agreement(a, b, valid) == pytest.approx(2 / 5)
+    rep = mismatch_report(a, b, valid)
+    assert rep["valid_pixels"] == 5 and rep["mismatched"] == 3
+    assert rep["leaks"] == 2 and rep["false_shadows"] == 1
+    assert rep["rate"] == pytest.approx(3 / 5)
+    assert agreement(a, b, np.zeros_like(valid)) == 1.0
+    assert mismatch_report(a, b, np.zeros_like(valid))["rate"] == 0.0
+    # Bits above spp are ignored; with spp=4 every sample counts.
+    assert agreement(a | 0xF0, b, valid) == pytest.approx(2 / 5)
+    m = np.array([[0b1111]], np.uint32)
+    n = np.array([[0b0101]], np.uint32)
+    rep4 = mismatch_report(m, n, np.ones((1, 1), bool), spp=4)
+    assert rep4["mismatched"] == 2 and rep4["leaks"] == 2 and rep4["mismatched_pixels"] == 1
+    assert agreement(m, n, np.ones((1, 1), bool), spp=4) == pytest.approx(0.5)
+    with pytest.raises(ValueError):
+        agreement(a, b[:1], valid[:1])
+
+
+@needs_embree
+def test_throughput_print(capsys):
+    rng = np.random.default_rng(1)
+    n = 160  # heightfield of 2 * 159^2 ~ 50k triangles
+    x, z = np.meshgrid(np.linspace(-5, 5, n), np.linspace(-5, 5, n))
+    y = 0.5 * np.sin(1.7 * x) * np.cos(1.3 * z) + 0.1 * rng.standard_normal(x.shape)
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
+    faces = np.concatenate([np.stack([a, c, b], -1), np.stack([b, c, d], -1)]).reshape(-1, 3)
+    scene = Scene(np.stack([x, y, z], -1).reshape(-1, 3), faces, name="heightfield")
+    emb = EmbreeScene(scene)
+    k = 1_000_000
+    org = rng.uniform([-4, -0.8, -4], [4, 0.8, 4], (k, 3))
+    dirs = np.tile(-DirectionalLight((0.4, -1.0, 0.3)).direction, (k, 1))
+    start = time.perf_counter()
+    occ = emb.occluded(org, dirs, np.inf)
+    dt = time.perf_counter() - start
+    with capsys.disabled():
+        print(f"\n[reference] {scene.triangle_count} tris, build {emb.build_seconds * 1e3:.1f} ms, "
+              f"{k} shadow rays in {dt:.2f} s = {k / dt / 1e6:.2f} Mrays/s "
+              f"({occ.mean():.0%} occluded)")
+    assert 0.0 < occ.mean() < 1.0
