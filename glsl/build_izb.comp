@@ -59,7 +59,7 @@ void main() {
             vec4 lc = light_transform(o);
             if (INSERT_NODES == 1 && (valid || NL_CULLING == 0) && lc.w > 0.0) {
                 ivec2 texel = light_texel(lc);
-                next_node[node] = imageAtomicExchange(u_heads, texel, node);
+                next_node[node] = imageAtomicExchange(u_heads, texel, node_handle(node));
                 imageAtomicMax(u_zmax, texel, floatBitsToUint(max(lc.z, 0.0)));
 #if COUNTERS
                 uint length_now = imageAtomicAdd(u_list_length, texel, 1u) + 1u;

@@ -38,9 +38,9 @@ bool occludes(vec3 o) {
         && dot(g_plane, p) < 0.0;
 }
 
-vec3 sample_origin(uint node) {
-    return imageLoad(u_samples, ivec2(int(node % uint(u_screen_width)),
-                                      int(node / uint(u_screen_width)))).xyz;
+vec3 sample_origin(uint pixel) {
+    return imageLoad(u_samples, ivec2(int(pixel % uint(u_screen_width)),
+                                      int(pixel / uint(u_screen_width)))).xyz;
 }
 
 void main() {
@@ -49,17 +49,18 @@ void main() {
     uint prev = IZB_NULL;
     uint tests = 0u, updates = 0u, removed = 0u;
 #if PIPELINED
-    vec3 origin = node != IZB_NULL ? sample_origin(node) : vec3(0.0);
+    vec3 origin = node != IZB_NULL ? sample_origin(node_pixel(node)) : vec3(0.0);
 #endif
     while (node != IZB_NULL) {
-        uint next = next_node[node];
+        uint pixel = node_pixel(node);
+        uint next = next_node[pixel];
 #if PIPELINED
         // Software pipelining (6.8): start the next node's loads before this node's test.
-        vec3 next_origin = next != IZB_NULL ? sample_origin(next) : vec3(0.0);
+        vec3 next_origin = next != IZB_NULL ? sample_origin(node_pixel(next)) : vec3(0.0);
 #else
-        vec3 origin = sample_origin(node);
+        vec3 origin = sample_origin(pixel);
 #endif
-        uint mask = occluded[node];
+        uint mask = occluded[pixel];
         bool unlink = false;
 #if NODE_REMOVAL
         unlink = mask == FULL_MASK;     // shadowed by an earlier triangle: drop it (6.6)
@@ -69,11 +70,11 @@ void main() {
             if (occludes(origin)) {
 #if SKIP_UNCHANGED
                 if ((mask & FULL_MASK) != FULL_MASK) {      // only write what changes (6.7)
-                    atomicOr(occluded[node], FULL_MASK);
+                    atomicOr(occluded[pixel], FULL_MASK);
                     ++updates;
                 }
 #else
-                atomicOr(occluded[node], FULL_MASK);
+                atomicOr(occluded[pixel], FULL_MASK);
                 ++updates;
 #endif
 #if NODE_REMOVAL
@@ -84,7 +85,7 @@ void main() {
         if (unlink) {
             // No atomics needed: a race only leaves a shadowed node linked (6.6).
             if (prev == IZB_NULL) imageStore(u_heads, texel, uvec4(next));
-            else next_node[prev] = next;
+            else next_node[node_pixel(prev)] = next;
             ++removed;
         } else {
             prev = node;

@@ -1,5 +1,11 @@
-// Shared encodings: null list pointer, order-preserving float <-> uint for atomics.
-const uint IZB_NULL = 0xffffffffu;
+// Shared encodings: list node handles, order-preserving float <-> uint for atomics.
+
+// List pointers are node handles: 0 is the end of a list, pixel p is handle p + 1.
+// Zero as the terminator matters: fragment-shader helper lanes read 0 from memory, so their
+// list walks end at once instead of spinning to the driver's loop limit (seen on llvmpipe).
+const uint IZB_NULL = 0u;
+uint node_handle(uint pixel) { return pixel + 1u; }
+uint node_pixel(uint handle) { return handle - 1u; }
 
 // Maps floats to uints whose unsigned order matches the float order, so atomicMin /
 // atomicMax on the uint give the float min / max (negative values included).

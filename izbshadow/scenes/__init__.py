@@ -1,0 +1,59 @@
+"""Procedural and file-based shadow-test scenes, each with a camera and a default light.
+
+They stand in for the workloads of Wyman et al. (I3D 2015): a sphere over a plane,
+sub-pixel wires, a hairball, grass, a city under a grazing sun and a mountain
+terrain. ``get(name, **params)`` builds one by name; every builder is seeded and
+deterministic, and honours its ``triangles`` budget to within a few percent.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+
+from ..errors import IzbValueError
+from ._base import ProceduralScene
+from .meshes import from_mesh_file, on_ground_plane, shared_scenes_dir
+from .outdoor import grass, sunset_city, terrain
+from .procedural import ground_sphere, hairball, wires
+
+NAMES: tuple[str, ...] = ("ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain")
+
+_BUILDERS: dict[str, Callable[..., ProceduralScene]] = {
+    "ground_sphere": ground_sphere,
+    "wires": wires,
+    "hairball": hairball,
+    "grass": grass,
+    "sunset_city": sunset_city,
+    "terrain": terrain,
+}
+
+
+def get(name: str, **params: object) -> ProceduralScene:
+    """Build the procedural scene ``name`` (one of :data:`NAMES`) with keyword ``params``."""
+    builder = _BUILDERS.get(name) if isinstance(name, str) else None
+    if builder is None:
+        raise IzbValueError(f"unknown scene {name!r}; choose one of {', '.join(NAMES)}")
+    allowed = list(inspect.signature(builder).parameters)
+    for key in params:
+        if key not in allowed:
+            raise IzbValueError(
+                f"scene {name!r} has no parameter {key!r}; it takes {', '.join(allowed)}"
+            )
+    return builder(**params)
+
+
+__all__ = [
+    "NAMES",
+    "ProceduralScene",
+    "from_mesh_file",
+    "get",
+    "grass",
+    "ground_sphere",
+    "hairball",
+    "on_ground_plane",
+    "shared_scenes_dir",
+    "sunset_city",
+    "terrain",
+    "wires",
+]
