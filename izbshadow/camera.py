@@ -107,12 +107,9 @@ class Camera:
         view = self.view
         depth = -(corners @ view[:3, :3].T + view[:3, 3])[:, 2]
         far = self.far if self.far is not None else max(float(depth.max()) * 1.01, 1e-6)
-        if self.near is not None:
-            near = self.near
-        else:
-            # A near plane in front of the whole box, or a small fraction of far when the
-            # camera is inside it; depth precision is ample for either with a float depth buffer.
-            near = max(float(depth.min()) * 0.99, far * 1e-5)
+        # A near plane in front of the whole box, or a small fraction of far when the camera
+        # is inside it.
+        near = self.near if self.near is not None else max(float(depth.min()) * 0.99, far * 1e-5)
         if near >= far:
             far = near * 2.0
         return near, far

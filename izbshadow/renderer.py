@@ -25,6 +25,7 @@ from .passes import (
 )
 from .passes.common import read_counters
 from .readback import assemble_result
+from .result import RenderResult
 from .scene import Scene
 from .settings import Settings
 from .shaders import ShaderLibrary
@@ -77,6 +78,9 @@ class ShadowRenderer:
             self.shadow_map = ShadowMapPass(self.ctx, self.shaders)
             self.buffers = FrameBuffers(self.ctx)
             self._limits = self._gl.device_info()["limits"]
+            # Framebuffer 0, bound whenever our own framebuffers may be released: moderngl
+            # re-binds the previous framebuffer after creating one, and a deleted one is an error.
+            self._parking_fbo = self.ctx.detect_framebuffer(0)
         self._screen: ScreenTargets | None = None
         self._lights: LightTargets | None = None
         self._scenes: OrderedDict[int, tuple[Scene, SceneBuffers]] = OrderedDict()
@@ -94,6 +98,7 @@ class ShadowRenderer:
             return
         self._released = True
         with self.ctx:
+            self._parking_fbo.use()
             for _, buffers in self._scenes.values():
                 buffers.release()
             self._scenes.clear()
@@ -156,26 +161,35 @@ class ShadowRenderer:
         self.width, self.height = int(width), int(height)
 
     # -- rendering ---------------------------------------------------------------------------
-    def render(self, scene: Scene, camera: Camera, light: Light, settings: Settings | None = None):
+    def render(
+        self, scene: Scene, camera: Camera, light: Light, settings: Settings | None = None
+    ) -> RenderResult:
         """Render ``scene`` from ``camera`` lit by ``light``; returns a :class:`RenderResult`."""
         self._alive()
         settings = settings if settings is not None else self.settings
         _check_inputs(scene, camera, light, settings)
         self._check_limits(settings)
         with self.ctx:
-            frame = self._frame(scene, camera, light, settings)
-            clock = settings.clock
-            if clock == "auto":
-                clock = "gpu" if timers_meaningful(self.ctx) else "wall"
-            timer = PassTimer(self.ctx, clock)
-            self.buffers.clear_counters()
-            self._run_passes(frame, timer)
-            timings = timer.results()
-            counters = read_counters(self.buffers.counters)
-            result = assemble_result(frame, camera, counters, timings, clock)
-            error = self.ctx.error
-            if error != "GL_NO_ERROR":
-                raise IzbError(f"OpenGL reported {error} during render; please report this bug")
+            caller_fbo = self.ctx.fbo
+            try:
+                return self._render(scene, camera, light, settings)
+            finally:
+                (caller_fbo or self._parking_fbo).use()
+
+    def _render(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> RenderResult:
+        frame = self._frame(scene, camera, light, settings)
+        clock = settings.clock
+        if clock == "auto":
+            clock = "gpu" if timers_meaningful(self.ctx) else "wall"
+        timer = PassTimer(self.ctx, clock)
+        self.buffers.clear_counters()
+        self._run_passes(frame, timer)
+        timings = timer.results()
+        counters = read_counters(self.buffers.counters)
+        result = assemble_result(frame, camera, counters, timings, clock)
+        error = self.ctx.error
+        if error != "GL_NO_ERROR":
+            raise IzbError(f"OpenGL reported {error} during render; please report this bug")
         return result
 
     def _run_passes(self, frame: Frame, timer: PassTimer) -> None:
@@ -211,6 +225,7 @@ class ShadowRenderer:
 
     def _frame(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> Frame:
         width, height = self.width, self.height
+        self._parking_fbo.use()
         if self._screen is None or self._screen.size != (width, height):
             if self._screen is not None:
                 self._screen.release()

@@ -68,9 +68,8 @@ class Scene:
             faces_arr = faces_arr.reshape(0, 3).astype(np.int64)
         if faces_arr.ndim != 2 or faces_arr.shape[1] != 3:
             raise IzbValueError(f"faces must have shape (M, 3), got {faces_arr.shape}")
-        if not np.issubdtype(faces_arr.dtype, np.integer):
-            if not np.all(np.mod(faces_arr, 1) == 0):
-                raise IzbValueError("faces must hold integer vertex indices")
+        if not np.issubdtype(faces_arr.dtype, np.integer) and not np.all(np.mod(faces_arr, 1) == 0):
+            raise IzbValueError("faces must hold integer vertex indices")
         faces_arr = faces_arr.astype(np.int64)
         out_of_range = ((faces_arr < 0) | (faces_arr >= len(verts))).any(axis=1)
         if out_of_range.any():

@@ -90,9 +90,7 @@ def _subprocess(code: str, **env: str) -> dict:
     """Run ``code`` in a fresh interpreter; it must print one JSON line last."""
     full_env = {k: v for k, v in os.environ.items() if k not in ENV_VARS}
     full_env.update(env)
-    full_env["PYTHONPATH"] = os.pathsep.join(
-        p for p in (str(REPO), os.environ.get("PYTHONPATH", "")) if p
-    )
+    full_env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO), os.environ.get("PYTHONPATH", "")) if p)
     proc = subprocess.run(
         [sys.executable, "-c", textwrap.dedent(code)],
         env=full_env,

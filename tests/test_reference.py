@@ -51,17 +51,32 @@ def quad_scene() -> Scene:
 
 
 def make_result(
-    pos_world: np.ndarray, normal: np.ndarray, valid: np.ndarray, view: np.ndarray,
-    proj: np.ndarray, origin: np.ndarray, settings: Settings | None = None,
+    pos_world: np.ndarray,
+    normal: np.ndarray,
+    valid: np.ndarray,
+    view: np.ndarray,
+    proj: np.ndarray,
+    origin: np.ndarray,
+    settings: Settings | None = None,
 ) -> RenderResult:
     h, w = valid.shape
     local = (pos_world - origin).astype(np.float32)
     return RenderResult(
-        visibility=np.zeros((h, w), np.uint32), lit=np.zeros((h, w), np.float32),
-        valid=valid, position=pos_world.astype(np.float32), position_local=local,
-        normal=normal.astype(np.float32), color=np.zeros((h, w, 3), np.float32),
-        view=view, proj=proj, light_view=np.eye(4), light_proj=np.eye(4),
-        origin=np.asarray(origin, np.float64), counters={}, timings_ms={}, clock="wall",
+        visibility=np.zeros((h, w), np.uint32),
+        lit=np.zeros((h, w), np.float32),
+        valid=valid,
+        position=pos_world.astype(np.float32),
+        position_local=local,
+        normal=normal.astype(np.float32),
+        color=np.zeros((h, w, 3), np.float32),
+        view=view,
+        proj=proj,
+        light_view=np.eye(4),
+        light_proj=np.eye(4),
+        origin=np.asarray(origin, np.float64),
+        counters={},
+        timings_ms={},
+        clock="wall",
         settings=settings or Settings(),
     )
 
@@ -72,8 +87,7 @@ def render(scene: Scene, light, h: int = 96, w: int = 128):
     cam = Camera.look_at(eye, OFFSET, fov_y=50.0)
     view, proj = cam.view, cam.projection(w / h, 0.1, 50.0)
     jj, ii = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
-    d_view = np.stack([(jj / w * 2 - 1) / proj[0, 0], (1 - ii / h * 2) / proj[1, 1],
-                       -np.ones_like(jj)], -1)
+    d_view = np.stack([(jj / w * 2 - 1) / proj[0, 0], (1 - ii / h * 2) / proj[1, 1], -np.ones_like(jj)], -1)
     d = d_view @ view[:3, :3]  # view -> world rotation (inverse = transpose)
     best = np.full((h, w), np.inf)
     for y, half in ((0.0, GROUND_HALF), (OCC_Y, OCC_HALF)):
@@ -123,8 +137,9 @@ def test_directional_matches_analytic(direction):
     _check_analytic(DirectionalLight(direction), min_shadow=100)
 
 
-@pytest.mark.parametrize("make", [
-    lambda p: PointLight(p), lambda p: SpotLight(p, (0.0, -1.0, 0.0), angle=150.0)])
+@pytest.mark.parametrize(
+    "make", [lambda p: PointLight(p), lambda p: SpotLight(p, (0.0, -1.0, 0.0), angle=150.0)]
+)
 @needs_embree
 def test_positional_matches_analytic(make):
     _check_analytic(make(at(0.4, 3.0, -0.2)), min_shadow=100)
@@ -172,8 +187,9 @@ def test_occluded_interval_and_bad_rays():
     emb = EmbreeScene(scene, chunk_size=2)
     occ_y = OCC_Y + OFFSET[1] - scene.origin[1]  # occluder height in local coordinates
     y0 = occ_y - 0.25  # between the ground and the occluder
-    org = np.array([[0, y0, 0], [0, y0, 0], [0, y0, 0], [5, y0, 0], [np.nan, y0, 0],
-                    [0, occ_y - 1.0, 0]]) + (OFFSET - scene.origin) * (1, 0, 1)
+    org = np.array([[0, y0, 0], [0, y0, 0], [0, y0, 0], [5, y0, 0], [np.nan, y0, 0], [0, occ_y - 1.0, 0]]) + (
+        OFFSET - scene.origin
+    ) * (1, 0, 1)
     dirs = np.tile([0.0, 1.0, 0.0], (len(org), 1))
     got = emb.occluded(org, dirs, np.array([0.5, 0.25, 0.1, 2.0, 2.0, 0.1]))
     # t == tfar is open (a triangle at the light does not shadow); Embree's tnear is 0
@@ -265,7 +281,9 @@ def test_throughput_print(capsys):
     occ = emb.occluded(org, dirs, np.inf)
     dt = time.perf_counter() - start
     with capsys.disabled():
-        print(f"\n[reference] {scene.triangle_count} tris, build {emb.build_seconds * 1e3:.1f} ms, "
-              f"{k} shadow rays in {dt:.2f} s = {k / dt / 1e6:.2f} Mrays/s "
-              f"({occ.mean():.0%} occluded)")
+        print(
+            f"\n[reference] {scene.triangle_count} tris, build {emb.build_seconds * 1e3:.1f} ms, "
+            f"{k} shadow rays in {dt:.2f} s = {k / dt / 1e6:.2f} Mrays/s "
+            f"({occ.mean():.0%} occluded)"
+        )
     assert 0.0 < occ.mean() < 1.0

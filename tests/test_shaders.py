@@ -105,8 +105,7 @@ NESTED = {
     '#include "common/a.glsl"\n'
     "void main() { color = vec4(fa() + fb()); }\n",
     "common/a.glsl": "// a\nfloat fa() { return 1.0; }\n",
-    "common/b.glsl": '#include "common/a.glsl"\n#include "common/c.glsl"\n'
-    "float fb() { return fc(); }\n",
+    "common/b.glsl": '#include "common/a.glsl"\n#include "common/c.glsl"\nfloat fb() { return fc(); }\n',
     "common/c.glsl": '#include "common/b.glsl"\nfloat fc() { return 2.0; }\n',
 }
 
@@ -221,8 +220,7 @@ GL_FILES = {
     "common/broken.glsl": "// line 1\nfloat broken() {\n    float x = 1.0 +;\n    return x;\n}\n",
     "bad_main.frag": '#version 430\n#include "common/color.glsl"\n// 3\n// 4\nout vec4 c;\n'
     "void main() {\n    c = COLOR\n}\n",
-    "undeclared.frag": '#version 430\n#include "common/color.glsl"\nout vec4 c;\n'
-    "void main() { c = nope; }\n",
+    "undeclared.frag": '#version 430\n#include "common/color.glsl"\nout vec4 c;\nvoid main() { c = nope; }\n',
     "undeclared_inc.frag": '#version 430\nout vec4 c;\n#include "common/undeclared.glsl"\n'
     "void main() { c = vec4(f()); }\n",
     "common/undeclared.glsl": "float f() {\n    return undefined_thing;\n}\n",
@@ -299,8 +297,7 @@ def test_semantic_error_line_is_mapped(gl) -> None:
 
 def test_link_error_names_files(gl) -> None:
     files = {
-        "v.vert": "#version 430\nout vec3 v;\n"
-        "void main() { gl_Position = vec4(0.0); v = vec3(0.0); }\n",
+        "v.vert": "#version 430\nout vec3 v;\nvoid main() { gl_Position = vec4(0.0); v = vec3(0.0); }\n",
         "f.frag": "#version 430\nin vec4 v;\nout vec4 c;\nvoid main() { c = v; }\n",
     }
     lib = ShaderLibrary(gl, loader=dict_loader(files))

@@ -37,9 +37,7 @@ def get(name: str, **params: object) -> ProceduralScene:
     allowed = list(inspect.signature(builder).parameters)
     for key in params:
         if key not in allowed:
-            raise IzbValueError(
-                f"scene {name!r} has no parameter {key!r}; it takes {', '.join(allowed)}"
-            )
+            raise IzbValueError(f"scene {name!r} has no parameter {key!r}; it takes {', '.join(allowed)}")
     return builder(**params)
 
 

@@ -35,14 +35,10 @@ def check_triangles(triangles: object, name: str) -> int:
         if isinstance(triangles, float) and triangles.is_integer():
             triangles = int(triangles)
         else:
-            raise IzbValueError(
-                f"{name}: triangles must be a positive integer, got {triangles!r}"
-            )
+            raise IzbValueError(f"{name}: triangles must be a positive integer, got {triangles!r}")
     triangles = int(triangles)
     if not (1 <= triangles <= MAX_TRIANGLES):
-        raise IzbValueError(
-            f"{name}: triangles must be in [1, {MAX_TRIANGLES:,}], got {triangles:,}"
-        )
+        raise IzbValueError(f"{name}: triangles must be in [1, {MAX_TRIANGLES:,}], got {triangles:,}")
     return triangles
 
 
@@ -74,8 +70,12 @@ def orbit_camera(
 
 
 def framing_camera(
-    points: np.ndarray, azimuth_deg: float, elevation_deg: float, fov_y: float = 50.0,
-    margin: float = 0.9, target: object = None,
+    points: np.ndarray,
+    azimuth_deg: float,
+    elevation_deg: float,
+    fov_y: float = 50.0,
+    margin: float = 0.9,
+    target: object = None,
 ) -> Camera:
     """Orbit camera at the given angles, just far enough back that every one of ``points``
     (K, 3) falls within ``margin`` of the image half-size for any aspect >= 1."""

@@ -127,9 +127,7 @@ def concat(parts: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.n
     return np.concatenate(verts), np.concatenate(faces)
 
 
-def uv_sphere(
-    center: object, radius: float, n_lat: int, n_lon: int
-) -> tuple[np.ndarray, np.ndarray]:
+def uv_sphere(center: object, radius: float, n_lat: int, n_lon: int) -> tuple[np.ndarray, np.ndarray]:
     """UV sphere with pole fans: 2*n_lon*(n_lat - 1) triangles (n_lat >= 2, n_lon >= 3)."""
     theta = np.linspace(0.0, np.pi, n_lat + 1)[1:-1]  # ring polar angles, pole excluded
     phi = np.linspace(0.0, 2 * np.pi, n_lon, endpoint=False)
@@ -189,8 +187,9 @@ def transport_frames(paths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c2 = np.einsum("ij,ij->i", v2, v2)[:, None]
         safe = np.where(c2 > 1e-20, c2, 1.0)
         r_n = r_l - np.where(c2 > 1e-20, 2.0 / safe, 0.0) * np.einsum("ij,ij->i", v2, r_l)[:, None] * v2
-        normal[:, i + 1] = _normalize(r_n - np.einsum("ij,ij->i", r_n, tang[:, i + 1])[:, None]
-                                      * tang[:, i + 1])
+        normal[:, i + 1] = _normalize(
+            r_n - np.einsum("ij,ij->i", r_n, tang[:, i + 1])[:, None] * tang[:, i + 1]
+        )
     binormal = np.cross(tang, normal)
     return normal, binormal
 
@@ -206,8 +205,10 @@ def tubes(paths: np.ndarray, radius: object, sides: int = 3) -> tuple[np.ndarray
     rad = np.asarray(radius, np.float64)
     rad = np.broadcast_to(rad[:, None] if rad.ndim == 1 else rad, (n_s, n_p))
     ang = 2 * np.pi * np.arange(sides) / sides
-    offs = (np.cos(ang)[None, None, :, None] * normal[:, :, None, :]
-            + np.sin(ang)[None, None, :, None] * binormal[:, :, None, :])
+    offs = (
+        np.cos(ang)[None, None, :, None] * normal[:, :, None, :]
+        + np.sin(ang)[None, None, :, None] * binormal[:, :, None, :]
+    )
     verts = (paths[:, :, None, :] + rad[:, :, None, None] * offs).reshape(-1, 3)
     i, k = np.meshgrid(np.arange(n_p - 1), np.arange(sides), indexing="ij")
     k1 = (k + 1) % sides
@@ -222,8 +223,12 @@ def tubes(paths: np.ndarray, radius: object, sides: int = 3) -> tuple[np.ndarray
 
 
 def blades(
-    base: np.ndarray, height: np.ndarray, width: np.ndarray, facing: np.ndarray,
-    lean: np.ndarray, segments: int = 3,
+    base: np.ndarray,
+    height: np.ndarray,
+    width: np.ndarray,
+    facing: np.ndarray,
+    lean: np.ndarray,
+    segments: int = 3,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Tapered, bent grass blades: 2*(segments-1) + 1 triangles each.
 
@@ -233,9 +238,14 @@ def blades(
     n_b = len(base)
     t = np.arange(segments) / segments  # rows below the tip
     side = np.stack([np.cos(facing), np.zeros(n_b), np.sin(facing)], 1)
+
     def centre(tt: np.ndarray) -> np.ndarray:
-        return (base[:, None, :] + (height[:, None] * tt[None])[..., None] * UP
-                + (height[:, None] * tt[None] ** 2)[..., None] * lean[:, None, :])
+        return (
+            base[:, None, :]
+            + (height[:, None] * tt[None])[..., None] * UP
+            + (height[:, None] * tt[None] ** 2)[..., None] * lean[:, None, :]
+        )
+
     half = 0.5 * width[:, None] * (1.0 - t[None]) ** 0.8
     c = centre(t)
     left = c - half[..., None] * side[:, None, :]

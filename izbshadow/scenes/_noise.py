@@ -25,8 +25,13 @@ def value_noise(lattice: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray
 
 
 def fbm(
-    rng: np.random.Generator, x: np.ndarray, z: np.ndarray, octaves: int = 6,
-    frequency: float = 1.0, gain: float = 0.5, ridged: bool = False,
+    rng: np.random.Generator,
+    x: np.ndarray,
+    z: np.ndarray,
+    octaves: int = 6,
+    frequency: float = 1.0,
+    gain: float = 0.5,
+    ridged: bool = False,
 ) -> np.ndarray:
     """Fractal sum of ``octaves`` value-noise layers, normalised to about [0, 1].
 

@@ -46,13 +46,9 @@ def from_mesh_file(path: str | os.PathLike, seed: int = 0) -> ProceduralScene:
     try:
         loaded = trimesh.load(file)
     except Exception as exc:  # trimesh raises anything from KeyError to struct.error
-        raise IzbValueError(
-            f"could not read mesh file {str(file)!r}: {type(exc).__name__}: {exc}"
-        ) from exc
+        raise IzbValueError(f"could not read mesh file {str(file)!r}: {type(exc).__name__}: {exc}") from exc
     if not isinstance(loaded, (trimesh.Trimesh, trimesh.Scene)):
-        raise IzbValueError(
-            f"mesh file {str(file)!r} holds a {type(loaded).__name__}, not triangles"
-        )
+        raise IzbValueError(f"mesh file {str(file)!r} holds a {type(loaded).__name__}, not triangles")
     geoms = loaded.geometry.values() if isinstance(loaded, trimesh.Scene) else [loaded]
     if not any(isinstance(g, trimesh.Trimesh) and len(g.faces) for g in geoms):
         raise IzbValueError(f"mesh file {str(file)!r} has no triangles")
@@ -97,8 +93,7 @@ def on_ground_plane(
     horizontal = float(max(ext[0], ext[2])) or size
     ground_y = lo[1] - 0.005 * size
     # Where the box's shadow lands on the plane.
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])])
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
     shadow = corners + ((ground_y - corners[:, 1]) / d[1])[:, None] * d
     centre = 0.5 * (lo + hi)
     reach = np.abs(shadow[:, [0, 2]] - centre[[0, 2]]).max()

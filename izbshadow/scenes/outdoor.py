@@ -21,8 +21,7 @@ def grass(triangles: int = 50_000, seed: int = 0) -> ProceduralScene:
     n = max(1, int(0.95 * triangles) // per_blade)
     # Roots follow a patchy density field, so bare soil between tufts shows the shadows.
     cand = rng.uniform(-half, half, (4 * n + 16, 2))
-    density = np.clip((fbm(rng, cand[:, 0], cand[:, 1], octaves=3, frequency=0.45) - 0.42) * 5.0,
-                      0.0, 1.0)
+    density = np.clip((fbm(rng, cand[:, 0], cand[:, 1], octaves=3, frequency=0.45) - 0.42) * 5.0, 0.0, 1.0)
     chosen = cand[rng.random(len(cand)) < 0.03 + density]
     if len(chosen) < n:
         chosen = np.concatenate([chosen, rng.uniform(-half, half, (n - len(chosen), 2))])
@@ -35,21 +34,25 @@ def grass(triangles: int = 50_000, seed: int = 0) -> ProceduralScene:
     lean_amt = rng.uniform(0.05, 0.45, n)
     lean = lean_amt[:, None] * np.stack([np.cos(lean_dir), np.zeros(n), np.sin(lean_dir)], 1)
     g_verts, g_faces = blades(base, height, width, facing, lean, segments)
-    shade = np.stack([rng.uniform(0.08, 0.22, n), rng.uniform(0.30, 0.55, n),
-                      rng.uniform(0.04, 0.10, n)], 1)
+    shade = np.stack([rng.uniform(0.08, 0.22, n), rng.uniform(0.30, 0.55, n), rng.uniform(0.04, 0.10, n)], 1)
     b = MeshBuilder()
     b.add(g_verts, g_faces, np.repeat(shade, per_blade, axis=0))
-    checker_ground(b, rng, (0.0, 0.0, 0.0), half + 1.5, triangles - b.triangle_count,
-                   cell=1.0, base=(0.30, 0.24, 0.14), contrast=0.08)
+    checker_ground(
+        b,
+        rng,
+        (0.0, 0.0, 0.0),
+        half + 1.5,
+        triangles - b.triangle_count,
+        cell=1.0,
+        base=(0.30, 0.24, 0.14),
+        contrast=0.08,
+    )
     light = sun(24.0, 20.0)
     camera = orbit_camera((0.3, 0.0, 0.3), 8.5, 105.0, 34.0, fov_y=50.0)
-    return ProceduralScene(b.build("grass"), camera, light, "grass",
-                           {"triangles": triangles, "seed": seed})
+    return ProceduralScene(b.build("grass"), camera, light, "grass", {"triangles": triangles, "seed": seed})
 
 
-def sunset_city(
-    triangles: int = 50_000, seed: int = 0, sun_elevation: float = 4.0
-) -> ProceduralScene:
+def sunset_city(triangles: int = 50_000, seed: int = 0, sun_elevation: float = 4.0) -> ProceduralScene:
     """A grid of buildings of random heights under a grazing sun ``sun_elevation`` degrees up.
 
     Long shadows across many streets make long per-texel lists for the IZB.
@@ -64,8 +67,7 @@ def sunset_city(
         ) from None
     if not (0.0 < elevation <= 90.0):
         raise IzbValueError(
-            f"sunset_city: sun_elevation must be in (0, 90] degrees above the horizon, "
-            f"got {elevation}"
+            f"sunset_city: sun_elevation must be in (0, 90] degrees above the horizon, got {elevation}"
         )
     rng = np.random.default_rng(seed)
     half = 30.0
@@ -90,19 +92,33 @@ def sunset_city(
     bmin = np.stack([cx - foot[:, 0] / 2, np.zeros(n), cz - foot[:, 1] / 2], 1)
     bmax = np.stack([cx + foot[:, 0] / 2, height, cz + foot[:, 1] / 2], 1)
     verts, faces, owner = boxes(bmin, bmax, floors=floors, cols=cols)
-    palette = np.array([[0.55, 0.52, 0.48], [0.60, 0.38, 0.28], [0.35, 0.40, 0.48],
-                        [0.70, 0.66, 0.55], [0.45, 0.45, 0.45]])
+    palette = np.array(
+        [[0.55, 0.52, 0.48], [0.60, 0.38, 0.28], [0.35, 0.40, 0.48], [0.70, 0.66, 0.55], [0.45, 0.45, 0.45]]
+    )
     col = palette[rng.integers(0, len(palette), n)] * rng.uniform(0.8, 1.1, (n, 1))
     col = col[owner]
     col[: 2 * n] *= 0.7  # darker roofs
     b = MeshBuilder()
     b.add(verts, faces, col)
-    checker_ground(b, rng, (0.0, 0.0, 0.0), half * 1.5, triangles - b.triangle_count,
-                   cell=cell, base=(0.30, 0.30, 0.31), contrast=0.1)
+    checker_ground(
+        b,
+        rng,
+        (0.0, 0.0, 0.0),
+        half * 1.5,
+        triangles - b.triangle_count,
+        cell=cell,
+        base=(0.30, 0.30, 0.31),
+        contrast=0.1,
+    )
     light = sun(elevation, 195.0)
     camera = orbit_camera((-2.0, 0.0, 6.0), 56.0, 100.0, 42.0, fov_y=50.0)
-    return ProceduralScene(b.build("sunset_city"), camera, light, "sunset_city",
-                           {"triangles": triangles, "seed": seed, "sun_elevation": elevation})
+    return ProceduralScene(
+        b.build("sunset_city"),
+        camera,
+        light,
+        "sunset_city",
+        {"triangles": triangles, "seed": seed, "sun_elevation": elevation},
+    )
 
 
 def terrain(triangles: int = 200_000, seed: int = 0) -> ProceduralScene:
@@ -112,8 +128,9 @@ def terrain(triangles: int = 200_000, seed: int = 0) -> ProceduralScene:
     rng = np.random.default_rng(seed)
     half = 30.0
     n = max(1, round(np.sqrt(triangles / 2.0)))
-    verts, faces = quad_patches(np.array([-half, 0.0, -half]), [0.0, 0.0, 2 * half],
-                                [2 * half, 0.0, 0.0], n, n)
+    verts, faces = quad_patches(
+        np.array([-half, 0.0, -half]), [0.0, 0.0, 2 * half], [2 * half, 0.0, 0.0], n, n
+    )
     x, z = verts[:, 0], verts[:, 2]
     octaves = int(np.clip(np.log2(max(n, 2)) - 1, 4, 10))
     # The large-scale layout is drawn first, so every resolution gets the same mountains;
@@ -135,5 +152,6 @@ def terrain(triangles: int = 200_000, seed: int = 0) -> ProceduralScene:
     b.add(verts, faces, cols)
     light = sun(14.0, 35.0)
     camera = orbit_camera((0.0, 2.0, 0.0), 62.0, 150.0, 34.0, fov_y=50.0)
-    return ProceduralScene(b.build("terrain"), camera, light, "terrain",
-                           {"triangles": triangles, "seed": seed})
+    return ProceduralScene(
+        b.build("terrain"), camera, light, "terrain", {"triangles": triangles, "seed": seed}
+    )

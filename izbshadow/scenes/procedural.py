@@ -24,8 +24,14 @@ GROUND_GREY = np.array([0.42, 0.42, 0.40])
 
 
 def checker_ground(
-    builder: MeshBuilder, rng: np.random.Generator, center: tuple[float, float, float],
-    half: float, target: int, cell: float, base: object = GROUND_GREY, contrast: float = 0.12,
+    builder: MeshBuilder,
+    rng: np.random.Generator,
+    center: tuple[float, float, float],
+    half: float,
+    target: int,
+    cell: float,
+    base: object = GROUND_GREY,
+    contrast: float = 0.12,
 ) -> None:
     """Add a ground grid of about ``target`` triangles with a faint checker of ``cell`` units."""
     verts, faces = ground_grid(center, half, target)
@@ -53,8 +59,9 @@ def ground_sphere(triangles: int = 20_000, seed: int = 0) -> ProceduralScene:
     checker_ground(b, rng, (0.0, 0.0, 0.0), 14.0, triangles - b.triangle_count, cell=2.0)
     light = sun(52.0, 35.0)
     camera = orbit_camera((1.5, 1.8, 1.2), 21.0, 140.0, 28.0, fov_y=50.0)
-    return ProceduralScene(b.build("ground_sphere"), camera, light, "ground_sphere",
-                           {"triangles": triangles, "seed": seed})
+    return ProceduralScene(
+        b.build("ground_sphere"), camera, light, "ground_sphere", {"triangles": triangles, "seed": seed}
+    )
 
 
 def wires(triangles: int = 20_000, seed: int = 0) -> ProceduralScene:
@@ -95,12 +102,12 @@ def wires(triangles: int = 20_000, seed: int = 0) -> ProceduralScene:
     wire_col = tint * [0.06, 0.06, 0.07] + (1 - tint) * np.array([0.55, 0.27, 0.10])
     b.add(w_verts, w_faces, np.repeat(wire_col, len(w_faces) // n_wire, axis=0))
 
-    checker_ground(b, rng, (0.0, 0.0, 0.0), 20.0, triangles - b.triangle_count, cell=2.5,
-                   base=(0.36, 0.40, 0.30))
+    checker_ground(
+        b, rng, (0.0, 0.0, 0.0), 20.0, triangles - b.triangle_count, cell=2.5, base=(0.36, 0.40, 0.30)
+    )
     light = sun(50.0, 70.0)
     camera = orbit_camera((0.0, 2.2, 2.5), 23.0, 215.0, 32.0, fov_y=50.0)
-    return ProceduralScene(b.build("wires"), camera, light, "wires",
-                           {"triangles": triangles, "seed": seed})
+    return ProceduralScene(b.build("wires"), camera, light, "wires", {"triangles": triangles, "seed": seed})
 
 
 def _strands(rng: np.random.Generator, n: int, points: int, radius: float) -> np.ndarray:
@@ -131,13 +138,15 @@ def hairball(triangles: int = 100_000, seed: int = 0) -> ProceduralScene:
     thick = ball_r * 0.07 * (max(n, 20) / 20.0) ** -0.5
     radius = thick * rng.uniform(0.7, 1.3, n)
     h_verts, h_faces = tubes(paths, radius, sides)
-    palette = np.array([[0.55, 0.30, 0.10], [0.75, 0.55, 0.25], [0.30, 0.12, 0.05],
-                        [0.20, 0.35, 0.60], [0.65, 0.20, 0.15]])
+    palette = np.array(
+        [[0.55, 0.30, 0.10], [0.75, 0.55, 0.25], [0.30, 0.12, 0.05], [0.20, 0.35, 0.60], [0.65, 0.20, 0.15]]
+    )
     strand_col = palette[rng.integers(0, len(palette), n)] * rng.uniform(0.7, 1.1, (n, 1))
     b = MeshBuilder()
     b.add(h_verts, h_faces, np.repeat(strand_col, len(h_faces) // n, axis=0))
     checker_ground(b, rng, (0.0, 0.0, 0.0), 18.0, triangles - b.triangle_count, cell=2.0)
     light = sun(58.0, 30.0)
     camera = orbit_camera((1.6, 4.2, 1.0), 24.0, 130.0, 24.0, fov_y=50.0)
-    return ProceduralScene(b.build("hairball"), camera, light, "hairball",
-                           {"triangles": triangles, "seed": seed})
+    return ProceduralScene(
+        b.build("hairball"), camera, light, "hairball", {"triangles": triangles, "seed": seed}
+    )

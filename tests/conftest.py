@@ -1,0 +1,91 @@
+"""Shared fixtures: one GL context per session, GL error checks, and the CI guard.
+
+GL-tier tests skip with a reason that starts with ``no GL:`` when no OpenGL 4.3 context
+can be made. With ``IZBSHADOW_REQUIRE_GL=1`` (set by ``.ci/run``) any such skip fails the
+session instead, because CI has Mesa llvmpipe and must run them.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Iterator
+
+import pytest
+
+from izbshadow.context import GLContext, create_context
+from izbshadow.errors import IzbContextError
+
+GL_SKIP = re.compile(r"no GL:|OpenGL|EGL|GL context|embreex", re.IGNORECASE)
+_gl_skips: list[str] = []
+_rates: list[str] = []
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if report.skipped and isinstance(report.longrepr, tuple):
+        reason = str(report.longrepr[2])
+        if GL_SKIP.search(reason):
+            _gl_skips.append(f"{report.nodeid}: {reason}")
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    if os.environ.get("IZBSHADOW_REQUIRE_GL") == "1" and _gl_skips:
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus: int, config) -> None:  # type: ignore[no-untyped-def]
+    if _rates:
+        terminalreporter.section("agreement with ground truth (Embree)")
+        for line in _rates:
+            terminalreporter.write_line(line)
+    if _gl_skips and os.environ.get("IZBSHADOW_REQUIRE_GL") == "1":
+        terminalreporter.write_line(
+            f"IZBSHADOW_REQUIRE_GL=1 but {len(_gl_skips)} GL-tier tests were skipped:", red=True
+        )
+        for line in _gl_skips[:20]:
+            terminalreporter.write_line(f"  {line}", red=True)
+
+
+@pytest.fixture
+def report_rate(request: pytest.FixtureRequest):
+    """Record a line for the end-of-session agreement table (and print it)."""
+
+    def record(text: str) -> None:
+        line = f"{request.node.name}: {text}"
+        _rates.append(line)
+        print(line)
+
+    return record
+
+
+@pytest.fixture(scope="session")
+def gl_context() -> Iterator[GLContext]:
+    """The session's headless OpenGL 4.3+ context (EGL, then OSMesa)."""
+    try:
+        glc = create_context()
+    except IzbContextError as exc:
+        pytest.skip(f"no GL: {exc}")
+    yield glc
+    glc.release()
+
+
+@pytest.fixture(scope="session")
+def session_renderer(gl_context: GLContext):
+    """One ShadowRenderer on the session context; tests resize it as they need."""
+    from izbshadow import ShadowRenderer
+
+    renderer = ShadowRenderer(256, 256, ctx=gl_context.ctx)
+    yield renderer
+    renderer.release()
+
+
+@pytest.fixture
+def renderer(session_renderer, gl_context: GLContext):
+    """The session renderer, with no GL error before or after the test."""
+    ctx = gl_context.ctx
+    with ctx:
+        assert ctx.error == "GL_NO_ERROR", "a GL error was left behind before this test"
+    session_renderer.resize(256, 256)
+    yield session_renderer
+    with ctx:
+        assert ctx.error == "GL_NO_ERROR", "this test left a GL error behind"

@@ -1,0 +1,151 @@
+"""IZB 1-spp visibility against Embree shadow rays from the very same sample points.
+
+DESIGN.md section 7: the masks must agree on >= 99.9 % of valid pixels. Each test prints
+its rate; the session summary collects them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import izbshadow as izb
+from izbshadow import reference, scenes
+
+pytestmark = [pytest.mark.gl, pytest.mark.reference]
+pytest.importorskip("embreex")
+
+SIZE = 256
+LIGHT_RES = 1024
+THRESHOLD = 0.999
+
+
+def _agreement(renderer, ps, settings, report_rate, label=""):
+    res = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    ref = reference.visibility(ps.scene, res, ps.light)
+    rep = reference.mismatch_report(res.visibility, ref, res.valid)
+    report_rate(
+        f"{label or ps.name}: {rep['valid_pixels']} valid px, mismatch {rep['rate'] * 100:.4f} % "
+        f"(leaks {rep['leaks']}, false shadows {rep['false_shadows']})"
+    )
+    return res, ref, rep
+
+
+@pytest.mark.parametrize("name", scenes.NAMES)
+def test_procedural_scene_matches_embree(renderer, name, report_rate) -> None:
+    renderer.resize(SIZE, SIZE)
+    ps = scenes.get(name)
+    res, ref, rep = _agreement(renderer, ps, izb.Settings(light_resolution=LIGHT_RES), report_rate)
+    assert rep["valid_pixels"] > 0.1 * SIZE * SIZE
+    assert 1 - rep["rate"] >= THRESHOLD
+    # The scene really has shadows to get right.
+    shadowed = int(((ref & 1) == 0)[res.valid].sum())
+    assert shadowed > 0.01 * rep["valid_pixels"]
+
+
+@pytest.mark.parametrize("name", ["wires", "grass", "sunset_city"])
+def test_shadow_map_is_clearly_worse(renderer, name, report_rate) -> None:
+    """Same light frustum and resolution: the shadow map aliases, the IZB does not."""
+    renderer.resize(SIZE, SIZE)
+    ps = scenes.get(name)
+    _, ref, rep = _agreement(renderer, ps, izb.Settings(light_resolution=LIGHT_RES), report_rate)
+    sm = renderer.render(
+        ps.scene, ps.camera, ps.light, izb.Settings(method="shadow_map", light_resolution=LIGHT_RES)
+    )
+    sm_rep = reference.mismatch_report(sm.visibility, ref, sm.valid)
+    report_rate(f"{name} shadow map {LIGHT_RES}^2: mismatch {sm_rep['rate'] * 100:.3f} %")
+    assert sm_rep["rate"] > max(10 * rep["rate"], 0.001)
+
+
+def _mesh_files() -> list:
+    folder = scenes.shared_scenes_dir()
+    if folder is None:
+        return [pytest.param(None, marks=pytest.mark.skip(reason="../shared/scenes is absent"))]
+    return sorted(p for p in folder.iterdir() if p.suffix.lower() in {".ply", ".glb", ".obj", ".stl"})
+
+
+@pytest.mark.parametrize("path", _mesh_files(), ids=lambda p: getattr(p, "name", "none"))
+def test_shared_mesh_on_ground_matches_embree(renderer, path, report_rate) -> None:
+    renderer.resize(SIZE, SIZE)
+    ps = scenes.from_mesh_file(path)
+    _, _, rep = _agreement(renderer, ps, izb.Settings(light_resolution=LIGHT_RES), report_rate)
+    assert 1 - rep["rate"] >= THRESHOLD
+
+
+def test_spot_light_matches_embree(renderer, report_rate) -> None:
+    renderer.resize(SIZE, SIZE)
+    base = scenes.get("ground_sphere")
+    light = izb.SpotLight(position=(6.0, 14.0, 4.0), direction=(-6.0, -14.0, -4.0), angle=70.0)
+    ps = scenes.ProceduralScene(base.scene, base.camera, light, "ground_sphere+spot", {})
+    res, ref, rep = _agreement(renderer, ps, izb.Settings(light_resolution=LIGHT_RES), report_rate)
+    assert 1 - rep["rate"] >= THRESHOLD
+    # Outside the cone nothing is valid; inside, the sphere's shadow is there.
+    assert 0 < res.valid.sum() < (~np.isnan(res.position[..., 0])).sum()
+    assert ((ref & 1) == 0)[res.valid].sum() > 100
+
+
+def test_point_light_matches_embree(renderer, report_rate) -> None:
+    renderer.resize(SIZE, SIZE)
+    base = scenes.get("hairball", triangles=20_000)
+    light = izb.PointLight(position=(4.0, 22.0, 3.0))
+    ps = scenes.ProceduralScene(base.scene, base.camera, light, "hairball+point", {})
+    res, ref, rep = _agreement(renderer, ps, izb.Settings(light_resolution=LIGHT_RES), report_rate)
+    assert 1 - rep["rate"] >= THRESHOLD
+    assert ((ref & 1) == 0)[res.valid].sum() > 100
+
+
+def test_point_light_too_wide_is_refused(renderer) -> None:
+    renderer.resize(64, 64)
+    ps = scenes.get("ground_sphere")
+    light = izb.PointLight(position=(0.0, 0.05, 0.0))  # just above the ground: sees ~180 degrees
+    with pytest.raises(ValueError, match="frustum"):
+        renderer.render(ps.scene, ps.camera, light, izb.Settings(light_resolution=256))
+
+
+SWITCHES = [
+    {"zcull": False},
+    {"node_removal": False},
+    {"skip_unchanged_masks": False},
+    {"pipelining": False},
+    {"nl_culling": False},
+    {"counters": False},
+    {"light_resolution": 256},
+    {"light_resolution": 3000},
+    {"dilation": 1.5},
+]
+
+
+@pytest.mark.parametrize("name", ["hairball", "sunset_city"])
+def test_switches_change_speed_not_mask(renderer, name) -> None:
+    renderer.resize(160, 120)
+    ps = scenes.get(name, triangles=20_000)
+    base = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=LIGHT_RES))
+    for change in SWITCHES:
+        settings = izb.Settings(light_resolution=LIGHT_RES).replace(**change)
+        res = renderer.render(ps.scene, ps.camera, ps.light, settings)
+        assert np.array_equal(res.visibility, base.visibility), change
+        assert np.array_equal(res.valid, base.valid), change
+
+
+def test_counters_are_consistent(renderer) -> None:
+    renderer.resize(SIZE, SIZE)
+    ps = scenes.get("sunset_city", triangles=10_000)
+    res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=512))
+    c = res.counters
+    assert c["pixels"] == int(res.surface.sum())
+    assert c["valid_pixels"] == int(res.valid.sum())
+    assert c["izb_nodes"] == c["valid_pixels"]  # N.L culling: one node per valid pixel
+    assert c["overflow"] == 0
+    assert c["light_fragments"] > 0 and c["visibility_tests"] > 0
+    shadowed = int(((res.visibility & 1) == 0)[res.valid].sum())
+    assert c["mask_updates"] == shadowed  # each pixel's bit is written once
+    assert c["nodes_removed"] >= shadowed
+    assert c["max_list_length"] >= 1
+    no_culling = renderer.render(
+        ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=512, nl_culling=False)
+    )
+    assert no_culling.counters["izb_nodes"] == c["pixels"]
+    assert no_culling.counters["visibility_tests"] > c["visibility_tests"]
+    t1 = res.table1
+    assert t1["tests_per_fragment"] == pytest.approx(c["visibility_tests"] / c["light_fragments"])
+    assert t1["tests_per_pixel"] == pytest.approx(c["visibility_tests"] / c["pixels"])

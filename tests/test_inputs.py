@@ -1,0 +1,147 @@
+"""No-GL tier: input validation, settings, camera maths and the light-frustum fit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import izbshadow as izb
+from izbshadow.light_fit import fit_light_frustum, light_axis, light_view
+from izbshadow.passes.bounds import ordered_to_float
+
+
+def test_scene_rejects_nan_and_inf_with_count() -> None:
+    verts = np.zeros((4, 3))
+    verts[1, 0] = np.nan
+    verts[3, 2] = np.inf
+    with pytest.raises(ValueError, match="2 of 4 vertices"):
+        izb.Scene(verts, [[0, 1, 2]])
+
+
+def test_scene_rejects_out_of_range_faces_with_count() -> None:
+    verts = np.eye(3)
+    with pytest.raises(ValueError, match="2 faces index vertices outside"):
+        izb.Scene(verts, [[0, 1, 2], [0, 1, 3], [-1, 0, 1]])
+
+
+def test_scene_shapes_and_colours() -> None:
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        izb.Scene(np.zeros((4, 2)), [[0, 1, 2]])
+    with pytest.raises(ValueError, match=r"\(M, 3\)"):
+        izb.Scene(np.eye(3), [[0, 1]])
+    with pytest.raises(ValueError, match="colors"):
+        izb.Scene(np.eye(3), [[0, 1, 2]], colors=np.ones((5, 3)))
+    per_vertex = izb.Scene(np.eye(3), [[0, 1, 2]], colors=np.eye(3))
+    assert np.allclose(per_vertex.face_colors, [[1 / 3] * 3])
+    scene = izb.Scene(np.eye(3) + 100.0, [[0, 1, 2]])
+    assert np.allclose(scene.origin + scene.vertices_local, scene.vertices, atol=1e-5)
+    assert not scene.vertices.flags.writeable
+
+
+def test_scene_drops_degenerates() -> None:
+    verts = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0]]
+    scene = izb.Scene(verts, [[0, 1, 2], [0, 1, 3], [1, 1, 2]])
+    assert scene.triangle_count == 1 and scene.dropped_degenerate == 2
+
+
+def test_camera_validation() -> None:
+    with pytest.raises(ValueError, match="fov_y"):
+        izb.Camera.look_at((0, 0, 1), (0, 0, 0), fov_y=180)
+    with pytest.raises(ValueError, match="fov_y"):
+        izb.Camera.look_at((0, 0, 1), (0, 0, 0), fov_y=0)
+    with pytest.raises(ValueError, match="same point"):
+        izb.Camera.look_at((1, 2, 3), (1, 2, 3))
+    with pytest.raises(ValueError, match="parallel"):
+        izb.Camera.look_at((0, 5, 0), (0, 0, 0), up=(0, 1, 0))
+    with pytest.raises(ValueError, match="finite"):
+        izb.Camera.look_at((0, np.nan, 1), (0, 0, 0))
+
+
+def test_camera_matrices_follow_opengl_convention() -> None:
+    cam = izb.Camera.look_at((0, 0, 5), (0, 0, 0), fov_y=90)
+    view = cam.view
+    assert np.allclose(view @ [0, 0, 0, 1], [0, 0, -5, 1])
+    near, far = cam.fitted_range(np.array([-1.0, -1, -1]), np.array([1.0, 1, 1]))
+    assert 0 < near <= 4 and far >= 6
+    proj = cam.projection(2.0, near, far)
+    clip = proj @ view @ [1, 1, 0, 1]
+    assert np.allclose(clip[:2] / clip[3], [1 / (2 * 5) * 1, 1 / 5])
+
+
+def test_light_validation() -> None:
+    with pytest.raises(ValueError, match="zero length"):
+        izb.DirectionalLight((0, 0, 0))
+    with pytest.raises(ValueError, match="angle"):
+        izb.SpotLight((0, 1, 0), (0, -1, 0), angle=180)
+    with pytest.raises(ValueError, match="color"):
+        izb.PointLight((0, 1, 0), color=(-1, 0, 0))
+    light = izb.DirectionalLight((0, -2, 0))
+    assert np.allclose(light.direction, [0, -1, 0])
+
+
+def test_settings_validation() -> None:
+    with pytest.raises(ValueError, match="spp"):
+        izb.Settings(spp=3)
+    with pytest.raises(ValueError, match="method"):
+        izb.Settings(method="raytrace")
+    with pytest.raises(ValueError, match="light_resolution"):
+        izb.Settings(light_resolution=8)
+    with pytest.raises(ValueError, match="pcf"):
+        izb.Settings(pcf=2)
+    with pytest.raises(ValueError, match="dilation"):
+        izb.Settings(dilation=0.25)
+    with pytest.raises(ValueError, match="ray_offset"):
+        izb.Settings(ray_offset=-1)
+    s = izb.Settings().replace(zcull=False)
+    assert s.zcull is False and s.as_dict()["zcull"] is False
+
+
+def test_ordered_float_round_trip() -> None:
+    values = np.array([-1e30, -2.5, -0.0, 0.0, 1e-20, 3.0, 7e12], np.float32)
+    bits = values.view(np.uint32)
+    keys = np.where(bits & 0x80000000, ~bits, bits | 0x80000000).astype(np.uint32)
+    assert np.all(np.diff(keys.astype(np.int64)) >= 0)  # order preserved
+    assert np.array_equal(ordered_to_float(keys), values.astype(np.float64))
+
+
+def _project(frustum, points):
+    clip = (frustum.matrix @ np.c_[points, np.ones(len(points))].T).T
+    return clip[:, :2] / clip[:, 3:4], clip[:, 2]
+
+
+def test_directional_fit_contains_samples_and_occluders() -> None:
+    rng = np.random.default_rng(1)
+    samples = rng.uniform(-5, 5, (500, 3)) * [1, 0.1, 1]
+    bounds = np.array([[-6.0, -1, -6], [6, 4, 6]])
+    light = izb.DirectionalLight((0.3, -1, 0.4))
+    axis = light_axis(light, np.zeros(3), None)
+    view = light_view(light, np.zeros(3), axis)
+    lv = (view @ np.c_[samples, np.ones(500)].T).T
+    ext = np.c_[lv[:, 0], lv[:, 1], -lv[:, 2]]
+    f = fit_light_frustum(light, np.zeros(3), ext.min(0), ext.max(0), 0, bounds, 1024, axis)
+    ndc, depth = _project(f, samples)
+    assert np.abs(ndc).max() < 1.0 and depth.min() > 0 and depth.max() < 1.0
+    corners = np.array(np.meshgrid(*bounds.T)).reshape(3, -1).T
+    _, corner_depth = _project(f, corners)
+    assert corner_depth.min() >= 0.0 - 1e-9  # every occluder is at depth >= 0
+
+
+def test_point_light_fit_and_too_wide() -> None:
+    light = izb.PointLight((0, 10, 0))
+    rng = np.random.default_rng(2)
+    samples = np.c_[rng.uniform(-4, 4, 300), np.zeros(300), rng.uniform(-4, 4, 300)]
+    axis = light_axis(light, np.zeros(3), samples.mean(0))
+    view = light_view(light, np.zeros(3), axis)
+    lv = (view @ np.c_[samples, np.ones(300)].T).T
+    depth = -lv[:, 2]
+    ext = np.c_[lv[:, 0] / depth, lv[:, 1] / depth, depth]
+    bounds = np.array([[-5.0, 0, -5], [5, 1, 5]])
+    f = fit_light_frustum(light, np.zeros(3), ext.min(0), ext.max(0), 0, bounds, 512, axis)
+    ndc, d = _project(f, samples)
+    assert np.abs(ndc).max() < 1.0 and (d > 0).all() and d.max() < 1.0
+    with pytest.raises(ValueError, match="170 degrees"):
+        fit_light_frustum(
+            light, np.zeros(3), np.array([-20.0, -1, 1]), np.array([1.0, 1, 2]), 0, bounds, 512, axis
+        )
+    with pytest.raises(ValueError, match="frustum"):
+        fit_light_frustum(light, np.zeros(3), ext.min(0), ext.max(0), 3, bounds, 512, axis)

@@ -1,0 +1,212 @@
+"""The public contract of ShadowRenderer and RenderResult (DESIGN.md section 4)."""
+
+from __future__ import annotations
+
+import warnings
+
+import moderngl
+import numpy as np
+import pytest
+
+import izbshadow as izb
+from izbshadow import scenes
+from izbshadow.errors import EmptySceneWarning, RendererReleasedError
+from izbshadow.passes.common import dispatch_2d
+
+pytestmark = pytest.mark.gl
+
+
+def _quad_scene() -> izb.Scene:
+    verts = [[-5, 0, -5], [5, 0, -5], [5, 0, 5], [-5, 0, 5], [-1, 1, -1], [1, 1, -1], [1, 1, 1], [-1, 1, 1]]
+    faces = [[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7]]
+    return izb.Scene(verts, faces, colors=[[0.8, 0.8, 0.8]] * 2 + [[0.9, 0.2, 0.1]] * 2)
+
+
+def test_result_shapes_dtypes_and_orientation(renderer) -> None:
+    renderer.resize(96, 64)
+    scene = _quad_scene()
+    cam = izb.Camera.look_at((0, 6, 8), (0, 0, 0))
+    light = izb.DirectionalLight((0.3, -1, 0.2))
+    res = renderer.render(scene, cam, light, izb.Settings(light_resolution=256))
+    h, w = 64, 96
+    assert res.visibility.shape == (h, w) and res.visibility.dtype == np.uint32
+    assert res.lit.shape == (h, w) and res.lit.dtype == np.float32
+    assert res.valid.shape == (h, w) and res.valid.dtype == np.bool_
+    for arr in (res.position, res.position_local, res.normal, res.color):
+        assert arr.shape == (h, w, 3) and arr.dtype == np.float32
+    assert res.view.shape == res.proj.shape == (4, 4) and res.view.dtype == np.float64
+    # Row 0 is the top: the camera looks down at the ground, so the top rows see the far ground
+    # or the sky, and positions in the bottom row are nearer the camera than the top row's.
+    surface = res.surface
+    assert surface[-1].all()
+    rows = np.where(surface.any(axis=1))[0]
+    top, bottom = res.position[rows[0]], res.position[-1]
+    eye = np.array([0, 6, 8])
+    assert np.nanmean(np.linalg.norm(top - eye, axis=1)) > np.nanmean(np.linalg.norm(bottom - eye, axis=1))
+    # NaN on background, unit normals facing the camera elsewhere.
+    assert np.isnan(res.position[~surface]).all() and np.isnan(res.normal[~surface]).all()
+    n = res.normal[surface]
+    assert np.allclose(np.linalg.norm(n, axis=1), 1, atol=1e-5)
+    to_eye = eye - res.position[surface]
+    assert (np.einsum("ij,ij->i", n, to_eye) > 0).all()
+    # position is where the pixel centre's ray meets the surface: clip = proj @ view @ p.
+    ys, xs = np.nonzero(surface)
+    p = np.c_[res.position[ys, xs], np.ones(len(xs))]
+    clip = (res.proj @ res.view @ p.T).T
+    ndc = clip[:, :2] / clip[:, 3:4]
+    u = (ndc[:, 0] + 1) * w / 2
+    v = (1 - ndc[:, 1]) * h / 2
+    assert np.allclose(u, xs + 0.5, atol=1e-3) and np.allclose(v, ys + 0.5, atol=1e-3)
+    # visibility / lit / valid consistency; invalid pixels fully lit.
+    assert np.array_equal(res.lit, (res.visibility & 1).astype(np.float32))
+    assert (res.visibility[~res.valid] == 1).all()
+    assert ((res.visibility == 0) & res.valid).sum() > 50  # the box casts a shadow
+    assert res.clock in ("wall", "gpu")
+    assert set(res.timings_ms) >= {
+        "gbuffer",
+        "bounds",
+        "build_izb",
+        "zcull",
+        "light_raster",
+        "shade",
+        "total",
+    }
+    assert res.timings_ms["total"] == pytest.approx(
+        sum(v for k, v in res.timings_ms.items() if k not in ("total", "readback"))
+    )
+    # Shading: shadowed ground is darker than lit ground.
+    ground = surface & (res.position[..., 1] < 0.01)
+    lit_ground = res.color[ground & (res.visibility == 1) & res.valid].mean()
+    dark_ground = res.color[ground & (res.visibility == 0) & res.valid].mean()
+    assert dark_ground < 0.5 * lit_ground
+    assert renderer.sample_offsets.shape == (1, 2)
+
+
+def test_far_from_origin_scene_keeps_precision(renderer) -> None:
+    """A scene 1e6 units from the origin renders like the same scene at the origin."""
+    renderer.resize(64, 64)
+    base = _quad_scene()
+    offset = np.array([1e6, -2e5, 3e6])
+    moved = izb.Scene(base.vertices + offset, base.faces)
+    light = izb.DirectionalLight((0.3, -1, 0.2))
+    a = renderer.render(
+        base, izb.Camera.look_at((0, 6, 8), (0, 0, 0)), light, izb.Settings(light_resolution=256)
+    )
+    b = renderer.render(
+        moved,
+        izb.Camera.look_at(offset + np.array([0, 6, 8]), offset),
+        light,
+        izb.Settings(light_resolution=256),
+    )
+    assert (a.visibility != b.visibility).sum() <= 2
+    assert np.allclose(b.origin, base.origin + offset)
+
+
+def test_empty_scene_renders_fully_lit(renderer) -> None:
+    renderer.resize(32, 32)
+    with pytest.warns(EmptySceneWarning):
+        empty = izb.Scene(np.zeros((0, 3)), np.zeros((0, 3), int))
+    res = renderer.render(empty, izb.Camera.look_at((0, 0, 5), (0, 0, 0)), izb.DirectionalLight((0, -1, 0)))
+    assert (res.visibility == 1).all() and not res.valid.any()
+    assert res.counters["pixels"] == 0
+
+
+def test_degenerate_triangles_are_dropped_and_counted(renderer) -> None:
+    renderer.resize(32, 32)
+    scene = _quad_scene()
+    verts = np.vstack([scene.vertices, [[0, 2, 0], [0, 2, 0], [1, 2, 0]]])
+    faces = np.vstack([scene.faces, [[8, 9, 10], [8, 8, 10]]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dirty = izb.Scene(verts, faces)
+    assert dirty.dropped_degenerate == 2 and dirty.triangle_count == 4
+    res = renderer.render(dirty, izb.Camera.look_at((0, 6, 8), (0, 0, 0)), izb.DirectionalLight((0, -1, 0)))
+    assert res.counters["dropped_degenerate"] == 2
+
+
+def test_shadow_map_baseline_returns_same_result_type(renderer) -> None:
+    renderer.resize(64, 64)
+    ps = scenes.get("ground_sphere", triangles=4000)
+    for pcf in (1, 3, 5):
+        res = renderer.render(
+            ps.scene,
+            ps.camera,
+            ps.light,
+            izb.Settings(method="shadow_map", pcf=pcf, shadow_map_resolution=1024),
+        )
+        assert isinstance(res, izb.RenderResult)
+        assert res.lit.dtype == np.float32 and res.lit.min() >= 0 and res.lit.max() <= 1
+        assert np.array_equal(res.visibility & 1, (res.lit >= 0.5).astype(np.uint32) | ~res.valid)
+        assert "shadow_map" in res.timings_ms and "light_raster" not in res.timings_ms
+        if pcf > 1:  # filtered edges take fractional values
+            assert ((res.lit > 0) & (res.lit < 1)).any()
+
+
+def test_released_renderer_raises_typed_error(gl_context) -> None:
+    r = izb.ShadowRenderer(16, 16, ctx=gl_context.ctx)
+    r.release()
+    r.release()  # twice is harmless
+    ps = scenes.get("ground_sphere", triangles=2000)
+    with pytest.raises(RendererReleasedError, match="released"):
+        r.render(ps.scene, ps.camera, ps.light)
+    with pytest.raises(RendererReleasedError):
+        _ = r.device_info
+    # The caller's context is untouched and usable.
+    with gl_context.ctx:
+        assert gl_context.ctx.error == "GL_NO_ERROR"
+
+
+def test_context_manager_and_own_context() -> None:
+    try:
+        r = izb.ShadowRenderer(16, 16)
+    except izb.IzbContextError as exc:
+        pytest.skip(f"no GL: {exc}")
+    with r:
+        info = r.device_info
+        assert info["version_code"] >= 430 and "renderer" in info
+    assert r.released
+
+
+@pytest.mark.parametrize("bad", [0, -4, 2.5, True])
+def test_bad_sizes_raise(bad, gl_context) -> None:
+    with pytest.raises(ValueError, match="positive integer"):
+        izb.ShadowRenderer(bad, 16, ctx=gl_context.ctx)
+
+
+def test_bad_render_arguments_raise(renderer) -> None:
+    ps = scenes.get("ground_sphere", triangles=2000)
+    with pytest.raises(ValueError, match="Scene"):
+        renderer.render("not a scene", ps.camera, ps.light)
+    with pytest.raises(ValueError, match="Camera"):
+        renderer.render(ps.scene, None, ps.light)
+    with pytest.raises(ValueError, match="light"):
+        renderer.render(ps.scene, ps.camera, object())
+
+
+def test_dispatch_splits_past_65535_groups(gl_context) -> None:
+    """llvmpipe ignores dispatches over 65,535 groups in a dimension; dispatch_2d splits them."""
+    ctx = gl_context.ctx
+    with ctx:
+        shader = ctx.compute_shader(
+            """#version 430
+            layout(local_size_x = 1) in;
+            layout(std430, binding = 0) buffer Out { uint marks[]; };
+            uniform ivec2 u_group_offset;
+            uniform int u_groups_x;
+            void main() {
+                uvec2 g = gl_WorkGroupID.xy + uvec2(u_group_offset);
+                marks[g.y * uint(u_groups_x) + g.x] = 1u;
+            }"""
+        )
+        groups_x, groups_y = 70_001, 2
+        shader["u_groups_x"].value = groups_x
+        out = ctx.buffer(reserve=groups_x * groups_y * 4)
+        out.clear()
+        out.bind_to_storage_buffer(0)
+        runs = dispatch_2d(shader, groups_x, groups_y)
+        ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+        marks = np.frombuffer(out.read(), np.uint32)
+        assert runs == 2 and marks.all()
+        out.release()
+        shader.release()
+        assert ctx.error == "GL_NO_ERROR"
