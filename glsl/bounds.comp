@@ -3,7 +3,11 @@
 // BOUNDS_MODE 0: scene-local AABB of the valid ray origins (to aim a point light).
 // BOUNDS_MODE 1: extents in light view space: (x, y, depth) for directional lights,
 //                (x/depth, y/depth, depth) for positional ones; counts samples behind the light.
-layout(local_size_x = 16, local_size_y = 16) in;
+// Each invocation reduces a PIXELS_PER_SIDE^2 block in registers first, so shared and global
+// atomics run once per block instead of once per pixel (atomics dominate on llvmpipe).
+layout(local_size_x = 8, local_size_y = 8) in;
+const int PIXELS_PER_SIDE = 4;
+const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE;   // pixels per group side (see passes/bounds.py)
 #include "common/encode.glsl"
 #include "common/light.glsl"
 #include "common/sample.glsl"
@@ -36,34 +40,44 @@ void main() {
         s_behind = 0u;
     }
     barrier();
-    ivec2 pix = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * 16 + ivec2(gl_LocalInvocationID.xy);
-    if (all(lessThan(pix, u_screen))) {
-        vec4 gp = texelFetch(u_gposition, pix, 0);
-        vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
-        if (gp.w != 0.0 && faces_light(gp.xyz, n)) {
-            vec3 o = ray_origin(gp.xyz, n);
-            vec3 value = o;
+    ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * GROUP_PIXELS
+        + ivec2(gl_LocalInvocationID.xy) * PIXELS_PER_SIDE;
+    vec3 lo = vec3(3.0e38), hi = vec3(-3.0e38);
+    uint count = 0u, behind = 0u;
+    for (int j = 0; j < PIXELS_PER_SIDE; ++j) {
+        for (int i = 0; i < PIXELS_PER_SIDE; ++i) {
+            ivec2 pix = base + ivec2(i, j);
+            if (any(greaterThanEqual(pix, u_screen))) continue;
+            vec4 gp = texelFetch(u_gposition, pix, 0);
+            vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
+            if (gp.w == 0.0 || !faces_light(gp.xyz, n)) continue;
+            vec3 value = ray_origin(gp.xyz, n);
 #if BOUNDS_MODE == 1
-            vec3 lv = (u_light_view * vec4(o, 1.0)).xyz;
+            vec3 lv = (u_light_view * vec4(value, 1.0)).xyz;
             float depth = -lv.z;
 #if LIGHT_POSITIONAL
             if (depth > 0.0) {
                 value = vec3(lv.xy / depth, depth);
             } else {
-                atomicAdd(s_behind, 1u);
+                ++behind;
                 value = vec3(0.0, 0.0, depth);
             }
 #else
             value = vec3(lv.xy, depth);
 #endif
 #endif
-            for (int i = 0; i < 3; ++i) {
-                uint key = float_to_ordered(value[i]);
-                atomicMin(s_min[i], key);
-                atomicMax(s_max[i], key);
-            }
-            atomicAdd(s_count, 1u);
+            lo = min(lo, value);
+            hi = max(hi, value);
+            ++count;
         }
+    }
+    if (count > 0u) {
+        for (int i = 0; i < 3; ++i) {
+            atomicMin(s_min[i], float_to_ordered(lo[i]));
+            atomicMax(s_max[i], float_to_ordered(hi[i]));
+        }
+        atomicAdd(s_count, count);
+        if (behind > 0u) atomicAdd(s_behind, behind);
     }
     barrier();
     if (gl_LocalInvocationIndex == 0u && s_count > 0u) {

@@ -1,9 +1,14 @@
 #version 430
 // Pass 3, build the IZB (paper 5.3, 6.2): every visible pixel goes into its light texel's list.
 // Nodes are preallocated, one per pixel: the node address is the pixel index, so a node holds
-// only `next` and insertion is one atomicExchange on the texel's head.
-layout(local_size_x = 16, local_size_y = 16) in;
+// only `next` and insertion is one atomicExchange on the texel's head. The host clears heads,
+// next pointers and occlusion masks to 0 beforehand.
+// 8x8 invocations of 2x2 pixels each (a group covers 16x16 pixels): counters add up in
+// registers and reach shared memory once per invocation (shared atomics are slow on llvmpipe).
+layout(local_size_x = 8, local_size_y = 8) in;
+const int PIXELS_PER_SIDE = 2;
 #include "common/encode.glsl"
+#include "common/buffers.glsl"
 #include "common/light.glsl"
 #include "common/sample.glsl"
 #include "common/light_space.glsl"
@@ -19,13 +24,12 @@ layout(local_size_x = 16, local_size_y = 16) in;
 
 layout(binding = 0) uniform sampler2D u_gposition;
 layout(binding = 1) uniform sampler2D u_gnormal;
-layout(rgba32f, binding = 0) writeonly uniform image2D u_samples;
-layout(r32ui, binding = 1) uniform uimage2D u_heads;
-layout(r32ui, binding = 2) uniform uimage2D u_zmax;
-layout(r32ui, binding = 3) uniform uimage2D u_list_length;
-layout(std430, binding = 0) writeonly buffer NextNodes { uint next_node[]; };
-layout(std430, binding = 1) writeonly buffer OccludedMasks { uint occluded[]; };
-layout(std430, binding = 2) buffer Counters { uint counters[]; };
+SAMPLES_BUFFER(writeonly);
+HEADS_BUFFER();
+ZMAX_BUFFER();
+LIST_LENGTH_BUFFER();
+NEXT_NODES_BUFFER(writeonly);
+COUNTERS_BUFFER;
 uniform ivec2 u_screen;
 uniform ivec2 u_group_offset;
 
@@ -39,36 +43,46 @@ void main() {
         s_pixels = 0u; s_valid = 0u; s_nodes = 0u; s_max_length = 0u;
     }
     barrier();
-    ivec2 pix = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * 16 + ivec2(gl_LocalInvocationID.xy);
-    if (all(lessThan(pix, u_screen))) {
-        uint node = uint(pix.y * u_screen.x + pix.x);
-        occluded[node] = 0u;
-        next_node[node] = IZB_NULL;
-        vec4 gp = texelFetch(u_gposition, pix, 0);
-        if (gp.w == 0.0) {
-            imageStore(u_samples, pix, vec4(0.0, 0.0, 0.0, SAMPLE_BACKGROUND));
-        } else {
+    ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * 16
+        + ivec2(gl_LocalInvocationID.xy) * PIXELS_PER_SIDE;
+    uint pixels = 0u, valid_pixels = 0u, nodes = 0u, longest = 0u;
+    for (int j = 0; j < PIXELS_PER_SIDE; ++j) {
+        for (int i = 0; i < PIXELS_PER_SIDE; ++i) {
+            ivec2 pix = base + ivec2(i, j);
+            if (any(greaterThanEqual(pix, u_screen))) continue;
+            uint pixel = uint(pix.y * u_screen.x + pix.x);
+            vec4 gp = texelFetch(u_gposition, pix, 0);
+            if (gp.w == 0.0) {
+                samples[pixel] = vec4(0.0, 0.0, 0.0, SAMPLE_BACKGROUND);
+                continue;
+            }
             vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
             bool valid = faces_light(gp.xyz, n);
             vec3 o = ray_origin(gp.xyz, n);
-            imageStore(u_samples, pix, vec4(o, valid ? SAMPLE_VALID : SAMPLE_AWAY));
-#if COUNTERS
-            atomicAdd(s_pixels, 1u);
-            if (valid) atomicAdd(s_valid, 1u);
-#endif
+            samples[pixel] = vec4(o, valid ? SAMPLE_VALID : SAMPLE_AWAY);
+            ++pixels;
+            if (valid) ++valid_pixels;
             vec4 lc = light_transform(o);
             if (INSERT_NODES == 1 && (valid || NL_CULLING == 0) && lc.w > 0.0) {
-                ivec2 texel = light_texel(lc);
-                next_node[node] = imageAtomicExchange(u_heads, texel, node_handle(node));
-                imageAtomicMax(u_zmax, texel, floatBitsToUint(max(lc.z, 0.0)));
+                ivec2 texel2 = light_texel(lc);
+                uint texel = uint(texel2.y * u_light_res + texel2.x);
+                next_node[pixel] = atomicExchange(izb_heads[texel], node_handle(pixel));
+                atomicMax(furthest_depth[texel], floatBitsToUint(max(lc.z, 0.0)));
+                ++nodes;
 #if COUNTERS
-                uint length_now = imageAtomicAdd(u_list_length, texel, 1u) + 1u;
-                atomicMax(s_max_length, length_now);
-                atomicAdd(s_nodes, 1u);
+                longest = max(longest, atomicAdd(list_length[texel], 1u) + 1u);
 #endif
             }
         }
     }
+#if COUNTERS
+    if (pixels > 0u) {
+        atomicAdd(s_pixels, pixels);
+        atomicAdd(s_valid, valid_pixels);
+        atomicAdd(s_nodes, nodes);
+        atomicMax(s_max_length, longest);
+    }
+#endif
 #if COUNTERS
     barrier();
     if (gl_LocalInvocationIndex == 0u) {

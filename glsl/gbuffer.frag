@@ -1,17 +1,22 @@
 #version 430
-// Pass 1, G-buffer (paper 5.1): position at the pixel centre, camera-facing normal, colour.
-in vec3 g_local;
-flat in vec3 g_normal;
-flat in vec4 g_color;
+// Pass 1, G-buffer (paper 5.1): position at the pixel centre, camera-facing geometric normal,
+// base colour. Face normals are precomputed per triangle (gpu_scene.py), fetched by
+// gl_PrimitiveID: exact, and no geometry stage.
+in vec3 v_local;
 uniform vec3 u_eye_local;
+
+layout(std430, binding = 0) readonly buffer FaceColors { uint face_rgba8[]; };
+layout(std430, binding = 1) readonly buffer FaceNormals { float face_normals[]; };
 
 layout(location = 0) out vec4 out_position;   // xyz scene-local, w = 1 where a surface is
 layout(location = 1) out vec4 out_normal;     // unit geometric normal facing the camera
 layout(location = 2) out vec4 out_albedo;     // linear base colour
 
 void main() {
-    vec3 n = dot(g_normal, u_eye_local - g_local) < 0.0 ? -g_normal : g_normal;
-    out_position = vec4(g_local, 1.0);
+    uint face = uint(gl_PrimitiveID);
+    vec3 n = vec3(face_normals[3u * face], face_normals[3u * face + 1u], face_normals[3u * face + 2u]);
+    n = dot(n, u_eye_local - v_local) < 0.0 ? -n : n;
+    out_position = vec4(v_local, 1.0);
     out_normal = vec4(n, 0.0);
-    out_albedo = g_color;
+    out_albedo = unpackUnorm4x8(face_rgba8[face]);
 }

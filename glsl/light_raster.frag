@@ -4,6 +4,7 @@
 // ray-triangle test on every listed pixel's shadow-ray origin.
 layout(early_fragment_tests) in;
 #include "common/encode.glsl"
+#include "common/buffers.glsl"
 #ifndef NODE_REMOVAL
 #error "NODE_REMOVAL must be defined (0/1)"
 #endif
@@ -22,12 +23,12 @@ flat in vec4 g_edge1;
 flat in vec4 g_edge2;
 flat in vec4 g_plane;
 
-layout(rgba32f, binding = 0) readonly uniform image2D u_samples;
-layout(r32ui, binding = 1) uniform uimage2D u_heads;
-layout(std430, binding = 0) buffer NextNodes { uint next_node[]; };
-layout(std430, binding = 1) buffer OccludedMasks { uint occluded[]; };
-layout(std430, binding = 2) buffer Counters { uint counters[]; };
-uniform int u_screen_width;
+SAMPLES_BUFFER(readonly);
+HEADS_BUFFER();
+NEXT_NODES_BUFFER();
+OCCLUDED_BUFFER();
+COUNTERS_BUFFER;
+uniform int u_light_res;
 
 const uint FULL_MASK = 1u;
 
@@ -39,13 +40,13 @@ bool occludes(vec3 o) {
 }
 
 vec3 sample_origin(uint pixel) {
-    return imageLoad(u_samples, ivec2(int(pixel % uint(u_screen_width)),
-                                      int(pixel / uint(u_screen_width)))).xyz;
+    return samples[pixel].xyz;
 }
 
 void main() {
-    ivec2 texel = ivec2(gl_FragCoord.xy);
-    uint node = imageLoad(u_heads, texel).x;
+    ivec2 t = ivec2(gl_FragCoord.xy);
+    uint texel = uint(t.y * u_light_res + t.x);
+    uint node = izb_heads[texel];
     uint prev = IZB_NULL;
     uint tests = 0u, updates = 0u, removed = 0u;
 #if PIPELINED
@@ -84,7 +85,7 @@ void main() {
         }
         if (unlink) {
             // No atomics needed: a race only leaves a shadowed node linked (6.6).
-            if (prev == IZB_NULL) imageStore(u_heads, texel, uvec4(next));
+            if (prev == IZB_NULL) izb_heads[texel] = next;
             else next_node[node_pixel(prev)] = next;
             ++removed;
         } else {
@@ -96,7 +97,6 @@ void main() {
 #endif
     }
 #if COUNTERS
-    atomicAdd(counters[CTR_LIGHT_FRAGMENTS], 1u);
     if (tests > 0u) atomicAdd(counters[CTR_VISIBILITY_TESTS], tests);
     if (updates > 0u) atomicAdd(counters[CTR_MASK_UPDATES], updates);
     if (removed > 0u) atomicAdd(counters[CTR_NODES_REMOVED], removed);

@@ -1,6 +1,7 @@
 #version 430
 // Pass 6, final render (paper 5.6): Lambert shading x visibility, plus the final masks.
 #include "common/encode.glsl"
+#include "common/buffers.glsl"
 #include "common/light.glsl"
 #ifndef SPP
 #error "SPP must be defined (visibility samples per pixel)"
@@ -12,9 +13,9 @@
 layout(binding = 0) uniform sampler2D u_gposition;
 layout(binding = 1) uniform sampler2D u_gnormal;
 layout(binding = 2) uniform sampler2D u_galbedo;
-layout(rgba32f, binding = 0) readonly uniform image2D u_samples;
-layout(std430, binding = 1) readonly buffer OccludedMasks { uint occluded[]; };
-layout(std430, binding = 3) readonly buffer LitFractions { float pcf_lit[]; };
+SAMPLES_BUFFER(readonly);
+OCCLUDED_BUFFER(readonly);
+PCF_LIT_BUFFER(readonly);
 uniform int u_screen_width;
 uniform vec3 u_light_color;
 uniform float u_ambient;
@@ -34,7 +35,7 @@ void main() {
         out_mask = uvec2(FULL_MASK, 0u);
         return;
     }
-    bool valid = imageLoad(u_samples, pix).w == SAMPLE_VALID;
+    bool valid = samples[node].w == SAMPLE_VALID;
     uint visibility = valid ? (~occluded[node] & FULL_MASK) : FULL_MASK;
 #if SHADOW_SOURCE_PCF
     float lit = valid ? pcf_lit[node] : 1.0;

@@ -3,6 +3,7 @@
 // with constant and slope-scaled bias and PCF over PCF_TAPS x PCF_TAPS texels.
 layout(local_size_x = 16, local_size_y = 16) in;
 #include "common/encode.glsl"
+#include "common/buffers.glsl"
 #include "common/light.glsl"
 #include "common/light_space.glsl"
 #ifndef PCF_TAPS
@@ -11,9 +12,9 @@ layout(local_size_x = 16, local_size_y = 16) in;
 
 layout(binding = 0) uniform sampler2D u_gnormal;
 layout(binding = 1) uniform sampler2D u_shadow_depth;
-layout(rgba32f, binding = 0) readonly uniform image2D u_samples;
-layout(std430, binding = 1) writeonly buffer OccludedMasks { uint occluded[]; };
-layout(std430, binding = 3) writeonly buffer LitFractions { float pcf_lit[]; };
+SAMPLES_BUFFER(readonly);
+OCCLUDED_BUFFER(writeonly);
+PCF_LIT_BUFFER(writeonly);
 uniform ivec2 u_screen;
 uniform ivec2 u_group_offset;
 uniform int u_map_res;
@@ -24,7 +25,7 @@ void main() {
     ivec2 pix = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * 16 + ivec2(gl_LocalInvocationID.xy);
     if (any(greaterThanEqual(pix, u_screen))) return;
     uint node = uint(pix.y * u_screen.x + pix.x);
-    vec4 s = imageLoad(u_samples, pix);
+    vec4 s = samples[node];
     if (s.w != SAMPLE_VALID) {
         occluded[node] = 0u;
         pcf_lit[node] = 1.0;

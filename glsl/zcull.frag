@@ -3,9 +3,12 @@
 // 0 where the list is empty, so early-z drops light-space fragments that cannot shadow anything.
 // The stored depth is nudged up so the depth buffer's fixed-point rounding never culls a
 // fragment that is in front of the furthest node.
-layout(r32ui, binding = 2) readonly uniform uimage2D u_zmax;
+#include "common/buffers.glsl"
+ZMAX_BUFFER(readonly);
+uniform int u_light_res;
 
 void main() {
-    uint furthest = imageLoad(u_zmax, ivec2(gl_FragCoord.xy)).x;
+    ivec2 t = ivec2(gl_FragCoord.xy);
+    uint furthest = furthest_depth[t.y * u_light_res + t.x];
     gl_FragDepth = furthest == 0u ? 0.0 : min(uintBitsToFloat(furthest) + 1e-6, 1.0);
 }

@@ -28,7 +28,7 @@ class ScreenTargets:
         for tex in (self.position, self.normal, self.albedo):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.gbuffer = ctx.framebuffer([self.position, self.normal, self.albedo], self.depth)
-        self.samples = ctx.texture(self.size, 4, dtype="f4")  # ray origin xyz, kind w
+        self.samples = ctx.buffer(reserve=pixels * 16)  # ray origin xyz, pixel kind w
         self.next_nodes = ctx.buffer(reserve=pixels * 4)
         self.occluded = ctx.buffer(reserve=pixels * 4)
         self.pcf_lit = ctx.buffer(reserve=pixels * 4)
@@ -65,15 +65,16 @@ class LightTargets:
     def __init__(self, ctx: moderngl.Context, resolution: int) -> None:
         self.resolution = resolution
         size = (resolution, resolution)
-        self.heads = ctx.texture(size, 1, dtype="u4")
-        self.zmax = ctx.texture(size, 1, dtype="u4")
-        self.list_length = ctx.texture(size, 1, dtype="u4")
+        texels = resolution * resolution
+        self.heads = ctx.buffer(reserve=texels * 4)
+        self.zmax = ctx.buffer(reserve=texels * 4)
+        self.list_length = ctx.buffer(reserve=texels * 4)
         self.zcull_depth = ctx.depth_texture(size)
         self.framebuffer = ctx.framebuffer(depth_attachment=self.zcull_depth)
 
     @property
     def nbytes(self) -> int:
-        return self.resolution**2 * 16
+        return self.resolution**2 * 16  # heads, furthest depth, list length, z-cull depth
 
     def release(self) -> None:
         for obj in (self.framebuffer, self.heads, self.zmax, self.list_length, self.zcull_depth):

@@ -14,6 +14,15 @@ def pack_rgba8(colors: np.ndarray) -> np.ndarray:
     return c[:, 0] | (c[:, 1] << 8) | (c[:, 2] << 16) | (np.uint32(255) << 24)
 
 
+def face_normals(scene: Scene) -> np.ndarray:
+    """(M, 3) float32 unit geometric normals of the scene-local triangles (winding order)."""
+    if scene.triangle_count == 0:
+        return np.zeros((1, 3), np.float32)
+    tri = scene.triangles_local().astype(np.float64)
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    return (n / np.linalg.norm(n, axis=1, keepdims=True)).astype(np.float32)
+
+
 class SceneBuffers:
     """GPU copies of one Scene; owned by a renderer, which releases them."""
 
@@ -29,12 +38,13 @@ class SceneBuffers:
         self.indices = ctx.buffer(np.ascontiguousarray(faces, np.uint32).tobytes())
         colors = pack_rgba8(scene.face_colors) if len(scene.faces) else np.zeros(1, np.uint32)
         self.face_colors = ctx.buffer(colors.tobytes())
+        self.face_normals = ctx.buffer(face_normals(scene).tobytes())
         self._vaos: dict[int, moderngl.VertexArray] = {}
         self._ctx = ctx
 
     @property
     def nbytes(self) -> int:
-        return self.vertices.size + self.indices.size + self.face_colors.size
+        return self.vertices.size + self.indices.size + self.face_colors.size + self.face_normals.size
 
     def vertex_array(self, program: moderngl.Program) -> moderngl.VertexArray:
         """A VAO binding ``in_position`` of ``program`` to the positions (cached per program)."""
@@ -57,5 +67,5 @@ class SceneBuffers:
         for vao in self._vaos.values():
             vao.release()
         self._vaos.clear()
-        for buf in (self.vertices, self.indices, self.face_colors):
+        for buf in (self.vertices, self.indices, self.face_colors, self.face_normals):
             buf.release()

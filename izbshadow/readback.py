@@ -11,9 +11,36 @@ from .frame import Frame
 from .result import COUNTER_NAMES, RenderResult
 
 
-def _texture(tex, channels: int, dtype: type, height: int, width: int) -> np.ndarray:
-    data = np.frombuffer(tex.read(), dtype=dtype).reshape(height, width, channels)
-    return data[::-1]  # GL rows start at the bottom
+class Staging:
+    """Reusable host buffers: textures are ``read_into`` them instead of into fresh ``bytes``
+    (a fresh 33 MB allocation costs ~100 ms of page faults per read at 1080p)."""
+
+    def __init__(self) -> None:
+        self._buffers: dict[tuple, np.ndarray] = {}
+
+    def _buffer(self, key: tuple, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+        buf = self._buffers.get(key)
+        if buf is None or buf.shape != shape:
+            buf = self._buffers[key] = np.empty(shape, dtype)
+        return buf
+
+    def read(self, tex, channels: int, dtype: type) -> np.ndarray:
+        """(H, W, channels) view of a texture, row 0 = top (GL rows start at the bottom)."""
+        buf = self._buffer(("tex", channels, np.dtype(dtype).str), (tex.height, tex.width, channels), dtype)
+        tex.read_into(buf)
+        return buf[::-1]
+
+    def read_buffer(self, buffer, dtype: type, height: int, width: int) -> np.ndarray:
+        """(H, W) view of a per-pixel storage buffer, row 0 = top."""
+        buf = self._buffer(("ssbo", np.dtype(dtype).str), (height, width), dtype)
+        buffer.read_into(buf)
+        return buf[::-1]
+
+
+def _with_nan(view: np.ndarray, surface: np.ndarray) -> np.ndarray:
+    out = np.array(view, dtype=np.float32)  # one contiguous copy
+    out[~surface] = np.nan
+    return out
 
 
 def popcount32(values: np.ndarray) -> np.ndarray:
@@ -27,32 +54,38 @@ def popcount32(values: np.ndarray) -> np.ndarray:
 
 
 def assemble_result(
-    frame: Frame, camera: Camera, counters: dict[str, int], timings: dict[str, float], clock: str
+    frame: Frame,
+    camera: Camera,
+    counters: dict[str, int],
+    timings: dict[str, float],
+    clock: str,
+    staging: Staging,
 ) -> RenderResult:
     h, w = frame.height, frame.width
     start = time.perf_counter()
     screen = frame.screen
-    mask = _texture(screen.mask, 2, np.uint32, h, w)
-    surface = (mask[..., 1] & 1) != 0
-    valid = (mask[..., 1] & 2) != 0
+    mask = staging.read(screen.mask, 2, np.uint32)
+    flags = mask[..., 1]
+    surface = (flags & 1) != 0
+    valid = (flags & 2) != 0
     visibility = np.ascontiguousarray(mask[..., 0])
-    local = _texture(screen.position, 4, np.float32, h, w)[..., :3]
-    local = np.where(surface[..., None], local, np.float32(np.nan)).astype(np.float32)
+    local = _with_nan(staging.read(screen.position, 4, np.float32)[..., :3], surface)
     origin = frame.scene.scene.origin
-    position = (local.astype(np.float64) + origin).astype(np.float32)
-    normal = _texture(screen.normal, 4, np.float32, h, w)[..., :3]
-    normal = np.where(surface[..., None], normal, np.float32(np.nan)).astype(np.float32)
-    color = np.ascontiguousarray(_texture(screen.color, 4, np.float32, h, w)[..., :3])
+    # World positions in float32 (what float32 can hold); position_local keeps the exact values.
+    position = local + origin.astype(np.float32) if origin.any() else local.copy()
+    normal = _with_nan(staging.read(screen.normal, 4, np.float32)[..., :3], surface)
+    color = np.array(staging.read(screen.color, 4, np.float32)[..., :3])
     settings = frame.settings
     if settings.method == "shadow_map" and frame.frustum is not None:
-        pcf = np.frombuffer(screen.pcf_lit.read(), np.float32).reshape(h, w)[::-1]
-        lit = np.where(valid, pcf, 1.0).astype(np.float32)
+        pcf = staging.read_buffer(screen.pcf_lit, np.float32, h, w)
+        lit = np.where(valid, pcf, np.float32(1.0)).astype(np.float32)
     else:
         lit = (popcount32(visibility).astype(np.float32) / settings.spp).astype(np.float32)
     timings = dict(timings)
     timings["readback"] = (time.perf_counter() - start) * 1e3
 
     all_counters = {name: int(counters.get(name, 0)) for name in COUNTER_NAMES}
+    all_counters["light_fragments"] = int(frame.extra.get("light_fragments", 0))
     all_counters.update(
         {
             "valid_pixels": int(counters.get("valid_pixels", 0)),

@@ -24,7 +24,7 @@ from .passes import (
     ZCullPass,
 )
 from .passes.common import read_counters
-from .readback import assemble_result
+from .readback import Staging, assemble_result
 from .result import RenderResult
 from .scene import Scene
 from .settings import Settings
@@ -84,6 +84,8 @@ class ShadowRenderer:
         self._screen: ScreenTargets | None = None
         self._lights: LightTargets | None = None
         self._scenes: OrderedDict[int, tuple[Scene, SceneBuffers]] = OrderedDict()
+        self._staging = Staging()
+        self._timer_queries: dict[str, moderngl.Query] = {}
 
     # -- lifecycle ---------------------------------------------------------------------------
     def __enter__(self) -> ShadowRenderer:
@@ -181,12 +183,12 @@ class ShadowRenderer:
         clock = settings.clock
         if clock == "auto":
             clock = "gpu" if timers_meaningful(self.ctx) else "wall"
-        timer = PassTimer(self.ctx, clock)
+        timer = PassTimer(self.ctx, clock, self._timer_queries)
         self.buffers.clear_counters()
         self._run_passes(frame, timer)
         timings = timer.results()
         counters = read_counters(self.buffers.counters)
-        result = assemble_result(frame, camera, counters, timings, clock)
+        result = assemble_result(frame, camera, counters, timings, clock, self._staging)
         error = self.ctx.error
         if error != "GL_NO_ERROR":
             raise IzbError(f"OpenGL reported {error} during render; please report this bug")

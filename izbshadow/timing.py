@@ -16,13 +16,18 @@ class PassTimer:
     ``clock="gpu"`` uses a GL time-elapsed query per pass (resolved at :meth:`results`).
     """
 
-    def __init__(self, ctx: moderngl.Context, clock: str) -> None:
+    def __init__(
+        self, ctx: moderngl.Context, clock: str, queries: dict[str, moderngl.Query] | None = None
+    ) -> None:
         if clock not in ("wall", "gpu"):
             raise ValueError(f"clock must be 'wall' or 'gpu', got {clock!r}")
         self.ctx = ctx
         self.clock = clock
         self._wall: dict[str, float] = {}
-        self._queries: dict[str, moderngl.Query] = {}
+        # Time-elapsed queries by pass name, kept by the caller across frames (moderngl cannot
+        # release a query, so they are reused rather than made per frame).
+        self._pool = queries if queries is not None else {}
+        self._used: list[str] = []
         if clock == "wall":
             ctx.finish()
 
@@ -33,7 +38,10 @@ class PassTimer:
             scope.__enter__()
         try:
             if self.clock == "gpu":
-                query = self._queries.setdefault(name, self.ctx.query(time=True))
+                if name not in self._pool:
+                    self._pool[name] = self.ctx.query(time=True)
+                query = self._pool[name]
+                self._used.append(name)
                 with query:
                     yield
             else:
@@ -46,12 +54,9 @@ class PassTimer:
                 scope.__exit__(None, None, None)
 
     def results(self) -> dict[str, float]:
-        """Milliseconds per pass plus ``"total"`` (their sum); releases any queries."""
+        """Milliseconds per pass plus ``"total"`` (their sum)."""
         if self.clock == "gpu":
-            out = {name: q.elapsed / 1e6 for name, q in self._queries.items()}
-            for q in self._queries.values():
-                q.release()
-            self._queries.clear()
+            out = {name: self._pool[name].elapsed / 1e6 for name in self._used}
         else:
             out = dict(self._wall)
         out["total"] = float(sum(out.values()))

@@ -49,7 +49,8 @@ class BoundsPass:
         buffers.bounds.bind_to_storage_buffer(0)
         frame.screen.position.use(0)
         frame.screen.normal.use(1)
-        dispatch_2d(shader, groups_for(frame.width), groups_for(frame.height))
+        # 8x8 invocations of 4x4 pixels each: a group covers 32x32 pixels (glsl/bounds.comp).
+        dispatch_2d(shader, groups_for(frame.width, 32), groups_for(frame.height, 32))
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
         raw = np.frombuffer(buffers.bounds.read(), dtype=np.uint32)
         return ordered_to_float(raw[0:3]), ordered_to_float(raw[3:6]), int(raw[6]), int(raw[7])

@@ -7,14 +7,25 @@ from typing import TYPE_CHECKING
 import moderngl
 
 from ..shaders import ShaderLibrary
-from .common import dispatch_2d, groups_for, set_uniforms
+from .common import (
+    BINDING_COUNTERS,
+    BINDING_HEADS,
+    BINDING_LIST_LENGTH,
+    BINDING_NEXT_NODES,
+    BINDING_OCCLUDED,
+    BINDING_SAMPLES,
+    BINDING_ZMAX,
+    dispatch_2d,
+    groups_for,
+    set_uniforms,
+)
 
 if TYPE_CHECKING:
     from ..frame import Frame
 
 
 class BuildIzbPass:
-    """Clear the light grid, then insert every valid pixel into its texel's list.
+    """Clear the light grid and lists, then insert every valid pixel into its texel's list.
 
     Reads: G-buffer position and normal, ``frame.frustum``. Writes: the sample image (ray
     origins and pixel kinds), list heads and next pointers, per-texel furthest-node depth
@@ -31,14 +42,16 @@ class BuildIzbPass:
         """Write the sample image; with ``insert_nodes`` also build the lists."""
         settings = frame.settings
         lights = frame.lights
-        clear = self.shaders.compute("clear_izb.comp", label="izb.clear")
-        set_uniforms(clear, frame.uniforms)
-        lights.heads.bind_to_image(1, read=False, write=True)
-        lights.zmax.bind_to_image(2, read=False, write=True)
-        lights.list_length.bind_to_image(3, read=False, write=True)
-        groups = groups_for(lights.resolution)
-        dispatch_2d(clear, groups, groups)
-        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+        # Empty lists (head 0 = end of list), no furthest depth, zero lengths, no occlusion,
+        # no next pointers: all zero bits, cleared by the driver (~20x a compute clear).
+        for buffer in (
+            lights.heads,
+            lights.zmax,
+            lights.list_length,
+            frame.screen.next_nodes,
+            frame.screen.occluded,
+        ):
+            buffer.clear()
 
         defines = {
             **frame.light_defines,
@@ -51,15 +64,19 @@ class BuildIzbPass:
         screen = frame.screen
         screen.position.use(0)
         screen.normal.use(1)
-        screen.samples.bind_to_image(0, read=False, write=True)
-        lights.heads.bind_to_image(1, read=True, write=True)
-        lights.zmax.bind_to_image(2, read=True, write=True)
-        lights.list_length.bind_to_image(3, read=True, write=True)
-        screen.next_nodes.bind_to_storage_buffer(0)
-        screen.occluded.bind_to_storage_buffer(1)
-        frame.buffers.counters.bind_to_storage_buffer(2)
+        screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
+        self._bind_light_grid(frame)
+        screen.next_nodes.bind_to_storage_buffer(BINDING_NEXT_NODES)
+        screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
+        frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
         dispatch_2d(build, groups_for(frame.width), groups_for(frame.height))
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+
+    @staticmethod
+    def _bind_light_grid(frame: Frame) -> None:
+        frame.lights.heads.bind_to_storage_buffer(BINDING_HEADS)
+        frame.lights.zmax.bind_to_storage_buffer(BINDING_ZMAX)
+        frame.lights.list_length.bind_to_storage_buffer(BINDING_LIST_LENGTH)
 
     def release(self) -> None:
         """Nothing of its own."""

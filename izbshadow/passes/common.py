@@ -23,6 +23,16 @@ COUNTER_SLOTS = (
 )
 COUNTER_COUNT = 16
 
+# Storage-buffer bindings; the GLSL side is glsl/common/buffers.glsl (BINDING_*).
+BINDING_NEXT_NODES = 0
+BINDING_OCCLUDED = 1
+BINDING_COUNTERS = 2
+BINDING_PCF_LIT = 3
+BINDING_SAMPLES = 4
+BINDING_HEADS = 5
+BINDING_ZMAX = 6
+BINDING_LIST_LENGTH = 7
+
 # llvmpipe silently ignores a dispatch of more than this many groups in one dimension.
 MAX_GROUPS_PER_DIMENSION = 65535
 

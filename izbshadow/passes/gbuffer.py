@@ -26,7 +26,7 @@ class GBufferPass:
         self.shaders = shaders
 
     def execute(self, frame: Frame) -> None:
-        program = self.shaders.program("gbuffer.vert", "gbuffer.frag", "gbuffer.geom", label="izb.gbuffer")
+        program = self.shaders.program("gbuffer.vert", "gbuffer.frag", label="izb.gbuffer")
         set_uniforms(program, {"u_view_proj": frame.view_proj_local, **frame.uniforms})
         fbo = frame.screen.gbuffer
         fbo.use()
@@ -37,6 +37,7 @@ class GBufferPass:
         self.ctx.depth_func = "<"
         fbo.depth_mask = True
         frame.scene.face_colors.bind_to_storage_buffer(0)
+        frame.scene.face_normals.bind_to_storage_buffer(1)
         frame.scene.draw(program)
 
     def release(self) -> None:

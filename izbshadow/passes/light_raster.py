@@ -7,7 +7,14 @@ from typing import TYPE_CHECKING
 import moderngl
 
 from ..shaders import ShaderLibrary
-from .common import set_uniforms
+from .common import (
+    BINDING_COUNTERS,
+    BINDING_HEADS,
+    BINDING_NEXT_NODES,
+    BINDING_OCCLUDED,
+    BINDING_SAMPLES,
+    set_uniforms,
+)
 
 if TYPE_CHECKING:
     from ..frame import Frame
@@ -42,6 +49,8 @@ class LightRasterPass:
     def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary) -> None:
         self.ctx = ctx
         self.shaders = shaders
+        # One query, reused every frame: moderngl queries cannot be released individually.
+        self.fragment_query = ctx.query(samples=True)
 
     def execute(self, frame: Frame) -> None:
         settings = frame.settings
@@ -73,15 +82,21 @@ class LightRasterPass:
             self.ctx.disable(moderngl.DEPTH_TEST)
         fbo.depth_mask = False
         self.ctx.disable(moderngl.CULL_FACE)
-        frame.screen.samples.bind_to_image(0, read=True, write=False)
-        lights.heads.bind_to_image(1, read=True, write=True)
-        frame.screen.next_nodes.bind_to_storage_buffer(0)
-        frame.screen.occluded.bind_to_storage_buffer(1)
-        frame.buffers.counters.bind_to_storage_buffer(2)
+        frame.screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
+        lights.heads.bind_to_storage_buffer(BINDING_HEADS)
+        frame.screen.next_nodes.bind_to_storage_buffer(BINDING_NEXT_NODES)
+        frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
+        frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
         if mode == "nv":
             self.ctx.enable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)
         try:
-            frame.scene.draw(program)
+            if settings.counters:
+                # Fragments that survive early-z: the paper's "light-space fragments".
+                with self.fragment_query:
+                    frame.scene.draw(program)
+                frame.extra["light_fragments"] = int(self.fragment_query.samples)
+            else:
+                frame.scene.draw(program)
         finally:
             if mode == "nv":
                 self.ctx.disable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import moderngl
 
 from ..shaders import ShaderLibrary
-from .common import FullscreenTriangle, set_uniforms
+from .common import BINDING_OCCLUDED, BINDING_PCF_LIT, BINDING_SAMPLES, FullscreenTriangle, set_uniforms
 
 if TYPE_CHECKING:
     from ..frame import Frame
@@ -50,9 +50,9 @@ class ShadePass:
         screen.position.use(0)
         screen.normal.use(1)
         screen.albedo.use(2)
-        screen.samples.bind_to_image(0, read=True, write=False)
-        screen.occluded.bind_to_storage_buffer(1)
-        screen.pcf_lit.bind_to_storage_buffer(3)
+        screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
+        screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
+        screen.pcf_lit.bind_to_storage_buffer(BINDING_PCF_LIT)
         self._triangles[program.glo].draw()
 
     def release(self) -> None:

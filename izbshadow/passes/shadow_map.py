@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import moderngl
 
 from ..shaders import ShaderLibrary
-from .common import dispatch_2d, groups_for, set_uniforms
+from .common import BINDING_OCCLUDED, BINDING_PCF_LIT, BINDING_SAMPLES, dispatch_2d, groups_for, set_uniforms
 
 if TYPE_CHECKING:
     from ..frame import Frame, ShadowMapTargets
@@ -70,9 +70,9 @@ class ShadowMapPass:
         )
         frame.screen.normal.use(0)
         targets.depth.use(1)
-        frame.screen.samples.bind_to_image(0, read=True, write=False)
-        frame.screen.occluded.bind_to_storage_buffer(1)
-        frame.screen.pcf_lit.bind_to_storage_buffer(3)
+        frame.screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
+        frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
+        frame.screen.pcf_lit.bind_to_storage_buffer(BINDING_PCF_LIT)
         dispatch_2d(resolve, groups_for(frame.width), groups_for(frame.height))
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 

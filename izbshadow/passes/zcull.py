@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import moderngl
 
 from ..shaders import ShaderLibrary
-from .common import FullscreenTriangle
+from .common import BINDING_ZMAX, FullscreenTriangle
 
 if TYPE_CHECKING:
     from ..frame import Frame
@@ -35,7 +35,8 @@ class ZCullPass:
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.depth_func = "1"  # always: the blit overwrites every texel
         fbo.depth_mask = True
-        lights.zmax.bind_to_image(2, read=True, write=False)
+        lights.zmax.bind_to_storage_buffer(BINDING_ZMAX)
+        self.program["u_light_res"].value = lights.resolution
         self.triangle.draw()
 
     def release(self) -> None:

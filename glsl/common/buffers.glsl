@@ -1,0 +1,37 @@
+// Storage-buffer layout shared by the IZB passes (bindings match izbshadow/frame.py).
+// Storage buffers, not images: on llvmpipe their stores are ~4x and their atomics ~2x faster.
+#define BINDING_NEXT_NODES 0
+#define BINDING_OCCLUDED 1
+#define BINDING_COUNTERS 2
+#define BINDING_PCF_LIT 3
+#define BINDING_SAMPLES 4
+#define BINDING_HEADS 5
+#define BINDING_ZMAX 6
+#define BINDING_LIST_LENGTH 7
+
+// Per-pixel shadow-ray origin (xyz, scene-local) and what the pixel is (w: SAMPLE_*).
+#define SAMPLES_BUFFER(qualifier) \
+    layout(std430, binding = BINDING_SAMPLES) qualifier buffer Samples { vec4 samples[]; }
+
+// Per-texel list head (a node handle; 0 = empty list).
+#define HEADS_BUFFER(qualifier) \
+    layout(std430, binding = BINDING_HEADS) qualifier buffer Heads { uint izb_heads[]; }
+
+// Per-texel light depth of the furthest node, as float bits (0 = empty texel).
+#define ZMAX_BUFFER(qualifier) \
+    layout(std430, binding = BINDING_ZMAX) qualifier buffer FurthestNode { uint furthest_depth[]; }
+
+#define LIST_LENGTH_BUFFER(qualifier) \
+    layout(std430, binding = BINDING_LIST_LENGTH) qualifier buffer ListLength { uint list_length[]; }
+
+#define NEXT_NODES_BUFFER(qualifier) \
+    layout(std430, binding = BINDING_NEXT_NODES) qualifier buffer NextNodes { uint next_node[]; }
+
+#define OCCLUDED_BUFFER(qualifier) \
+    layout(std430, binding = BINDING_OCCLUDED) qualifier buffer OccludedMasks { uint occluded[]; }
+
+#define COUNTERS_BUFFER \
+    layout(std430, binding = BINDING_COUNTERS) buffer Counters { uint counters[]; }
+
+#define PCF_LIT_BUFFER(qualifier) \
+    layout(std430, binding = BINDING_PCF_LIT) qualifier buffer LitFractions { float pcf_lit[]; }
