@@ -22,6 +22,7 @@ flat in vec4 g_edge0;
 flat in vec4 g_edge1;
 flat in vec4 g_edge2;
 flat in vec4 g_plane;
+flat in vec4 g_bounds;
 
 SAMPLES_BUFFER(readonly);
 HEADS_BUFFER();
@@ -44,6 +45,9 @@ vec3 sample_origin(uint pixel) {
 }
 
 void main() {
+    // Offset-edge triangles overshoot at their corners: keep the dilated bounding box only.
+    vec2 ndc = gl_FragCoord.xy * (2.0 / float(u_light_res)) - 1.0;
+    if (any(lessThan(ndc, g_bounds.xy)) || any(greaterThan(ndc, g_bounds.zw))) discard;
     ivec2 t = ivec2(gl_FragCoord.xy);
     uint texel = uint(t.y * u_light_res + t.x);
     uint node = izb_heads[texel];

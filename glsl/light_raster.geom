@@ -3,8 +3,10 @@
 // Builds the occluder's four shadow-volume planes (three edge planes through the light and
 // the triangle plane) once per triangle, and emits its conservative light-space footprint:
 // the triangle dilated by a square of `u_dilation` texels (Hasselgren et al., GPU Gems 2,
-// ch. 42). The footprint is computed exactly as the expanded bounding box clipped by the three
-// offset edge lines, which keeps every coordinate bounded even for needle-thin triangles.
+// ch. 42). Usually that is the triangle of the three offset edge lines, with the fragment
+// stage discarding what falls outside the dilated bounding box; for needle-sharp corners
+// (long spikes) it is the bounding box clipped by the offset lines, computed exactly, which
+// keeps every coordinate bounded.
 // Each fragment gets the triangle's nearest light depth as a flat z, so early-z against the
 // z-cull buffer drops fragments behind every sample of their texel.
 layout(triangles) in;
@@ -17,6 +19,7 @@ flat out vec4 g_edge0;
 flat out vec4 g_edge1;
 flat out vec4 g_edge2;
 flat out vec4 g_plane;
+flat out vec4 g_bounds;         // NDC (min.xy, max.xy) the fragment stage clips to
 
 uniform float u_dilation;       // texels
 uniform float u_clip_w;         // positional lights: geometry with w below this is clipped
@@ -114,6 +117,41 @@ void main() {
     lo = max(lo, vec2(-1.0 - h));
     hi = min(hi, vec2(1.0 + h));
 
+    vec4 bounds = vec4(lo, hi);
+    float z = 2.0 * max(depth_min - 1e-6, 0.0) - 1.0;
+    if (exact_triangle) {
+        // Offset-edge triangle: cheap, unless a corner is so sharp that its spike would
+        // raster far outside the bounding box (then the clipped polygon below is used).
+        float area2 = cross2(p[1] - p[0], p[2] - p[0]);
+        if (area2 < 0.0) { vec2 t = p[1]; p[1] = p[2]; p[2] = t; area2 = -area2; }
+        vec2 normal[3];
+        float offset[3];
+        for (int i = 0; i < 3; ++i) {
+            vec2 e = p[(i + 1) % 3] - p[i];
+            normal[i] = vec2(e.y, -e.x) / max(length(e), 1e-30);
+            offset[i] = dot(normal[i], p[i]) + h * (abs(normal[i].x) + abs(normal[i].y));
+        }
+        bool sharp = !(area2 > 0.0);
+        vec2 corner[3];
+        for (int i = 0; i < 3; ++i) {
+            vec2 a = normal[(i + 2) % 3], b = normal[i];
+            // Sine of the corner angle: below 0.01 the spike would reach ~70 texels, and the
+            // exact clipped polygon is cheaper than rasterising it.
+            float det = cross2(a, b);
+            sharp = sharp || det < 0.01;
+            float ca = offset[(i + 2) % 3], cb = offset[i];
+            corner[i] = vec2(ca * b.y - cb * a.y, a.x * cb - b.x * ca) / det;
+        }
+        if (!sharp) {
+            for (int i = 0; i < 3; ++i) {
+                g_edge0 = edge0; g_edge1 = edge1; g_edge2 = edge2; g_plane = plane; g_bounds = bounds;
+                emit_vertex(corner[i], z);
+            }
+            EndPrimitive();
+            return;
+        }
+    }
+
     poly_count = 4;
     poly[0] = lo; poly[1] = vec2(hi.x, lo.y); poly[2] = hi; poly[3] = vec2(lo.x, hi.y);
     if (exact_triangle) {
@@ -144,12 +182,12 @@ void main() {
     }
     if (poly_count < 3) return;
 
-    float z = 2.0 * max(depth_min - 1e-6, 0.0) - 1.0;
     // Convex polygon as a zig-zag triangle strip: 0, 1, n-1, 2, n-2, ...
     int front = 1, back = poly_count - 1;
     for (int i = 0; i < poly_count; ++i) {
         int idx = i == 0 ? 0 : ((i & 1) == 1 ? front++ : back--);
         g_edge0 = edge0; g_edge1 = edge1; g_edge2 = edge2; g_plane = plane;
+        g_bounds = vec4(-4.0, -4.0, 4.0, 4.0);     // already clipped
         emit_vertex(poly[idx], z);
     }
     EndPrimitive();

@@ -1,0 +1,189 @@
+"""Core benchmark (issue: core): IZB 1 spp against shadow maps and Embree at 1920x1080.
+
+For each procedural scene (default size, plus hairball and terrain at >= 1M triangles), in
+one run: the IZB frame time, shadow maps at 2048^2 and 8192^2 over the same light frustum,
+Embree casting one shadow ray per valid pixel (with and without its BVH build), and each
+method's agreement with Embree. Writes bench/results/core.json and the "core" section of
+docs/benchmarks.md.
+
+    python bench/core.py                       # the full run
+    python bench/core.py --size 640x360 --scenes wires,grass --repeats 2   # a quick look
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402
+from _common import (  # noqa: E402
+    device_summary,
+    markdown_table,
+    median,
+    timed,
+    update_docs_section,
+    write_json,
+)
+
+import izbshadow as izb  # noqa: E402
+from izbshadow import reference, scenes  # noqa: E402
+
+DEFAULT_CASES = [
+    ("ground_sphere", {}),
+    ("wires", {}),
+    ("hairball", {}),
+    ("grass", {}),
+    ("sunset_city", {}),
+    ("terrain", {}),
+    ("hairball", {"triangles": 1_000_000}),
+    ("terrain", {"triangles": 1_000_000}),
+]
+
+
+def embree_times(ps: scenes.ProceduralScene, res: izb.RenderResult, repeats: int):
+    """(build ms, trace ms list, mask): one shadow ray per valid pixel."""
+    build_ms, bvh = [], None
+    for _ in range(repeats):
+        bvh = reference.EmbreeScene(ps.scene)
+        build_ms.append(bvh.build_seconds * 1e3)
+    trace, mask = timed(lambda: reference.visibility(ps.scene, res, ps.light, embree=bvh), repeats)
+    return median(build_ms), trace, mask
+
+
+def run_case(r: izb.ShadowRenderer, name: str, params: dict, repeats: int, light_res: int) -> dict:
+    ps = scenes.get(name, **params)
+    izb_settings = izb.Settings(light_resolution=light_res)
+    r.render(ps.scene, ps.camera, ps.light, izb_settings)  # compile + upload, untimed
+    frames = [r.render(ps.scene, ps.camera, ps.light, izb_settings) for _ in range(repeats)]
+    res = frames[-1]
+    izb_total = median([f.timings_ms["total"] for f in frames])
+    passes = {k: median([f.timings_ms[k] for f in frames]) for k in res.timings_ms}
+    build_ms, trace_ms, truth = embree_times(ps, res, repeats)
+    row = {
+        "scene": name,
+        "triangles": ps.scene.triangle_count,
+        "izb_ms": izb_total,
+        "izb_passes_ms": passes,
+        "izb_agreement": reference.agreement(res.visibility, truth, res.valid),
+        "counters": res.counters,
+        "table1": res.table1,
+        "embree_build_ms": build_ms,
+        "embree_trace_ms": median(trace_ms),
+        "embree_rays": int(res.valid.sum()),
+    }
+    row["embree_total_ms"] = row["embree_build_ms"] + row["embree_trace_ms"]
+    for sm_res in (2048, 8192):
+        sm_settings = izb.Settings(
+            method="shadow_map", light_resolution=light_res, shadow_map_resolution=sm_res, pcf=1
+        )
+        r.render(ps.scene, ps.camera, ps.light, sm_settings)
+        sm_frames = [r.render(ps.scene, ps.camera, ps.light, sm_settings) for _ in range(repeats)]
+        sm = sm_frames[-1]
+        row[f"sm{sm_res}_ms"] = median([f.timings_ms["total"] for f in sm_frames])
+        row[f"sm{sm_res}_agreement"] = reference.agreement(sm.visibility, truth, sm.valid)
+    row["izb_vs_embree_total"] = row["embree_total_ms"] / row["izb_ms"]
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--size", default="1920x1080")
+    parser.add_argument("--scenes", default=None, help="comma-separated names (default: the full suite)")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--light-resolution", type=int, default=2048)
+    parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/benchmarks.md")
+    args = parser.parse_args(argv)
+    width, height = (int(v) for v in args.size.lower().split("x"))
+    cases = DEFAULT_CASES if args.scenes is None else [(n, {}) for n in args.scenes.split(",")]
+
+    rows = []
+    with izb.ShadowRenderer(width, height) as r:
+        device = device_summary(r.device_info)
+        for name, params in cases:
+            row = run_case(r, name, params, args.repeats, args.light_resolution)
+            rows.append(row)
+            print(
+                f"{name:13s} {row['triangles']:>9,} tris  IZB {row['izb_ms']:7.1f} ms "
+                f"(agree {row['izb_agreement'] * 100:.3f} %)  SM2048 {row['sm2048_ms']:6.1f} ms "
+                f"({row['sm2048_agreement'] * 100:.2f} %)  SM8192 {row['sm8192_ms']:6.1f} ms "
+                f"({row['sm8192_agreement'] * 100:.2f} %)  Embree {row['embree_build_ms']:.0f}+"
+                f"{row['embree_trace_ms']:.0f} ms",
+                flush=True,
+            )
+
+    command = "python bench/core.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    payload = {
+        "benchmark": "core",
+        "command": command.strip(),
+        "size": [width, height],
+        "light_resolution": args.light_resolution,
+        "repeats": args.repeats,
+        "device": device,
+        "rows": rows,
+    }
+    path = write_json("core", payload)
+    print(f"wrote {path}")
+    if not args.no_docs:
+        table = markdown_table(
+            [
+                "scene",
+                "triangles",
+                "IZB ms",
+                "IZB agree %",
+                "SM 2048² ms",
+                "SM 2048² agree %",
+                "SM 8192² ms",
+                "SM 8192² agree %",
+                "Embree build ms",
+                "Embree trace ms",
+                "Embree total ÷ IZB",
+                "tests / px",
+            ],
+            [
+                [
+                    r_["scene"],
+                    r_["triangles"],
+                    r_["izb_ms"],
+                    r_["izb_agreement"] * 100,
+                    r_["sm2048_ms"],
+                    r_["sm2048_agreement"] * 100,
+                    r_["sm8192_ms"],
+                    r_["sm8192_agreement"] * 100,
+                    r_["embree_build_ms"],
+                    r_["embree_trace_ms"],
+                    r_["izb_vs_embree_total"],
+                    r_["table1"]["tests_per_pixel"],
+                ]
+                for r_ in rows
+            ],
+        )
+        passes = markdown_table(
+            ["scene", "triangles"] + [k for k in rows[0]["izb_passes_ms"] if k != "total"],
+            [
+                [r_["scene"], r_["triangles"]] + [v for k, v in r_["izb_passes_ms"].items() if k != "total"]
+                for r_ in rows
+            ],
+        )
+        body = (
+            f"## Core: IZB 1 spp vs shadow maps vs Embree ({width}×{height})\n\n"
+            f"Device: {device['renderer']} ({device['gl_version']}, {device['backend']}) on "
+            f"{device['cpu']} × {device['cpu_count']}; commit {device['commit']}.\n"
+            f"Command: `{payload['command']}`. Median of {args.repeats} frames per method; IZB and "
+            f"shadow-map times are the GPU passes (wall clock after `ctx.finish()` on llvmpipe), "
+            f"without readback. Embree casts one shadow ray per valid pixel from the very origins "
+            f"the IZB tests (`izbshadow.reference`), on the same CPU. Agreement is against Embree, "
+            f"over valid pixels. Light grid {args.light_resolution}².\n\n"
+            f"{table}\n\nIZB per-pass medians (ms):\n\n{passes}\n"
+        )
+        update_docs_section("core", body)
+        print(f"updated {Path('docs/benchmarks.md')}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
