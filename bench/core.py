@@ -18,8 +18,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import numpy as np  # noqa: E402
-from _common import (  # noqa: E402
+from _common import (
     device_summary,
     markdown_table,
     median,
@@ -28,8 +27,8 @@ from _common import (  # noqa: E402
     write_json,
 )
 
-import izbshadow as izb  # noqa: E402
-from izbshadow import reference, scenes  # noqa: E402
+import izbshadow as izb
+from izbshadow import reference, scenes
 
 DEFAULT_CASES = [
     ("ground_sphere", {}),
