@@ -13,12 +13,15 @@ docs/benchmarks.md.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import numpy as np
 from _common import (
+    RESULTS,
     device_summary,
     markdown_table,
     median,
@@ -43,12 +46,22 @@ DEFAULT_CASES = [
 
 
 def embree_times(ps: scenes.ProceduralScene, res: izb.RenderResult, repeats: int):
-    """(build ms, trace ms list, mask): one shadow ray per valid pixel."""
+    """Embree, one shadow ray per valid pixel: (BVH build ms, trace ms list, mask).
+
+    The rays (the IZB's own origins and directions) are prepared once, untimed, so the trace
+    time is Embree's occlusion query alone.
+    """
     build_ms, bvh = [], None
     for _ in range(repeats):
         bvh = reference.EmbreeScene(ps.scene)
         build_ms.append(bvh.build_seconds * 1e3)
-    trace, mask = timed(lambda: reference.visibility(ps.scene, res, ps.light, embree=bvh), repeats)
+    origins = reference.ray_origins(res)
+    directions, tfar = reference.shadow_rays(res, ps.light, origins)
+    cast = res.valid & np.isfinite(origins).all(axis=-1)
+    o, d, t = origins[cast], directions[cast], tfar[cast]
+    trace, hit = timed(lambda: bvh.occluded(o, d, t), repeats)
+    mask = np.ones(res.valid.shape, np.uint32)
+    mask[cast] = np.where(hit, 0, 1)
     return median(build_ms), trace, mask
 
 
@@ -87,6 +100,101 @@ def run_case(r: izb.ShadowRenderer, name: str, params: dict, repeats: int, light
     return row
 
 
+def pct(x: float) -> str:
+    return f"{x * 100:.3f}"
+
+
+def write_docs(payload: dict) -> None:
+    rows, device = payload["rows"], payload["device"]
+    width, height = payload["size"]
+    table = markdown_table(
+        [
+            "scene",
+            "triangles",
+            "IZB ms",
+            "IZB agree %",
+            "SM 2048² ms",
+            "SM 2048² agree %",
+            "SM 8192² ms",
+            "SM 8192² agree %",
+            "Embree build ms",
+            "Embree trace ms",
+            "(Embree build + trace) ÷ IZB",
+            "Embree trace ÷ IZB",
+            "tests / px",
+        ],
+        [
+            [
+                r["scene"],
+                r["triangles"],
+                r["izb_ms"],
+                pct(r["izb_agreement"]),
+                r["sm2048_ms"],
+                pct(r["sm2048_agreement"]),
+                r["sm8192_ms"],
+                pct(r["sm8192_agreement"]),
+                r["embree_build_ms"],
+                r["embree_trace_ms"],
+                r["embree_total_ms"] / r["izb_ms"],
+                r["embree_trace_ms"] / r["izb_ms"],
+                r["table1"]["tests_per_pixel"],
+            ]
+            for r in rows
+        ],
+    )
+    pass_names = [k for k in rows[0]["izb_passes_ms"] if k not in ("total", "readback")]
+    passes = markdown_table(
+        ["scene", "triangles", *pass_names, "readback"],
+        [
+            [
+                r["scene"],
+                r["triangles"],
+                *[r["izb_passes_ms"][k] for k in pass_names],
+                r["izb_passes_ms"]["readback"],
+            ]
+            for r in rows
+        ],
+    )
+    work = markdown_table(
+        [
+            "scene",
+            "triangles",
+            "light-space fragments",
+            "visibility tests",
+            "tests / fragment",
+            "tests / pixel",
+            "max list length",
+        ],
+        [
+            [
+                r["scene"],
+                r["triangles"],
+                r["table1"]["light_fragments"],
+                r["table1"]["visibility_tests"],
+                r["table1"]["tests_per_fragment"],
+                r["table1"]["tests_per_pixel"],
+                r["counters"]["max_list_length"],
+            ]
+            for r in rows
+        ],
+    )
+    body = (
+        f"## Core: IZB 1 spp vs shadow maps vs Embree ({width}×{height})\n\n"
+        f"Device: {device['renderer']} ({device['gl_version']}, {device['backend']}) on "
+        f"{device['cpu']} × {device['cpu_count']}; commit {device['commit']}.\n"
+        f"Command: `{payload['command']}`. Median of {payload['repeats']} frames per method. IZB and "
+        "shadow-map times are the GPU passes (wall clock after `ctx.finish()` on llvmpipe), "
+        "without readback. Embree casts one shadow ray per valid pixel from the very origins the "
+        "IZB tests (`izbshadow.reference`), on the same 2 CPU cores that run llvmpipe; its trace "
+        "time is the occlusion query alone (rays prepared beforehand). Agreement is the fraction "
+        f"of valid pixels whose bit matches Embree's. Light grid {payload['light_resolution']}².\n\n"
+        f"{table}\n\nIZB per-pass medians (ms; `readback` is not in the IZB total):\n\n{passes}\n\n"
+        f"Work counters (the paper's Table 1 columns):\n\n{work}\n"
+    )
+    update_docs_section("core", body)
+    print("updated docs/benchmarks.md")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -96,7 +204,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--light-resolution", type=int, default=2048)
     parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/benchmarks.md")
+    parser.add_argument(
+        "--docs-only",
+        action="store_true",
+        help="rewrite the docs section from bench/results/core.json without running",
+    )
     args = parser.parse_args(argv)
+    if args.docs_only:
+        write_docs(json.loads((RESULTS / "core.json").read_text()))
+        return 0
     width, height = (int(v) for v in args.size.lower().split("x"))
     cases = DEFAULT_CASES if args.scenes is None else [(n, {}) for n in args.scenes.split(",")]
 
@@ -128,59 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     path = write_json("core", payload)
     print(f"wrote {path}")
     if not args.no_docs:
-        table = markdown_table(
-            [
-                "scene",
-                "triangles",
-                "IZB ms",
-                "IZB agree %",
-                "SM 2048² ms",
-                "SM 2048² agree %",
-                "SM 8192² ms",
-                "SM 8192² agree %",
-                "Embree build ms",
-                "Embree trace ms",
-                "Embree total ÷ IZB",
-                "tests / px",
-            ],
-            [
-                [
-                    r_["scene"],
-                    r_["triangles"],
-                    r_["izb_ms"],
-                    r_["izb_agreement"] * 100,
-                    r_["sm2048_ms"],
-                    r_["sm2048_agreement"] * 100,
-                    r_["sm8192_ms"],
-                    r_["sm8192_agreement"] * 100,
-                    r_["embree_build_ms"],
-                    r_["embree_trace_ms"],
-                    r_["izb_vs_embree_total"],
-                    r_["table1"]["tests_per_pixel"],
-                ]
-                for r_ in rows
-            ],
-        )
-        passes = markdown_table(
-            ["scene", "triangles"] + [k for k in rows[0]["izb_passes_ms"] if k != "total"],
-            [
-                [r_["scene"], r_["triangles"]] + [v for k, v in r_["izb_passes_ms"].items() if k != "total"]
-                for r_ in rows
-            ],
-        )
-        body = (
-            f"## Core: IZB 1 spp vs shadow maps vs Embree ({width}×{height})\n\n"
-            f"Device: {device['renderer']} ({device['gl_version']}, {device['backend']}) on "
-            f"{device['cpu']} × {device['cpu_count']}; commit {device['commit']}.\n"
-            f"Command: `{payload['command']}`. Median of {args.repeats} frames per method; IZB and "
-            f"shadow-map times are the GPU passes (wall clock after `ctx.finish()` on llvmpipe), "
-            f"without readback. Embree casts one shadow ray per valid pixel from the very origins "
-            f"the IZB tests (`izbshadow.reference`), on the same CPU. Agreement is against Embree, "
-            f"over valid pixels. Light grid {args.light_resolution}².\n\n"
-            f"{table}\n\nIZB per-pass medians (ms):\n\n{passes}\n"
-        )
-        update_docs_section("core", body)
-        print(f"updated {Path('docs/benchmarks.md')}")
+        write_docs(payload)
     return 0
 
 
