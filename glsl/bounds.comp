@@ -11,6 +11,10 @@ const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE;   // pixels per group side (see pa
 #include "common/encode.glsl"
 #include "common/light.glsl"
 #include "common/sample.glsl"
+#include "common/footprint.glsl"
+#ifndef SPP
+#error "SPP must be defined (samples per pixel)"
+#endif
 #ifndef BOUNDS_MODE
 #error "BOUNDS_MODE must be defined (0 world AABB, 1 light-space extents)"
 #endif
@@ -51,23 +55,35 @@ void main() {
             vec4 gp = texelFetch(u_gposition, pix, 0);
             vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
             if (gp.w == 0.0 || !faces_light(gp.xyz, n)) continue;
-            vec3 value = ray_origin(gp.xyz, n);
-#if BOUNDS_MODE == 1
-            vec3 lv = (u_light_view * vec4(value, 1.0)).xyz;
-            float depth = -lv.z;
-#if LIGHT_POSITIONAL
-            if (depth > 0.0) {
-                value = vec3(lv.xy / depth, depth);
-            } else {
-                ++behind;
-                value = vec3(0.0, 0.0, depth);
-            }
+            vec3 raised = ray_origin(gp.xyz, n);
+#if SPP > 1
+            // Every sample of the footprint lies inside its four corners.
+            vec3 d0 = pixel_ray(pix, u_screen.y);
+            vec4 frame = vec4(dot(n, d0), dot(n, u_ray_dx), dot(n, u_ray_dy), dot(n, raised - u_eye_local));
+            const vec2 corners[4] = vec2[4](vec2(-0.5, -0.5), vec2(0.5, -0.5), vec2(0.5, 0.5), vec2(-0.5, 0.5));
+            for (int k = 0; k < 4; ++k) {
+                vec3 value = footprint_point(u_eye_local, d0, frame, corners[k]);
 #else
-            value = vec3(lv.xy, depth);
+            {
+                vec3 value = raised;
+#endif
+#if BOUNDS_MODE == 1
+                vec3 lv = (u_light_view * vec4(value, 1.0)).xyz;
+                float depth = -lv.z;
+#if LIGHT_POSITIONAL
+                if (depth > 0.0) {
+                    value = vec3(lv.xy / depth, depth);
+                } else {
+                    ++behind;
+                    value = vec3(0.0, 0.0, depth);
+                }
+#else
+                value = vec3(lv.xy, depth);
 #endif
 #endif
-            lo = min(lo, value);
-            hi = max(hi, value);
+                lo = min(lo, value);
+                hi = max(hi, value);
+            }
             ++count;
         }
     }

@@ -117,3 +117,14 @@ class Camera:
     def projection(self, aspect: float, near: float, far: float) -> np.ndarray:
         """OpenGL projection for an image of the given aspect (width / height), (4, 4) float64."""
         return perspective_matrix(self.fov_y, aspect, near, far)
+
+
+def pixel_ray_steps(
+    view: np.ndarray, proj: np.ndarray, width: int, height: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eye-ray directions in image coordinates (u right, v down, pixels): D(u, v) = base +
+    u * dx + v * dy, unnormalised, world orientation. ``base`` is the top-left image corner."""
+    right, up, forward = view[0, :3], view[1, :3], -view[2, :3]
+    tan_x, tan_y = 1.0 / proj[0, 0], 1.0 / proj[1, 1]
+    base = forward - tan_x * right + tan_y * up
+    return base, (2.0 / width) * tan_x * right, -(2.0 / height) * tan_y * up

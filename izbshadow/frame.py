@@ -11,16 +11,18 @@ import numpy as np
 from .gpu_scene import SceneBuffers
 from .light_fit import LightFrustum
 from .lights import Light
-from .passes.common import COUNTER_COUNT
+from .passes.common import COUNTER_COUNT, NODES_PER_PIXEL
 from .settings import Settings
 
 
 class ScreenTargets:
     """Everything sized by the image: G-buffer, samples, list nodes, masks, final outputs."""
 
-    def __init__(self, ctx: moderngl.Context, width: int, height: int) -> None:
+    def __init__(self, ctx: moderngl.Context, width: int, height: int, multisample: bool) -> None:
         self.size = (width, height)
+        self.multisample = multisample
         pixels = width * height
+        self.nodes_per_pixel = NODES_PER_PIXEL if multisample else 1
         self.position = ctx.texture(self.size, 4, dtype="f4")
         self.normal = ctx.texture(self.size, 4, dtype="f4")
         self.albedo = ctx.texture(self.size, 4, dtype="f1")
@@ -29,7 +31,9 @@ class ScreenTargets:
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.gbuffer = ctx.framebuffer([self.position, self.normal, self.albedo], self.depth)
         self.samples = ctx.buffer(reserve=pixels * 16)  # ray origin xyz, pixel kind w
-        self.next_nodes = ctx.buffer(reserve=pixels * 4)
+        self.next_nodes = ctx.buffer(reserve=pixels * 4 * self.nodes_per_pixel)
+        # Multi-sample footprint frames (N.D0, N.Dx, N.Dy, h); a stub for 1 spp.
+        self.frames = ctx.buffer(reserve=pixels * 16 if multisample else 16)
         self.occluded = ctx.buffer(reserve=pixels * 4)
         self.pcf_lit = ctx.buffer(reserve=pixels * 4)
         self.color = ctx.texture(self.size, 4, dtype="f4")
@@ -38,8 +42,11 @@ class ScreenTargets:
 
     @property
     def nbytes(self) -> int:
-        w, h = self.size
-        return w * h * (16 + 16 + 4 + 4 + 16 + 4 + 4 + 4 + 16 + 8)
+        objects = (self.position, self.normal, self.albedo, self.depth, self.color, self.mask)
+        textures = sum(t.width * t.height * t.components * 4 for t in objects if t is not self.albedo)
+        textures += self.albedo.width * self.albedo.height * 4
+        buffers = (self.samples, self.next_nodes, self.occluded, self.pcf_lit, self.frames)
+        return textures + sum(b.size for b in buffers)
 
     def release(self) -> None:
         for obj in (
@@ -51,6 +58,7 @@ class ScreenTargets:
             self.depth,
             self.samples,
             self.next_nodes,
+            self.frames,
             self.occluded,
             self.pcf_lit,
             self.color,

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 
 from .camera import Camera
+from .errors import IzbOverflowWarning
 from .frame import Frame
+from .passes.common import NODES_PER_PIXEL
 from .result import COUNTER_NAMES, RenderResult
 
 
@@ -100,6 +103,14 @@ def assemble_result(
             all_counters[name] = 0
         all_counters["pixels"] = int(surface.sum())
         all_counters["valid_pixels"] = int(valid.sum())
+    if all_counters["overflow"]:
+        warnings.warn(
+            f"{all_counters['overflow']} IZB nodes did not fit the {NODES_PER_PIXEL} preallocated per "
+            "pixel (counters['overflow']); their samples may miss occluders. Lower "
+            "light_resolution, or use insertion='approximate'",
+            IzbOverflowWarning,
+            stacklevel=4,
+        )
     frustum = frame.frustum
     for arr in (visibility, lit, valid, position, local, normal, color):
         arr.setflags(write=False)

@@ -1,4 +1,4 @@
-"""Ground-truth hard shadows: one Embree shadow ray per pixel (``pip install embreex``).
+"""Ground-truth hard shadows: Embree shadow rays per sample (``pip install embreex``).
 
 The GPU renderer and this reference start their shadow rays from the same points
 (:func:`ray_origins`) towards the same light (:func:`shadow_rays`), so a correct IZB
@@ -153,16 +153,53 @@ def shadow_rays(res: Any, light: Light, origins: np.ndarray) -> tuple[np.ndarray
 
 
 def _check_spp(spp: int) -> int:
-    if spp != 1:
-        raise ValueError(
-            f"spp={spp}: the Embree reference casts one ray per pixel (spp=1) for now; "
-            "multi-sample references arrive with the 32-spp work"
-        )
+    if spp not in (1, 8, 16, 32):
+        raise IzbValueError(f"spp must be 1, 8, 16 or 32, got {spp}")
     return spp
 
 
 def _lit_bits(spp: int) -> int:
     return (1 << spp) - 1
+
+
+def _eye_local(res: Any) -> np.ndarray:
+    view = np.asarray(res.view, np.float64)
+    return -view[:3, :3].T @ view[:3, 3] - np.asarray(res.origin, np.float64)
+
+
+def sample_origins(res: Any, pattern: np.ndarray, rows: slice = slice(None)) -> np.ndarray:
+    """(h, W, spp, 3) float64 scene-local shadow-ray origins of multi-sample pixels.
+
+    Sample i of pixel (x, y) starts where the eye ray through image point
+    (x + 0.5 + o_i.x, y + 0.5 + o_i.y) meets the tangent plane raised by the ray bias::
+
+        S_i = E + D_i * dot(n, P' - E) / dot(n, D_i),   P' = ray_origins(res)
+
+    (``E`` the eye, ``D_i`` the unnormalised eye ray; the GPU's frustum test is exact for
+    these points). NaN where background, or where a sample's eye ray misses the plane.
+    """
+    from .camera import pixel_ray_steps
+
+    raised = ray_origins(res)[rows]
+    nrm = np.asarray(res.normal, np.float64)[rows]
+    height, width = np.asarray(res.position_local).shape[:2]
+    base, dx, dy = pixel_ray_steps(
+        np.asarray(res.view, np.float64), np.asarray(res.proj, np.float64), width, height
+    )
+    eye = _eye_local(res)
+    ys = np.arange(height)[rows][:, None, None] + 0.5
+    xs = np.arange(width)[None, :, None] + 0.5
+    pattern = np.asarray(pattern, np.float64)
+    u = xs + pattern[None, None, :, 0]
+    v = ys + pattern[None, None, :, 1]
+    dirs = base + u[..., None] * dx + v[..., None] * dy  # (h, W, spp, 3)
+    plane = np.einsum("hwc,hwc->hw", nrm, raised - eye)[..., None]  # (h, W, 1)
+    facing = np.einsum("hwc,hwsc->hws", nrm, dirs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = plane / facing
+    out = eye + dirs * scale[..., None]
+    out[~(scale > 0)] = np.nan
+    return out
 
 
 def visibility(
@@ -172,26 +209,49 @@ def visibility(
     spp: int | None = None,
     *,
     embree: EmbreeScene | None = None,
+    pattern: np.ndarray | None = None,
 ) -> np.ndarray:
     """(H, W) uint32 reference mask, laid out like the GPU's: bit i set = sample i lit.
 
+    At 1 spp one ray per pixel from :func:`ray_origins`; at 8-32 spp one ray per sample from
+    :func:`sample_origins`, with the offsets of ``pattern`` (default: ``res.settings.pattern``).
     Only ``res.valid`` pixels are cast; the others (and background) are fully lit.
     Pass ``embree`` to reuse a BVH across calls.
     """
     spp = _check_spp(int(res.settings.spp if spp is None else spp))
     if embree is None:
         embree = EmbreeScene(scene)
-    origins = ray_origins(res)
-    dirs, tfar = shadow_rays(res, light, origins)
     valid = np.asarray(res.valid, bool)
-    if valid.shape != origins.shape[:2]:
-        raise IzbValueError(f"valid must be {origins.shape[:2]}, got {valid.shape}")
-    cast = valid & np.isfinite(origins).all(-1)
     # Rays are generated relative to res.origin; the BVH is relative to the scene's.
     shift = np.asarray(res.origin, np.float64) - embree.origin
-    occ = embree.occluded(origins[cast] + shift, dirs[cast], tfar[cast])
+    if spp == 1:
+        origins = ray_origins(res)
+        if valid.shape != origins.shape[:2]:
+            raise IzbValueError(f"valid must be {origins.shape[:2]}, got {valid.shape}")
+        dirs, tfar = shadow_rays(res, light, origins)
+        cast = valid & np.isfinite(origins).all(-1)
+        occ = embree.occluded(origins[cast] + shift, dirs[cast], tfar[cast])
+        mask = np.full(valid.shape, 1, dtype=np.uint32)
+        mask[cast] = np.where(occ, 0, 1).astype(np.uint32)
+        return mask
+    pattern = res.settings.pattern if pattern is None else np.asarray(pattern, np.float32)
+    if pattern.shape != (spp, 2):
+        raise IzbValueError(f"pattern must be ({spp}, 2), got {pattern.shape}")
     mask = np.full(valid.shape, _lit_bits(spp), dtype=np.uint32)
-    mask[cast] = np.where(occ, 0, _lit_bits(spp)).astype(np.uint32)
+    bits = np.uint32(1) << np.arange(spp, dtype=np.uint32)
+    height, width = valid.shape
+    rows_per_chunk = max(1, (1 << 20) // max(width * spp, 1))
+    for top in range(0, height, rows_per_chunk):
+        rows = slice(top, min(height, top + rows_per_chunk))
+        if not valid[rows].any():
+            continue
+        origins = sample_origins(res, pattern, rows)  # (h, W, spp, 3)
+        dirs, tfar = shadow_rays(res, light, origins)
+        cast = valid[rows][..., None] & np.isfinite(origins).all(-1)
+        occ = np.zeros(cast.shape, bool)
+        occ[cast] = embree.occluded(origins[cast] + shift, dirs[cast], tfar[cast])
+        lit = np.where(occ, np.uint32(0), bits).astype(np.uint32)
+        mask[rows] = np.where(valid[rows], np.bitwise_or.reduce(lit, axis=-1), mask[rows])
     return mask
 
 

@@ -8,7 +8,7 @@ from typing import Any
 import moderngl
 import numpy as np
 
-from .camera import Camera
+from .camera import Camera, pixel_ray_steps
 from .context import GLContext, adopt_context, create_context, timers_meaningful
 from .errors import IzbError, IzbLimitError, IzbValueError, RendererReleasedError
 from .frame import Frame, FrameBuffers, LightTargets, ScreenTargets
@@ -85,6 +85,7 @@ class ShadowRenderer:
         self._lights: LightTargets | None = None
         self._scenes: OrderedDict[int, tuple[Scene, SceneBuffers]] = OrderedDict()
         self._staging = Staging()
+        self._last_settings: Settings | None = None
         self._timer_queries: dict[str, moderngl.Query] = {}
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -141,8 +142,9 @@ class ShadowRenderer:
 
     @property
     def sample_offsets(self) -> np.ndarray:
-        """(spp, 2) float32 sub-pixel sample offsets in pixels (x right, y down)."""
-        return np.zeros((self.settings.spp, 2), np.float32)
+        """(spp, 2) float32 sub-pixel sample offsets in pixels (x right, y down), within
+        [-0.5, 0.5]: those of the last render, or of the renderer's default settings."""
+        return (self._last_settings or self.settings).pattern
 
     def memory_bytes(self) -> dict[str, int]:
         """GPU memory held by the renderer's buffers and textures, by owner."""
@@ -180,6 +182,7 @@ class ShadowRenderer:
 
     def _render(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> RenderResult:
         frame = self._frame(scene, camera, light, settings)
+        self._last_settings = settings
         clock = settings.clock
         if clock == "auto":
             clock = "gpu" if timers_meaningful(self.ctx) else "wall"
@@ -228,10 +231,15 @@ class ShadowRenderer:
     def _frame(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> Frame:
         width, height = self.width, self.height
         self._parking_fbo.use()
-        if self._screen is None or self._screen.size != (width, height):
+        multisample = settings.spp > 1
+        if (
+            self._screen is None
+            or self._screen.size != (width, height)
+            or self._screen.multisample != multisample
+        ):
             if self._screen is not None:
                 self._screen.release()
-            self._screen = ScreenTargets(self.ctx, width, height)
+            self._screen = ScreenTargets(self.ctx, width, height, multisample)
         if self._lights is None or self._lights.resolution != settings.light_resolution:
             if self._lights is not None:
                 self._lights.release()
@@ -244,6 +252,7 @@ class ShadowRenderer:
         to_world[:3, 3] = origin
         view_local = camera.view @ to_world
         forward = (camera.target - camera.eye) / np.linalg.norm(camera.target - camera.eye)
+        ray_base, ray_dx, ray_dy = pixel_ray_steps(camera.view, proj, width, height)
         positional = isinstance(light, (SpotLight, PointLight))
         uniforms: dict[str, Any] = {
             "u_eye_local": camera.eye - origin,
@@ -255,6 +264,9 @@ class ShadowRenderer:
             "u_spot_cos": float(np.cos(np.radians(light.angle) / 2))
             if isinstance(light, SpotLight)
             else -2.0,
+            "u_ray_base": ray_base,
+            "u_ray_dx": ray_dx,
+            "u_ray_dy": ray_dy,
             "u_screen": (width, height),
             "u_screen_width": width,
         }

@@ -9,13 +9,17 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from typing import Any, Literal
 
+import numpy as np
+
 from .errors import IzbValueError
+from .sampling import DEFAULT_LUT_RESOLUTION, SUPPORTED_SPP, default_pattern, validate_pattern
 
 Method = Literal["izb", "shadow_map"]
 Conservative = Literal["auto", "geometry", "nv"]
 Clock = Literal["auto", "wall", "gpu"]
 
-SUPPORTED_SPP = (1,)
+Insertion = Literal["approximate", "exact"]
+MaskTest = Literal["table", "exact"]
 
 
 @dataclass(frozen=True)
@@ -25,7 +29,21 @@ class Settings:
     Parameters
     ----------
     spp
-        Visibility samples per pixel. 1 = exact ray-triangle tests at the pixel centre.
+        Visibility samples per pixel: 1 = exact ray-triangle tests at the pixel centre; 8, 16
+        or 32 = frustum-triangle tests giving a per-sample mask (paper section 4).
+    sample_pattern
+        ``spp`` sub-pixel offsets (x right, y down, in [-0.5, 0.5] pixels) as a sequence of
+        pairs; ``None`` = the stratified default (:func:`izbshadow.sampling.default_pattern`).
+    insertion
+        Multi-sample IZB nodes (paper 6.1): ``"approximate"`` inserts 1 to 8 nodes per pixel
+        along the pixel footprint's long axis (with a 1-texel raster dilation); ``"exact"``
+        inserts the pixel into every texel its footprint touches (the quality reference).
+    lut_resolution
+        ``(angles, distances)`` bins of the edge-mask lookup table.
+    mask_test
+        How a multi-sample frustum test turns its four lines into a mask: ``"table"`` (the
+        paper's edge-mask lookup table) or ``"exact"`` (every sample against every line; the
+        table's quality reference).
     method
         ``"izb"`` (irregular z-buffer, exact) or ``"shadow_map"`` (the classic baseline
         over the same light frustum, for comparisons).
@@ -57,7 +75,8 @@ class Settings:
         Conservative raster: ``"geometry"`` (geometry-shader dilation, Hasselgren et al.),
         ``"nv"`` (``GL_NV_conservative_raster``) or ``"auto"`` (NV when the context has it).
     dilation
-        Conservative-raster dilation in light texels; ``None`` = 0.5 (exact coverage).
+        Conservative-raster dilation in light texels; ``None`` = 0.5 (exact coverage), or 1.0
+        for approximate multi-sample insertion (paper 6.1).
     ambient
         Ambient fraction of the final shading.
     background
@@ -71,6 +90,10 @@ class Settings:
     """
 
     spp: int = 1
+    sample_pattern: tuple[tuple[float, float], ...] | None = None
+    insertion: Insertion = "approximate"
+    lut_resolution: tuple[int, int] = DEFAULT_LUT_RESOLUTION
+    mask_test: MaskTest = "table"
     method: Method = "izb"
     light_resolution: int = 2048
     shadow_map_resolution: int | None = None
@@ -91,11 +114,25 @@ class Settings:
 
     def __post_init__(self) -> None:
         if self.spp not in SUPPORTED_SPP:
+            raise IzbValueError(f"spp must be one of {SUPPORTED_SPP}, got {self.spp!r}")
+        if self.sample_pattern is not None:
+            pattern = validate_pattern(self.sample_pattern, self.spp)
+            object.__setattr__(self, "sample_pattern", tuple(map(tuple, pattern.tolist())))
+        _choice("insertion", self.insertion, ("approximate", "exact"))
+        _choice("mask_test", self.mask_test, ("table", "exact"))
+        if len(self.lut_resolution) != 2 or any(
+            not isinstance(v, int) or not 16 <= v <= 4096 for v in self.lut_resolution
+        ):
             raise IzbValueError(
-                f"spp={self.spp} is not available yet; this version renders spp=1 "
-                f"(supported: {SUPPORTED_SPP})"
+                f"lut_resolution must be (angles, distances), integers in [16, 4096], "
+                f"got {self.lut_resolution!r}"
             )
         _choice("method", self.method, ("izb", "shadow_map"))
+        if self.method == "shadow_map" and self.spp != 1:
+            raise IzbValueError(
+                "the shadow-map baseline samples pixel centres only; use spp=1 with "
+                "method='shadow_map' (its PCF gives the filtered lit fraction)"
+            )
         _choice("conservative", self.conservative, ("auto", "geometry", "nv"))
         _choice("clock", self.clock, ("auto", "wall", "gpu"))
         _int_range("light_resolution", self.light_resolution, 16, 16384)
@@ -121,7 +158,16 @@ class Settings:
     @property
     def effective_dilation(self) -> float:
         """Dilation in texels actually used by the light-space raster."""
-        return 0.5 if self.dilation is None else float(self.dilation)
+        if self.dilation is not None:
+            return float(self.dilation)
+        return 1.0 if self.spp > 1 and self.insertion == "approximate" else 0.5
+
+    @property
+    def pattern(self) -> np.ndarray:
+        """(spp, 2) float32 sample offsets in pixels (x right, y down)."""
+        if self.sample_pattern is None:
+            return default_pattern(self.spp)
+        return np.asarray(self.sample_pattern, np.float32)
 
     @property
     def effective_shadow_map_resolution(self) -> int:

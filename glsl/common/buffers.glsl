@@ -8,10 +8,19 @@
 #define BINDING_HEADS 5
 #define BINDING_ZMAX 6
 #define BINDING_LIST_LENGTH 7
+#define BINDING_FRAMES 8
+
+// Multi-sample IZB: up to this many list nodes per pixel; node handle = pixel * 8 + slot + 1.
+#define NODES_PER_PIXEL 8u
 
 // Per-pixel shadow-ray origin (xyz, scene-local) and what the pixel is (w: SAMPLE_*).
 #define SAMPLES_BUFFER(qualifier) \
     layout(std430, binding = BINDING_SAMPLES) qualifier buffer Samples { vec4 samples[]; }
+
+// Multi-sample pixels: (dot(N, D0), dot(N, Dx), dot(N, Dy), h) of the footprint
+// (common/footprint.glsl); `samples` then holds (D0, kind).
+#define FRAMES_BUFFER(qualifier) \
+    layout(std430, binding = BINDING_FRAMES) qualifier buffer Frames { vec4 frames[]; }
 
 // Per-texel list head (a node handle; 0 = empty list).
 #define HEADS_BUFFER(qualifier) \

@@ -41,7 +41,9 @@ class BoundsPass:
 
     def _reduce(self, frame: Frame, mode: int, light_view: np.ndarray) -> tuple[np.ndarray, ...]:
         shader = self.shaders.compute(
-            "bounds.comp", {"BOUNDS_MODE": mode, **frame.light_defines}, label="izb.bounds"
+            "bounds.comp",
+            {"BOUNDS_MODE": mode, "SPP": frame.settings.spp, **frame.light_defines},
+            label="izb.bounds",
         )
         set_uniforms(shader, {**frame.uniforms, "u_light_view": light_view})
         buffers = frame.buffers

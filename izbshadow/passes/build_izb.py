@@ -9,6 +9,7 @@ import moderngl
 from ..shaders import ShaderLibrary
 from .common import (
     BINDING_COUNTERS,
+    BINDING_FRAMES,
     BINDING_HEADS,
     BINDING_LIST_LENGTH,
     BINDING_NEXT_NODES,
@@ -25,7 +26,8 @@ if TYPE_CHECKING:
 
 
 class BuildIzbPass:
-    """Clear the light grid and lists, then insert every valid pixel into its texel's list.
+    """Clear the light grid and lists, then insert every valid pixel into its texel's list
+    (one node per pixel at 1 spp; up to eight per pixel footprint at 8-32 spp).
 
     Reads: G-buffer position and normal, ``frame.frustum``. Writes: the sample image (ray
     origins and pixel kinds), list heads and next pointers, per-texel furthest-node depth
@@ -59,7 +61,12 @@ class BuildIzbPass:
             "INSERT_NODES": int(insert_nodes and frame.frustum is not None),
             "COUNTERS": int(settings.counters),
         }
-        build = self.shaders.compute("build_izb.comp", defines, label="izb.build")
+        if settings.spp > 1:
+            # Footprints with up to eight nodes per pixel (paper 6.1).
+            defines["INSERTION_EXACT"] = int(settings.insertion == "exact")
+            build = self.shaders.compute("build_izb_multi.comp", defines, label="izb.build_multi")
+        else:
+            build = self.shaders.compute("build_izb.comp", defines, label="izb.build")
         set_uniforms(build, frame.uniforms)
         screen = frame.screen
         screen.position.use(0)
@@ -68,7 +75,9 @@ class BuildIzbPass:
         self._bind_light_grid(frame)
         screen.next_nodes.bind_to_storage_buffer(BINDING_NEXT_NODES)
         screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
+        screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
         frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
+        # Both shaders cover 16x16 pixels per group.
         dispatch_2d(build, groups_for(frame.width), groups_for(frame.height))
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 

@@ -32,6 +32,10 @@ BINDING_SAMPLES = 4
 BINDING_HEADS = 5
 BINDING_ZMAX = 6
 BINDING_LIST_LENGTH = 7
+BINDING_FRAMES = 8
+
+# Multi-sample pixels own this many preallocated list nodes (glsl NODES_PER_PIXEL).
+NODES_PER_PIXEL = 8
 
 # llvmpipe silently ignores a dispatch of more than this many groups in one dimension.
 MAX_GROUPS_PER_DIMENSION = 65535

@@ -5,10 +5,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import moderngl
+import numpy as np
 
+from ..sampling import build_edge_mask_table
+from ..settings import Settings
 from ..shaders import ShaderLibrary
 from .common import (
     BINDING_COUNTERS,
+    BINDING_FRAMES,
     BINDING_HEADS,
     BINDING_NEXT_NODES,
     BINDING_OCCLUDED,
@@ -51,6 +55,7 @@ class LightRasterPass:
         self.shaders = shaders
         # One query, reused every frame: moderngl queries cannot be released individually.
         self.fragment_query = ctx.query(samples=True)
+        self._tables: dict[tuple, moderngl.Texture] = {}
 
     def execute(self, frame: Frame) -> None:
         settings = frame.settings
@@ -61,7 +66,10 @@ class LightRasterPass:
             "SKIP_UNCHANGED": int(settings.skip_unchanged_masks),
             "PIPELINED": int(settings.pipelining),
             "COUNTERS": int(settings.counters),
+            "SPP": settings.spp,
         }
+        if settings.spp > 1:
+            defines["MASK_TEST_EXACT"] = int(settings.mask_test == "exact")
         program = self.shaders.program(
             "light_raster.vert",
             "light_raster.frag",
@@ -71,6 +79,8 @@ class LightRasterPass:
         )
         dilation = settings.effective_dilation if mode == "geometry" else 0.0
         set_uniforms(program, {**frame.uniforms, "u_dilation": dilation})
+        if settings.spp > 1 and "u_sample_offsets" in program:
+            program["u_sample_offsets"].write(np.ascontiguousarray(settings.pattern, np.float32).tobytes())
         lights = frame.lights
         fbo = lights.framebuffer
         fbo.use()
@@ -87,6 +97,9 @@ class LightRasterPass:
         frame.screen.next_nodes.bind_to_storage_buffer(BINDING_NEXT_NODES)
         frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
         frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
+        if settings.spp > 1:
+            frame.screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
+            self._edge_masks(settings).use(0)
         if mode == "nv":
             self.ctx.enable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)
         try:
@@ -103,5 +116,18 @@ class LightRasterPass:
             fbo.depth_mask = True
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
+    def _edge_masks(self, settings: Settings) -> moderngl.Texture:
+        """The edge-mask table for the settings' sample pattern, built once and kept."""
+        key = (settings.spp, settings.sample_pattern, settings.lut_resolution)
+        if key not in self._tables:
+            table = build_edge_mask_table(settings.pattern, settings.lut_resolution)
+            angles, distances = table.resolution
+            tex = self.ctx.texture((distances, angles), 1, table.masks.tobytes(), dtype="u4")
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._tables[key] = tex
+        return self._tables[key]
+
     def release(self) -> None:
-        """Nothing of its own."""
+        for tex in self._tables.values():
+            tex.release()
+        self._tables.clear()

@@ -1,0 +1,185 @@
+#version 430
+// Pass 3 for 8-32 samples per pixel (paper 5.3, 6.1, 6.2): each pixel's footprint on its
+// tangent plane goes into the lists of the light texels it covers, with up to eight
+// preallocated nodes per pixel (node handle = pixel * 8 + slot + 1).
+//  INSERTION_EXACT 1: every texel the footprint's light-space quad touches (quality reference);
+//  INSERTION_EXACT 0: 1 to 8 nodes along the footprint's long light-space axis, by its length
+//                     in texels (the raster then dilates by a full texel).
+// Texels past eight are counted in the overflow counter, never dropped silently.
+layout(local_size_x = 8, local_size_y = 8) in;
+#include "common/encode.glsl"
+#include "common/buffers.glsl"
+#include "common/light.glsl"
+#include "common/sample.glsl"
+#include "common/light_space.glsl"
+#include "common/footprint.glsl"
+#ifndef NL_CULLING
+#error "NL_CULLING must be defined (0/1)"
+#endif
+#ifndef COUNTERS
+#error "COUNTERS must be defined (0/1)"
+#endif
+#ifndef INSERT_NODES
+#error "INSERT_NODES must be defined (0/1)"
+#endif
+#ifndef INSERTION_EXACT
+#error "INSERTION_EXACT must be defined (0 approximate, 1 exact)"
+#endif
+
+layout(binding = 0) uniform sampler2D u_gposition;
+layout(binding = 1) uniform sampler2D u_gnormal;
+SAMPLES_BUFFER(writeonly);
+FRAMES_BUFFER(writeonly);
+HEADS_BUFFER();
+ZMAX_BUFFER();
+LIST_LENGTH_BUFFER();
+NEXT_NODES_BUFFER(writeonly);
+COUNTERS_BUFFER;
+uniform ivec2 u_screen;
+uniform ivec2 u_group_offset;
+
+// Exact insertion scans at most this many texels of a footprint's bounding box. A bigger box
+// (a footprint seen nearly edge-on) falls back to nodes along its long axis and counts the
+// rest of the box as overflow (an upper bound).
+const int MAX_SCAN = 256;
+
+shared uint s_pixels, s_valid, s_nodes, s_max_length, s_overflow;
+
+uint inserted[NODES_PER_PIXEL];
+uint inserted_count;
+uint overflow;
+uint longest;
+
+void insert(uint pixel, uint texel, float depth) {
+    for (uint k = 0u; k < inserted_count; ++k) {
+        if (inserted[k] == texel) return;       // one node per texel and pixel
+    }
+    if (inserted_count == NODES_PER_PIXEL) { ++overflow; return; }
+    uint slot = inserted_count++;
+    inserted[slot] = texel;
+    uint node = pixel * NODES_PER_PIXEL + slot;
+    next_node[node] = atomicExchange(izb_heads[texel], node + 1u);
+    atomicMax(furthest_depth[texel], floatBitsToUint(max(depth, 0.0)));
+#if COUNTERS
+    longest = max(longest, atomicAdd(list_length[texel], 1u) + 1u);
+#endif
+}
+
+// Approximate insertion (6.1): nodes along the footprint's longer light-space axis, one per
+// texel of its length, 1 to 8.
+void insert_along_axis(uint pixel, vec2 q[4], float depth, float res) {
+    vec2 axis_x = 0.5 * ((q[1] + q[2]) - (q[0] + q[3]));
+    vec2 axis_y = 0.5 * ((q[2] + q[3]) - (q[0] + q[1]));
+    vec2 axis = dot(axis_x, axis_x) >= dot(axis_y, axis_y) ? axis_x : axis_y;
+    vec2 centre = 0.25 * (q[0] + q[1] + q[2] + q[3]);
+    int count = clamp(int(ceil(length(axis))), 1, int(NODES_PER_PIXEL));
+    for (int k = 0; k < count; ++k) {
+        vec2 p = clamp(centre + ((float(k) + 0.5) / float(count) - 0.5) * axis, vec2(0.0), vec2(res - 1.0));
+        ivec2 t = ivec2(floor(p));
+        insert(pixel, uint(t.y * u_light_res + t.x), depth);
+    }
+}
+
+float cross2(vec2 a, vec2 b) { return a.x * b.y - a.y * b.x; }
+
+// Does the convex quad q (counter-clockwise or clockwise) overlap the unit square at t?
+bool quad_touches_texel(vec2 q[4], vec2 t) {
+    float orient = cross2(q[1] - q[0], q[2] - q[0]) + cross2(q[2] - q[0], q[3] - q[0]) >= 0.0 ? 1.0 : -1.0;
+    for (int i = 0; i < 4; ++i) {
+        vec2 a = q[i], e = q[(i + 1) % 4] - a;
+        vec2 outward = orient * vec2(e.y, -e.x);
+        // The square's corner furthest inside: if even it is outside this edge, no overlap.
+        vec2 inner = t + vec2(outward.x < 0.0 ? 1.0 : 0.0, outward.y < 0.0 ? 1.0 : 0.0);
+        if (dot(outward, inner - a) > 0.0) return false;
+    }
+    return true;
+}
+
+void main() {
+    if (gl_LocalInvocationIndex == 0u) {
+        s_pixels = 0u; s_valid = 0u; s_nodes = 0u; s_max_length = 0u; s_overflow = 0u;
+    }
+    barrier();
+    ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * 16 + ivec2(gl_LocalInvocationID.xy) * 2;
+    uint pixels = 0u, valid_pixels = 0u, nodes = 0u, overflow_total = 0u;
+    longest = 0u;
+    float res = float(u_light_res);
+    for (int j = 0; j < 2; ++j) {
+        for (int i = 0; i < 2; ++i) {
+            ivec2 pix = base + ivec2(i, j);
+            if (any(greaterThanEqual(pix, u_screen))) continue;
+            uint pixel = uint(pix.y * u_screen.x + pix.x);
+            vec4 gp = texelFetch(u_gposition, pix, 0);
+            vec3 d0 = pixel_ray(pix, u_screen.y);
+            if (gp.w == 0.0) {
+                samples[pixel] = vec4(d0, SAMPLE_BACKGROUND);
+                continue;
+            }
+            vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
+            bool valid = faces_light(gp.xyz, n);
+            vec3 raised = ray_origin(gp.xyz, n);
+            vec4 frame = vec4(dot(n, d0), dot(n, u_ray_dx), dot(n, u_ray_dy), dot(n, raised - u_eye_local));
+            samples[pixel] = vec4(d0, valid ? SAMPLE_VALID : SAMPLE_AWAY);
+            frames[pixel] = frame;
+            ++pixels;
+            if (valid) ++valid_pixels;
+            if (INSERT_NODES == 0 || !(valid || NL_CULLING == 0)) continue;
+
+            // The footprint's corners in light texel coordinates.
+            const vec2 corner_offsets[4] = vec2[4](vec2(-0.5, -0.5), vec2(0.5, -0.5), vec2(0.5, 0.5), vec2(-0.5, 0.5));
+            vec2 q[4];
+            float depth = 0.0;
+            bool in_front = true;
+            for (int k = 0; k < 4; ++k) {
+                vec4 lc = light_transform(footprint_point(u_eye_local, d0, frame, corner_offsets[k]));
+                in_front = in_front && lc.w > 0.0;
+                q[k] = (lc.xy / lc.w * 0.5 + 0.5) * res;
+                depth = max(depth, lc.z);
+            }
+            if (!in_front) continue;
+            inserted_count = 0u;
+            overflow = 0u;
+#if INSERTION_EXACT
+            vec2 lo = clamp(min(min(q[0], q[1]), min(q[2], q[3])), vec2(0.0), vec2(res - 1.0));
+            vec2 hi = clamp(max(max(q[0], q[1]), max(q[2], q[3])), vec2(0.0), vec2(res - 1.0));
+            ivec2 t0 = ivec2(floor(lo)), t1 = ivec2(floor(hi));
+            int area = (t1.x - t0.x + 1) * (t1.y - t0.y + 1);
+            if (area > MAX_SCAN) {
+                insert_along_axis(pixel, q, depth, res);
+                overflow += uint(area) - inserted_count;
+            } else {
+                for (int ty = t0.y; ty <= t1.y; ++ty) {
+                    for (int tx = t0.x; tx <= t1.x; ++tx) {
+                        if (area == 1 || quad_touches_texel(q, vec2(tx, ty))) {
+                            insert(pixel, uint(ty * u_light_res + tx), depth);
+                        }
+                    }
+                }
+            }
+#else
+            insert_along_axis(pixel, q, depth, res);
+#endif
+            nodes += inserted_count;
+            overflow_total += overflow;
+        }
+    }
+#if COUNTERS
+    if (pixels > 0u) {
+        atomicAdd(s_pixels, pixels);
+        atomicAdd(s_valid, valid_pixels);
+        atomicAdd(s_nodes, nodes);
+        atomicMax(s_max_length, longest);
+    }
+#endif
+    if (overflow_total > 0u) atomicAdd(s_overflow, overflow_total);
+    barrier();
+    if (gl_LocalInvocationIndex == 0u) {
+#if COUNTERS
+        if (s_pixels > 0u) atomicAdd(counters[CTR_PIXELS], s_pixels);
+        if (s_valid > 0u) atomicAdd(counters[CTR_VALID_PIXELS], s_valid);
+        if (s_nodes > 0u) atomicAdd(counters[CTR_IZB_NODES], s_nodes);
+        if (s_max_length > 0u) atomicMax(counters[CTR_MAX_LIST_LENGTH], s_max_length);
+#endif
+        if (s_overflow > 0u) atomicAdd(counters[CTR_OVERFLOW], s_overflow);
+    }
+}

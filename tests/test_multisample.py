@@ -1,0 +1,183 @@
+"""32 (and 8, 16) samples per pixel: frustum-traced masks against Embree and geometry."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import izbshadow as izb
+from izbshadow import reference, scenes
+from izbshadow.errors import IzbOverflowWarning
+
+pytestmark = [pytest.mark.gl, pytest.mark.reference]
+pytest.importorskip("embreex")
+
+SIZE = 192
+
+
+def _popcount(masks: np.ndarray) -> np.ndarray:
+    return reference._popcount32(masks)
+
+
+def _compare(renderer, ps, settings, report_rate, label):
+    res = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    ref = reference.visibility(ps.scene, res, ps.light)
+    rep = reference.mismatch_report(res.visibility, ref, res.valid, spp=settings.spp)
+    samples = max(rep["valid_pixels"] * settings.spp, 1)
+    lit_error = np.abs(res.lit - _popcount(ref) / settings.spp)[res.valid]
+    within = float(np.mean(lit_error <= 1 / settings.spp + 1e-6)) if lit_error.size else 1.0
+    report_rate(
+        f"{label}: agree {100 - rep['rate'] * 100:.3f} % of samples, leaks {rep['leaks'] / samples * 100:.3f} %,"
+        f" false shadows {rep['false_shadows'] / samples * 100:.3f} %, lit within 1/{settings.spp} on "
+        f"{within * 100:.2f} % of valid px, overflow {res.counters['overflow']}"
+    )
+    return res, ref, rep, rep["leaks"] / samples, within
+
+
+def _thin_edge_scene(angle_deg: float, offset: float):
+    """Ground at y = 0 seen from straight above; one occluder edge at y = 6 (above the camera,
+    out of its view) along the line x cos(a) + z sin(a) = offset; the light falls straight down."""
+    a = np.radians(angle_deg)
+    n = np.array([np.cos(a), np.sin(a)])
+    t = np.array([-n[1], n[0]])
+    p0 = offset * n
+    big = 50.0
+    occ = [p0 - big * t, p0 + big * t, p0 + big * n]  # the far side of the line: shadowed
+    verts = [[-20, 0, -20], [20, 0, -20], [20, 0, 20], [-20, 0, 20]]
+    verts += [[x, 6.0, z] for x, z in occ]
+    scene = izb.Scene(verts, [[0, 2, 1], [0, 3, 2], [4, 5, 6]])
+    cam = izb.Camera.look_at((0, 5, 0), (0, 0, 0), up=(0, 0, -1), fov_y=8.0)
+    return scene, cam, izb.DirectionalLight((0, -1, 0)), n, offset
+
+
+@pytest.mark.parametrize("mask_test", ["exact", "table"])
+def test_thin_edge_shadows_exactly_the_samples_on_its_side(renderer, mask_test, report_rate) -> None:
+    renderer.resize(48, 48)
+    scene, cam, light, n, offset = _thin_edge_scene(angle_deg=27.0, offset=0.031)
+    # Light texels a little larger than the pixel footprints: exact insertion fits 8 nodes.
+    settings = izb.Settings(spp=32, light_resolution=32, insertion="exact", mask_test=mask_test)
+    res = renderer.render(scene, cam, light, settings)
+    pts = reference.sample_origins(res, settings.pattern)  # (H, W, 32, 3) local
+    world = pts + res.origin
+    signed = world[..., 0] * n[0] + world[..., 2] * n[1] - offset  # > 0: under the occluder
+    expected_lit = signed < 0
+    bits = (res.visibility[..., None] >> np.arange(32, dtype=np.uint32)) & 1
+    got_lit = bits.astype(bool)
+    clear = np.abs(signed) > 1e-4  # away from exact ties
+    crossed = (expected_lit.any(-1) & ~expected_lit.all(-1)) & res.valid
+    assert crossed.sum() >= 20, "the edge should cross a row of pixels"
+    partial = (_popcount(res.visibility) > 0) & (_popcount(res.visibility) < 32)
+    assert partial[crossed].mean() > 0.9
+    wrong = (got_lit != expected_lit) & clear & res.valid[..., None]
+    rate = wrong[crossed].mean()
+    report_rate(
+        f"thin edge, mask_test={mask_test}: {crossed.sum()} crossed px, {rate * 100:.3f} % of their samples wrong"
+    )
+    assert not wrong[~crossed].any()  # fully lit / shadowed pixels exact
+    if mask_test == "exact":
+        assert not wrong.any()
+    else:
+        assert rate <= 0.02
+
+
+@pytest.mark.parametrize("name", scenes.NAMES)
+def test_exact_insertion_matches_embree(renderer, name, report_rate) -> None:
+    renderer.resize(SIZE, SIZE)
+    ps = scenes.get(name)
+    settings = izb.Settings(spp=32, insertion="exact", light_resolution=SIZE // 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IzbOverflowWarning)
+        res, ref, rep, leak, within = _compare(renderer, ps, settings, report_rate, f"{name} exact")
+    assert 1 - rep["rate"] >= 0.995
+    if name in ("wires", "grass"):
+        assert within >= 0.99
+
+
+@pytest.mark.parametrize("name", scenes.NAMES)
+def test_approximate_insertion_leaks_little(renderer, name, report_rate) -> None:
+    renderer.resize(SIZE, SIZE)
+    ps = scenes.get(name)
+    settings = izb.Settings(spp=32, insertion="approximate", light_resolution=SIZE)
+    res, ref, rep, leak, within = _compare(renderer, ps, settings, report_rate, f"{name} approximate")
+    assert leak <= 0.01
+    assert res.counters["overflow"] == 0
+    if name in ("wires", "grass"):
+        assert within >= 0.99
+
+
+def _mesh_files() -> list:
+    folder = scenes.shared_scenes_dir()
+    if folder is None:
+        return [pytest.param(None, marks=pytest.mark.skip(reason="../shared/scenes is absent"))]
+    return sorted(p for p in folder.iterdir() if p.suffix.lower() in {".ply", ".glb", ".obj", ".stl"})
+
+
+@pytest.mark.parametrize("path", _mesh_files(), ids=lambda p: getattr(p, "name", "none"))
+def test_shared_mesh_exact_insertion_matches_embree(renderer, path, report_rate) -> None:
+    renderer.resize(128, 128)
+    ps = scenes.from_mesh_file(path)
+    settings = izb.Settings(spp=32, insertion="exact", light_resolution=64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IzbOverflowWarning)
+        _, _, rep, _, _ = _compare(renderer, ps, settings, report_rate, f"{path.name} exact")
+    assert 1 - rep["rate"] >= 0.995
+
+
+@pytest.mark.parametrize("spp", [8, 16])
+def test_fewer_samples_match_embree(renderer, spp, report_rate) -> None:
+    renderer.resize(128, 128)
+    ps = scenes.get("wires")
+    settings = izb.Settings(spp=spp, light_resolution=128)
+    res, _, rep, _, _ = _compare(renderer, ps, settings, report_rate, f"wires {spp} spp")
+    assert 1 - rep["rate"] >= 0.995
+    assert res.visibility.max() <= (1 << spp) - 1
+    assert renderer.sample_offsets.shape == (spp, 2)
+
+
+def test_overflow_is_counted_and_warned(renderer) -> None:
+    renderer.resize(64, 64)
+    ps = scenes.get("sunset_city", triangles=5000)
+    settings = izb.Settings(spp=32, insertion="exact", light_resolution=2048)
+    with pytest.warns(IzbOverflowWarning, match="did not fit"):
+        res = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    assert res.counters["overflow"] > 0
+
+
+def test_shading_uses_the_lit_fraction(renderer) -> None:
+    renderer.resize(48, 48)
+    scene, cam, light, _, _ = _thin_edge_scene(angle_deg=27.0, offset=0.031)
+    res = renderer.render(scene, cam, light, izb.Settings(spp=32, light_resolution=256))
+    partial = (res.lit > 0.2) & (res.lit < 0.8) & res.valid
+    lit = (res.lit == 1) & res.valid
+    dark = (res.lit == 0) & res.valid
+    grey = res.color[..., 0]
+    assert partial.any() and lit.any() and dark.any()
+    assert grey[dark].max() < grey[partial].min() <= grey[partial].max() < grey[lit].min()
+
+
+MULTI_SWITCHES = [
+    {"zcull": False},
+    {"node_removal": False},
+    {"skip_unchanged_masks": False},
+    {"pipelining": False},
+    {"nl_culling": False},
+    {"counters": False},
+    {"light_resolution": 200},
+]
+
+
+@pytest.mark.parametrize("insertion", ["approximate", "exact"])
+def test_switches_change_speed_not_mask(renderer, insertion) -> None:
+    renderer.resize(96, 72)
+    ps = scenes.get("hairball", triangles=10_000)
+    base_settings = izb.Settings(spp=32, insertion=insertion, light_resolution=96)
+    base = renderer.render(ps.scene, ps.camera, ps.light, base_settings)
+    for change in MULTI_SWITCHES:
+        if insertion == "exact" and "light_resolution" in change:
+            continue  # exact coverage depends on the grid only through overflow
+        res = renderer.render(ps.scene, ps.camera, ps.light, base_settings.replace(**change))
+        if insertion == "approximate" and "light_resolution" in change:
+            continue  # approximate insertion's leaks depend on the grid by design
+        assert np.array_equal(res.visibility, base.visibility), change
