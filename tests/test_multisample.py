@@ -29,8 +29,9 @@ def _compare(renderer, ps, settings, report_rate, label):
     lit_error = np.abs(res.lit - _popcount(ref) / settings.spp)[res.valid]
     within = float(np.mean(lit_error <= 1 / settings.spp + 1e-6)) if lit_error.size else 1.0
     report_rate(
-        f"{label}: agree {100 - rep['rate'] * 100:.3f} % of samples, leaks {rep['leaks'] / samples * 100:.3f} %,"
-        f" false shadows {rep['false_shadows'] / samples * 100:.3f} %, lit within 1/{settings.spp} on "
+        f"{label}: agree {100 - rep['rate'] * 100:.3f} % of samples, "
+        f"leaks {rep['leaks'] / samples * 100:.3f} %, "
+        f"false shadows {rep['false_shadows'] / samples * 100:.3f} %, lit within 1/{settings.spp} on "
         f"{within * 100:.2f} % of valid px, overflow {res.counters['overflow']}"
     )
     return res, ref, rep, rep["leaks"] / samples, within
@@ -73,7 +74,8 @@ def test_thin_edge_shadows_exactly_the_samples_on_its_side(renderer, mask_test, 
     wrong = (got_lit != expected_lit) & clear & res.valid[..., None]
     rate = wrong[crossed].mean()
     report_rate(
-        f"thin edge, mask_test={mask_test}: {crossed.sum()} crossed px, {rate * 100:.3f} % of their samples wrong"
+        f"thin edge, mask_test={mask_test}: {crossed.sum()} crossed px, "
+        f"{rate * 100:.3f} % of their samples wrong"
     )
     assert not wrong[~crossed].any()  # fully lit / shadowed pixels exact
     if mask_test == "exact":
@@ -89,7 +91,7 @@ def test_exact_insertion_matches_embree(renderer, name, report_rate) -> None:
     settings = izb.Settings(spp=32, insertion="exact", light_resolution=SIZE // 2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IzbOverflowWarning)
-        res, ref, rep, leak, within = _compare(renderer, ps, settings, report_rate, f"{name} exact")
+        _, _, rep, _, within = _compare(renderer, ps, settings, report_rate, f"{name} exact")
     assert 1 - rep["rate"] >= 0.995
     if name in ("wires", "grass"):
         assert within >= 0.99
@@ -100,7 +102,7 @@ def test_approximate_insertion_leaks_little(renderer, name, report_rate) -> None
     renderer.resize(SIZE, SIZE)
     ps = scenes.get(name)
     settings = izb.Settings(spp=32, insertion="approximate", light_resolution=SIZE)
-    res, ref, rep, leak, within = _compare(renderer, ps, settings, report_rate, f"{name} approximate")
+    res, _, _, leak, within = _compare(renderer, ps, settings, report_rate, f"{name} approximate")
     assert leak <= 0.01
     assert res.counters["overflow"] == 0
     if name in ("wires", "grass"):

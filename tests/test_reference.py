@@ -198,11 +198,13 @@ def test_occluded_interval_and_bad_rays():
     assert emb.occluded(np.zeros((0, 3)), np.zeros((0, 3)), 1.0).shape == (0,)
 
 
-def test_spp_other_than_one_refused():
+def test_bad_spp_and_pattern_refused():
     scene = quad_scene()
     res, _, _ = render(scene, DirectionalLight((0, -1, 0)), h=4, w=4)
-    with pytest.raises(ValueError, match="32-spp"):
-        visibility(scene, res, DirectionalLight((0, -1, 0)), spp=32)
+    with pytest.raises(ValueError, match="spp must be"):
+        visibility(scene, res, DirectionalLight((0, -1, 0)), spp=3)
+    with pytest.raises(ValueError, match=r"pattern must be \(32, 2\)"):
+        visibility(scene, res, DirectionalLight((0, -1, 0)), spp=32)  # res was rendered at 1 spp
 
 
 def test_missing_embreex_says_how_to_install(monkeypatch):

@@ -28,7 +28,9 @@ def test_default_pattern_is_stratified(spp) -> None:
     m = int(np.log2(spp))
     for k in range(m + 1):
         cols, rows = 2**k, 2 ** (m - k)
-        cells = set(zip(np.floor(p[:, 0] * cols).astype(int), np.floor(p[:, 1] * rows).astype(int)))
+        cells = set(
+            zip(np.floor(p[:, 0] * cols).astype(int), np.floor(p[:, 1] * rows).astype(int), strict=True)
+        )
         assert len(cells) == spp, (cols, rows)
 
 
