@@ -78,9 +78,9 @@ uniform vec3 u_ray_dy;
 // Up to eight nodes per pixel: the handle is pixel * 8 + slot + 1.
 uint pixel_of(uint node) { return (node - 1u) / NODES_PER_PIXEL; }
 
-struct SampleRecord { vec4 ray; vec4 frame; };   // (D0, kind), (N.D0, N.Dx, N.Dy, h)
+struct SampleRecord { vec3 ray; vec4 frame; };   // D0, (N.D0, N.Dx, N.Dy, h)
 
-SampleRecord load_sample(uint pixel) { return SampleRecord(samples[pixel], frames[pixel]); }
+SampleRecord load_sample(uint pixel) { return SampleRecord(samples[pixel].xyz, frames[pixel]); }
 
 // Per fragment: the four planes oriented so that the shadowed side is positive, and each
 // plane's value at the eye and its rates along the pixel's ray steps.
@@ -107,7 +107,7 @@ uint occluded_by_triangle(SampleRecord s) {
     uint mask = FULL_MASK;
     for (int j = 0; j < 4 && mask != 0u; ++j) {
         vec3 t = plane_terms[j];
-        float c = t.x * s.frame.x + s.frame.w * dot(planes[j].xyz, s.ray.xyz);
+        float c = t.x * s.frame.x + s.frame.w * dot(planes[j].xyz, s.ray);
         float a = t.x * s.frame.y + s.frame.w * t.y;
         float b = t.x * s.frame.z + s.frame.w * t.z;
 #if MASK_TEST_EXACT

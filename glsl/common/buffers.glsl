@@ -9,6 +9,7 @@
 #define BINDING_ZMAX 6
 #define BINDING_LIST_LENGTH 7
 #define BINDING_FRAMES 8
+#define BINDING_EDGE_MASKS 9
 
 // Multi-sample IZB: up to this many list nodes per pixel; node handle = pixel * 8 + slot + 1.
 #define NODES_PER_PIXEL 8u

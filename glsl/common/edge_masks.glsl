@@ -2,8 +2,10 @@
 // sub-pixel offset space -> the mask of samples on that side. Rows are the normal's diamond
 // angle, columns the L1-normalised distance c / (|a| + |b|) over [-0.5, 0.5]. Built on the
 // host from the sample pattern (izbshadow/sampling.py, same formulas).
-// Requires FULL_MASK.
-layout(binding = 0) uniform usampler2D u_edge_masks;
+// Requires FULL_MASK. A storage buffer, not a texture: on llvmpipe its loads are several
+// times cheaper than texelFetch.
+layout(std430, binding = BINDING_EDGE_MASKS) readonly buffer EdgeMasks { uint edge_masks[]; };
+uniform ivec2 u_edge_mask_size;     // (distances, angles)
 
 // Monotone pseudo-angle of (a, b) in [0, 4): cheaper than atan2, same ordering.
 float diamond_angle(float a, float b, float l1) {
@@ -17,8 +19,8 @@ uint edge_mask(float a, float b, float c) {
     float dist = c / l1;
     if (dist >= 0.5) return FULL_MASK;
     if (dist <= -0.5) return 0u;
-    ivec2 size = textureSize(u_edge_masks, 0);     // (distances, angles)
+    ivec2 size = u_edge_mask_size;
     int row = int(floor(diamond_angle(a, b, l1) * 0.25 * float(size.y))) % size.y;
     int column = clamp(int(floor((dist + 0.5) * float(size.x))), 0, size.x - 1);
-    return texelFetch(u_edge_masks, ivec2(column, row), 0).x;
+    return edge_masks[row * size.x + column];
 }

@@ -33,6 +33,7 @@ BINDING_HEADS = 5
 BINDING_ZMAX = 6
 BINDING_LIST_LENGTH = 7
 BINDING_FRAMES = 8
+BINDING_EDGE_MASKS = 9
 
 # Multi-sample pixels own this many preallocated list nodes (glsl NODES_PER_PIXEL).
 NODES_PER_PIXEL = 8

@@ -12,6 +12,7 @@ from ..settings import Settings
 from ..shaders import ShaderLibrary
 from .common import (
     BINDING_COUNTERS,
+    BINDING_EDGE_MASKS,
     BINDING_FRAMES,
     BINDING_HEADS,
     BINDING_NEXT_NODES,
@@ -55,7 +56,7 @@ class LightRasterPass:
         self.shaders = shaders
         # One query, reused every frame: moderngl queries cannot be released individually.
         self.fragment_query = ctx.query(samples=True)
-        self._tables: dict[tuple, moderngl.Texture] = {}
+        self._tables: dict[tuple, moderngl.Buffer] = {}
 
     def execute(self, frame: Frame) -> None:
         settings = frame.settings
@@ -99,7 +100,8 @@ class LightRasterPass:
         frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
         if settings.spp > 1:
             frame.screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
-            self._edge_masks(settings).use(0)
+            self._edge_masks(settings).bind_to_storage_buffer(BINDING_EDGE_MASKS)
+            set_uniforms(program, {"u_edge_mask_size": tuple(settings.lut_resolution[::-1])})
         if mode == "nv":
             self.ctx.enable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)
         try:
@@ -116,18 +118,16 @@ class LightRasterPass:
             fbo.depth_mask = True
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
-    def _edge_masks(self, settings: Settings) -> moderngl.Texture:
-        """The edge-mask table for the settings' sample pattern, built once and kept."""
+    def _edge_masks(self, settings: Settings) -> moderngl.Buffer:
+        """The edge-mask table (angles x distances, row-major) for the settings' sample
+        pattern, built once and kept."""
         key = (settings.spp, settings.sample_pattern, settings.lut_resolution)
         if key not in self._tables:
             table = build_edge_mask_table(settings.pattern, settings.lut_resolution)
-            angles, distances = table.resolution
-            tex = self.ctx.texture((distances, angles), 1, table.masks.tobytes(), dtype="u4")
-            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self._tables[key] = tex
+            self._tables[key] = self.ctx.buffer(np.ascontiguousarray(table.masks, np.uint32).tobytes())
         return self._tables[key]
 
     def release(self) -> None:
-        for tex in self._tables.values():
-            tex.release()
+        for table in self._tables.values():
+            table.release()
         self._tables.clear()
