@@ -1,10 +1,13 @@
 #version 430
-// Pass 2, scene bounds -> light frustum (paper 5.2): a reduction over the visible samples.
-// BOUNDS_MODE 0: scene-local AABB of the valid ray origins (to aim a point light).
-// BOUNDS_MODE 1: extents in light view space: (x, y, depth) for directional lights,
-//                (x/depth, y/depth, depth) for positional ones; counts samples behind the light.
-// Each invocation reduces a PIXELS_PER_SIDE^2 block in registers first, so shared and global
-// atomics run once per block instead of once per pixel (atomics dominate on llvmpipe).
+// Pass 2, scene bounds -> light frusta (paper 5.2, 6.4): reductions over the visible samples.
+// BOUNDS_MODE 0: scene-local AABB and eye-depth range of the valid samples (to split cascades
+//                and aim a single point-light frustum), into slot 0.
+// BOUNDS_MODE 1: per light frustum, the samples' extents in that frustum's view space:
+//                (x, y, depth) for directional lights, (x/depth, y/depth, depth) for
+//                positional ones, and how many lie behind the light's plane.
+// Multi-sample pixels contribute their footprint's four corners, each footprint to every
+// frustum it touches (so each frustum holds its footprints whole: the cascades' overlap).
+// Each invocation reduces a 4x4 pixel block in registers first: atomics are slow on llvmpipe.
 layout(local_size_x = 8, local_size_y = 8) in;
 const int PIXELS_PER_SIDE = 4;
 const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE;   // pixels per group side (see passes/bounds.py)
@@ -12,42 +15,69 @@ const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE;   // pixels per group side (see pa
 #include "common/light.glsl"
 #include "common/sample.glsl"
 #include "common/footprint.glsl"
+#include "common/frusta.glsl"
+#ifndef BOUNDS_MODE
+#error "BOUNDS_MODE must be defined (0 samples' AABB and eye depths, 1 per-frustum extents)"
+#endif
 #ifndef SPP
 #error "SPP must be defined (samples per pixel)"
-#endif
-#ifndef BOUNDS_MODE
-#error "BOUNDS_MODE must be defined (0 world AABB, 1 light-space extents)"
 #endif
 
 layout(binding = 0) uniform sampler2D u_gposition;
 layout(binding = 1) uniform sampler2D u_gnormal;
 uniform ivec2 u_screen;
-uniform mat4 u_light_view;      // used by BOUNDS_MODE 1
-uniform ivec2 u_group_offset;   // for split dispatches
+uniform mat4 u_light_views[MAX_FRUSTA];
+uniform ivec2 u_group_offset;
 
-layout(std430, binding = 0) buffer Bounds {
-    uint bounds_min[3];
-    uint bounds_max[3];
-    uint valid_count;
-    uint behind_count;
-};
+struct Slot { uint lo[4]; uint hi[4]; uint count; uint behind; uint pad0; uint pad1; };
+layout(std430, binding = 0) buffer Bounds { Slot slots[MAX_FRUSTA]; };
 
-shared uint s_min[3];
-shared uint s_max[3];
-shared uint s_count;
-shared uint s_behind;
+const int SLOTS = BOUNDS_MODE == 0 ? 1 : MAX_FRUSTA;
+shared uint s_lo[SLOTS * 4], s_hi[SLOTS * 4], s_count[SLOTS], s_behind[SLOTS];
+
+vec4 lo[SLOTS], hi[SLOTS];
+uint count[SLOTS], behind[SLOTS];
+
+void add(int slot, vec4 value) {
+    lo[slot] = min(lo[slot], value);
+    hi[slot] = max(hi[slot], value);
+}
+
+// One point of a sample (or footprint) that belongs to the frusta in `mask`.
+void add_point(vec3 p, uint mask) {
+#if BOUNDS_MODE == 0
+    add(0, vec4(p, dot(p - u_eye_local, u_view_forward)));
+#else
+    for (int f = 0; f < u_frustum_count; ++f) {
+        if ((mask & (1u << uint(f))) == 0u) continue;
+        vec3 lv = (u_light_views[f] * vec4(p, 1.0)).xyz;
+        float depth = -lv.z;
+#if LIGHT_POSITIONAL
+        if (depth > 0.0) {
+            add(f, vec4(lv.xy / depth, depth, 0.0));
+        } else {
+            ++behind[f];
+        }
+#else
+        add(f, vec4(lv.xy, depth, 0.0));
+#endif
+    }
+#endif
+}
 
 void main() {
-    if (gl_LocalInvocationIndex == 0u) {
-        for (int i = 0; i < 3; ++i) { s_min[i] = 0xffffffffu; s_max[i] = 0u; }
-        s_count = 0u;
-        s_behind = 0u;
+    if (gl_LocalInvocationIndex < uint(SLOTS)) {
+        uint s = gl_LocalInvocationIndex;
+        for (int c = 0; c < 4; ++c) { s_lo[s * 4u + uint(c)] = 0xffffffffu; s_hi[s * 4u + uint(c)] = 0u; }
+        s_count[s] = 0u;
+        s_behind[s] = 0u;
+    }
+    for (int s = 0; s < SLOTS; ++s) {
+        lo[s] = vec4(3.0e38); hi[s] = vec4(-3.0e38); count[s] = 0u; behind[s] = 0u;
     }
     barrier();
     ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * GROUP_PIXELS
         + ivec2(gl_LocalInvocationID.xy) * PIXELS_PER_SIDE;
-    vec3 lo = vec3(3.0e38), hi = vec3(-3.0e38);
-    uint count = 0u, behind = 0u;
     for (int j = 0; j < PIXELS_PER_SIDE; ++j) {
         for (int i = 0; i < PIXELS_PER_SIDE; ++i) {
             ivec2 pix = base + ivec2(i, j);
@@ -57,51 +87,40 @@ void main() {
             if (gp.w == 0.0 || !faces_light(gp.xyz, n)) continue;
             vec3 raised = ray_origin(gp.xyz, n);
 #if SPP > 1
-            // Every sample of the footprint lies inside its four corners.
             vec3 d0 = pixel_ray(pix, u_screen.y);
             vec4 frame = vec4(dot(n, d0), dot(n, u_ray_dx), dot(n, u_ray_dy), dot(n, raised - u_eye_local));
-            const vec2 corners[4] = vec2[4](vec2(-0.5, -0.5), vec2(0.5, -0.5), vec2(0.5, 0.5), vec2(-0.5, 0.5));
-            for (int k = 0; k < 4; ++k) {
-                vec3 value = footprint_point(u_eye_local, d0, frame, corners[k]);
+            const vec2 offsets[4] = vec2[4](vec2(-0.5, -0.5), vec2(0.5, -0.5), vec2(0.5, 0.5), vec2(-0.5, 0.5));
+            vec3 corners[4];
+            for (int k = 0; k < 4; ++k) corners[k] = footprint_point(u_eye_local, d0, frame, offsets[k]);
+            uint mask = BOUNDS_MODE == 0 ? 1u : frusta_of_footprint(corners);
+            for (int k = 0; k < 4; ++k) add_point(corners[k], mask);
+            for (int f = 0; f < SLOTS; ++f) if ((mask & (1u << uint(f))) != 0u) ++count[f];
 #else
-            {
-                vec3 value = raised;
+            int f = BOUNDS_MODE == 0 ? 0 : frustum_of(raised);
+            add_point(raised, 1u << uint(f));
+            ++count[f];
 #endif
-#if BOUNDS_MODE == 1
-                vec3 lv = (u_light_view * vec4(value, 1.0)).xyz;
-                float depth = -lv.z;
-#if LIGHT_POSITIONAL
-                if (depth > 0.0) {
-                    value = vec3(lv.xy / depth, depth);
-                } else {
-                    ++behind;
-                    value = vec3(0.0, 0.0, depth);
-                }
-#else
-                value = vec3(lv.xy, depth);
-#endif
-#endif
-                lo = min(lo, value);
-                hi = max(hi, value);
-            }
-            ++count;
         }
     }
-    if (count > 0u) {
-        for (int i = 0; i < 3; ++i) {
-            atomicMin(s_min[i], float_to_ordered(lo[i]));
-            atomicMax(s_max[i], float_to_ordered(hi[i]));
+    for (int s = 0; s < SLOTS; ++s) {
+        if (count[s] == 0u && behind[s] == 0u) continue;
+        for (int c = 0; c < 4; ++c) {
+            atomicMin(s_lo[s * 4 + c], float_to_ordered(lo[s][c]));
+            atomicMax(s_hi[s * 4 + c], float_to_ordered(hi[s][c]));
         }
-        atomicAdd(s_count, count);
-        if (behind > 0u) atomicAdd(s_behind, behind);
+        atomicAdd(s_count[s], count[s]);
+        atomicAdd(s_behind[s], behind[s]);
     }
     barrier();
-    if (gl_LocalInvocationIndex == 0u && s_count > 0u) {
-        for (int i = 0; i < 3; ++i) {
-            atomicMin(bounds_min[i], s_min[i]);
-            atomicMax(bounds_max[i], s_max[i]);
+    if (gl_LocalInvocationIndex < uint(SLOTS)) {
+        uint s = gl_LocalInvocationIndex;
+        if (s_count[s] > 0u || s_behind[s] > 0u) {
+            for (int c = 0; c < 4; ++c) {
+                atomicMin(slots[s].lo[c], s_lo[s * 4u + uint(c)]);
+                atomicMax(slots[s].hi[c], s_hi[s * 4u + uint(c)]);
+            }
+            atomicAdd(slots[s].count, s_count[s]);
+            atomicAdd(slots[s].behind, s_behind[s]);
         }
-        atomicAdd(valid_count, s_count);
-        atomicAdd(behind_count, s_behind);
     }
 }

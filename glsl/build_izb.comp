@@ -1,5 +1,6 @@
 #version 430
-// Pass 3, build the IZB (paper 5.3, 6.2): every visible pixel goes into its light texel's list.
+// Pass 3, build the IZB (paper 5.3, 6.2): every visible pixel goes into its light texel's list,
+// in the grid of the light frustum (cascade or cube face, 6.4) its sample belongs to.
 // Nodes are preallocated, one per pixel: the node address is the pixel index, so a node holds
 // only `next` and insertion is one atomicExchange on the texel's head. The host clears heads,
 // next pointers and occlusion masks to 0 beforehand.
@@ -12,6 +13,7 @@ const int PIXELS_PER_SIDE = 2;
 #include "common/light.glsl"
 #include "common/sample.glsl"
 #include "common/light_space.glsl"
+#include "common/frusta.glsl"
 #ifndef NL_CULLING
 #error "NL_CULLING must be defined (0/1)"
 #endif
@@ -62,10 +64,11 @@ void main() {
             samples[pixel] = vec4(o, valid ? SAMPLE_VALID : SAMPLE_AWAY);
             ++pixels;
             if (valid) ++valid_pixels;
-            vec4 lc = light_transform(o);
+            int f = frustum_of(o);
+            vec4 lc = light_transform_in(f, o);
             if (INSERT_NODES == 1 && (valid || NL_CULLING == 0) && lc.w > 0.0) {
                 ivec2 texel2 = light_texel(lc);
-                uint texel = uint(texel2.y * u_light_res + texel2.x);
+                uint texel = uint(f * u_light_res * u_light_res + texel2.y * u_light_res + texel2.x);
                 next_node[pixel] = atomicExchange(izb_heads[texel], node_handle(pixel));
                 atomicMax(furthest_depth[texel], floatBitsToUint(max(lc.z, 0.0)));
                 ++nodes;

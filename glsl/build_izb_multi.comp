@@ -5,7 +5,8 @@
 //  INSERTION_EXACT 1: every texel the footprint's light-space quad touches (quality reference);
 //  INSERTION_EXACT 0: 1 to 8 nodes along the footprint's long light-space axis, by its length
 //                     in texels (the raster then dilates by a full texel).
-// Texels past eight are counted in the overflow counter, never dropped silently.
+// A footprint goes into every light frustum it touches (cascades overlap by whole footprints,
+// 6.4). Texels past eight are counted in the overflow counter, never dropped silently.
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
@@ -13,6 +14,7 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #include "common/sample.glsl"
 #include "common/light_space.glsl"
 #include "common/footprint.glsl"
+#include "common/frusta.glsl"
 #ifndef NL_CULLING
 #error "NL_CULLING must be defined (0/1)"
 #endif
@@ -66,17 +68,18 @@ void insert(uint pixel, uint texel, float depth) {
 }
 
 // Approximate insertion (6.1): nodes along the footprint's longer light-space axis, one per
-// texel of its length, 1 to 8.
-void insert_along_axis(uint pixel, vec2 q[4], float depth, float res) {
+// texel of its length, at most `budget` (the slots left for this frustum), so it never
+// overflows: a longer footprint gets its nodes spread further apart.
+void insert_along_axis(uint pixel, vec2 q[4], float depth, float res, uint grid, uint budget) {
     vec2 axis_x = 0.5 * ((q[1] + q[2]) - (q[0] + q[3]));
     vec2 axis_y = 0.5 * ((q[2] + q[3]) - (q[0] + q[1]));
     vec2 axis = dot(axis_x, axis_x) >= dot(axis_y, axis_y) ? axis_x : axis_y;
     vec2 centre = 0.25 * (q[0] + q[1] + q[2] + q[3]);
-    int count = clamp(int(ceil(length(axis))), 1, int(NODES_PER_PIXEL));
+    int count = clamp(int(ceil(length(axis))), 1, int(max(budget, 1u)));
     for (int k = 0; k < count; ++k) {
         vec2 p = clamp(centre + ((float(k) + 0.5) / float(count) - 0.5) * axis, vec2(0.0), vec2(res - 1.0));
         ivec2 t = ivec2(floor(p));
-        insert(pixel, uint(t.y * u_light_res + t.x), depth);
+        insert(pixel, grid + uint(t.y * u_light_res + t.x), depth);
     }
 }
 
@@ -125,40 +128,51 @@ void main() {
             if (valid) ++valid_pixels;
             if (INSERT_NODES == 0 || !(valid || NL_CULLING == 0)) continue;
 
-            // The footprint's corners in light texel coordinates.
             const vec2 corner_offsets[4] = vec2[4](vec2(-0.5, -0.5), vec2(0.5, -0.5), vec2(0.5, 0.5), vec2(-0.5, 0.5));
-            vec2 q[4];
-            float depth = 0.0;
-            bool in_front = true;
-            for (int k = 0; k < 4; ++k) {
-                vec4 lc = light_transform(footprint_point(u_eye_local, d0, frame, corner_offsets[k]));
-                in_front = in_front && lc.w > 0.0;
-                q[k] = (lc.xy / lc.w * 0.5 + 0.5) * res;
-                depth = max(depth, lc.z);
-            }
-            if (!in_front) continue;
+            vec3 corners[4];
+            for (int k = 0; k < 4; ++k) corners[k] = footprint_point(u_eye_local, d0, frame, corner_offsets[k]);
+            uint frusta = frusta_of_footprint(corners);
             inserted_count = 0u;
             overflow = 0u;
+            uint frusta_left = uint(bitCount(frusta));
+            for (int f = 0; f < u_frustum_count; ++f) {
+                if ((frusta & (1u << uint(f))) == 0u) continue;
+                // The slots still free, shared fairly among this and the remaining frusta.
+                uint budget = (NODES_PER_PIXEL - inserted_count) / frusta_left--;
+                uint grid = uint(f * u_light_res * u_light_res);
+                // The footprint's corners in this frustum's light texel coordinates.
+                vec2 q[4];
+                float depth = 0.0;
+                bool in_front = true;
+                for (int k = 0; k < 4; ++k) {
+                    vec4 lc = light_transform_in(f, corners[k]);
+                    in_front = in_front && lc.w > 0.0;
+                    q[k] = (lc.xy / lc.w * 0.5 + 0.5) * res;
+                    depth = max(depth, lc.z);
+                }
+                if (!in_front) continue;
 #if INSERTION_EXACT
-            vec2 lo = clamp(min(min(q[0], q[1]), min(q[2], q[3])), vec2(0.0), vec2(res - 1.0));
-            vec2 hi = clamp(max(max(q[0], q[1]), max(q[2], q[3])), vec2(0.0), vec2(res - 1.0));
-            ivec2 t0 = ivec2(floor(lo)), t1 = ivec2(floor(hi));
-            int area = (t1.x - t0.x + 1) * (t1.y - t0.y + 1);
-            if (area > MAX_SCAN) {
-                insert_along_axis(pixel, q, depth, res);
-                overflow += uint(area) - inserted_count;
-            } else {
-                for (int ty = t0.y; ty <= t1.y; ++ty) {
-                    for (int tx = t0.x; tx <= t1.x; ++tx) {
-                        if (area == 1 || quad_touches_texel(q, vec2(tx, ty))) {
-                            insert(pixel, uint(ty * u_light_res + tx), depth);
+                vec2 lo = clamp(min(min(q[0], q[1]), min(q[2], q[3])), vec2(0.0), vec2(res - 1.0));
+                vec2 hi = clamp(max(max(q[0], q[1]), max(q[2], q[3])), vec2(0.0), vec2(res - 1.0));
+                ivec2 t0 = ivec2(floor(lo)), t1 = ivec2(floor(hi));
+                int area = (t1.x - t0.x + 1) * (t1.y - t0.y + 1);
+                if (area > MAX_SCAN) {
+                    uint before = inserted_count;
+                    insert_along_axis(pixel, q, depth, res, grid, budget);
+                    overflow += uint(area) - (inserted_count - before);
+                } else {
+                    for (int ty = t0.y; ty <= t1.y; ++ty) {
+                        for (int tx = t0.x; tx <= t1.x; ++tx) {
+                            if (area == 1 || quad_touches_texel(q, vec2(tx, ty))) {
+                                insert(pixel, grid + uint(ty * u_light_res + tx), depth);
+                            }
                         }
                     }
                 }
-            }
 #else
-            insert_along_axis(pixel, q, depth, res);
+                insert_along_axis(pixel, q, depth, res, grid, budget);
 #endif
+            }
             nodes += inserted_count;
             overflow_total += overflow;
         }

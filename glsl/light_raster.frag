@@ -38,6 +38,7 @@ NEXT_NODES_BUFFER();
 OCCLUDED_BUFFER();
 COUNTERS_BUFFER;
 uniform int u_light_res;
+uniform uint u_grid_offset;     // this frustum's first texel in the per-texel buffers
 
 #if SPP == 1
 // One node per pixel: the handle is pixel + 1.
@@ -125,7 +126,7 @@ void main() {
     vec2 ndc = gl_FragCoord.xy * (2.0 / float(u_light_res)) - 1.0;
     if (any(lessThan(ndc, g_bounds.xy)) || any(greaterThan(ndc, g_bounds.zw))) discard;
     ivec2 t = ivec2(gl_FragCoord.xy);
-    uint texel = uint(t.y * u_light_res + t.x);
+    uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
     prepare_planes();
     uint node = izb_heads[texel];
     uint prev = IZB_NULL;

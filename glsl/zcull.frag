@@ -6,9 +6,10 @@
 #include "common/buffers.glsl"
 ZMAX_BUFFER(readonly);
 uniform int u_light_res;
+uniform uint u_grid_offset;     // this frustum's first texel
 
 void main() {
     ivec2 t = ivec2(gl_FragCoord.xy);
-    uint furthest = furthest_depth[t.y * u_light_res + t.x];
+    uint furthest = furthest_depth[u_grid_offset + uint(t.y * u_light_res + t.x)];
     gl_FragDepth = furthest == 0u ? 0.0 : min(uintBitsToFloat(furthest) + 1e-6, 1.0);
 }

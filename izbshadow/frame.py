@@ -9,7 +9,7 @@ import moderngl
 import numpy as np
 
 from .gpu_scene import SceneBuffers
-from .light_fit import LightFrustum
+from .light_fit import MAX_FRUSTA, FrustumPlan, LightFrustum
 from .lights import Light
 from .passes.common import COUNTER_COUNT, NODES_PER_PIXEL
 from .settings import Settings
@@ -68,24 +68,31 @@ class ScreenTargets:
 
 
 class LightTargets:
-    """Everything sized by the light grid: list heads, furthest-node depth, z-cull buffer."""
+    """Everything sized by the light grids: list heads, furthest-node depth and list length per
+    texel of every frustum (frustum f's grid starts at texel f * resolution^2), and one z-cull
+    depth buffer per frustum."""
 
-    def __init__(self, ctx: moderngl.Context, resolution: int) -> None:
+    def __init__(self, ctx: moderngl.Context, resolution: int, frusta: int) -> None:
         self.resolution = resolution
+        self.frusta = frusta
         size = (resolution, resolution)
-        texels = resolution * resolution
+        texels = resolution * resolution * frusta
         self.heads = ctx.buffer(reserve=texels * 4)
         self.zmax = ctx.buffer(reserve=texels * 4)
         self.list_length = ctx.buffer(reserve=texels * 4)
-        self.zcull_depth = ctx.depth_texture(size)
-        self.framebuffer = ctx.framebuffer(depth_attachment=self.zcull_depth)
+        self.zcull_depths = [ctx.depth_texture(size) for _ in range(frusta)]
+        self.framebuffers = [ctx.framebuffer(depth_attachment=d) for d in self.zcull_depths]
+
+    def grid_offset(self, frustum: int) -> int:
+        """First texel of a frustum's grid in the per-texel buffers."""
+        return frustum * self.resolution * self.resolution
 
     @property
     def nbytes(self) -> int:
-        return self.resolution**2 * 16  # heads, furthest depth, list length, z-cull depth
+        return self.resolution**2 * 16 * self.frusta  # heads, furthest depth, length, z-cull
 
     def release(self) -> None:
-        for obj in (self.framebuffer, self.heads, self.zmax, self.list_length, self.zcull_depth):
+        for obj in (*self.framebuffers, self.heads, self.zmax, self.list_length, *self.zcull_depths):
             obj.release()
 
 
@@ -113,7 +120,7 @@ class FrameBuffers:
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.counters = ctx.buffer(reserve=COUNTER_COUNT * 4)
-        self.bounds = ctx.buffer(reserve=8 * 4)
+        self.bounds = ctx.buffer(reserve=MAX_FRUSTA * 12 * 4)  # glsl/bounds.comp slots
 
     def clear_counters(self) -> None:
         self.counters.write(np.zeros(COUNTER_COUNT, np.uint32).tobytes())
@@ -138,8 +145,14 @@ class Frame:
     view_proj_local: np.ndarray
     uniforms: dict[str, Any]
     light_defines: dict[str, int]
-    frustum: LightFrustum | None = None
+    plan: FrustumPlan | None = None
+    frusta: tuple[LightFrustum | None, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def lit_at_all(self) -> bool:
+        """True when some frustum holds samples (else nothing faces the light)."""
+        return any(f is not None for f in self.frusta)
 
     @property
     def light_resolution(self) -> int:

@@ -1,11 +1,12 @@
-"""Fit the light's frustum to the frame's visible samples (paper 5.2), on the host.
+"""Fit the light's frusta to the frame's visible samples (paper 5.2, 6.4), on the host.
 
-The bounds pass reduces the samples on the GPU; this module turns those few numbers
-into matrices. Everything is scene-local and float64.
+The bounds pass reduces the samples on the GPU; this module plans the frusta (cascades that
+split the visible eye depths logarithmically, the six faces of a cube for point lights, or
+one frustum) and turns the reduced extents into matrices. Everything is scene-local float64.
 
-The light matrix handed to the shaders has four rows: clip x, clip y, *linear* light
-depth (0 at the nearest possible occluder, 1 at the furthest sample; not divided by w)
-and clip w. Linear depth keeps the z-cull comparison exact for perspective lights.
+Each frustum's light matrix has four rows: clip x, clip y, *linear* light depth (0 at the
+nearest possible occluder, 1 at the frustum's furthest sample; not divided by w) and clip w.
+Linear depth keeps the z-cull comparison exact for perspective lights too.
 """
 
 from __future__ import annotations
@@ -16,15 +17,22 @@ import numpy as np
 
 from .camera import look_at_matrix
 from .errors import IzbValueError
-from .lights import DirectionalLight, Light, PointLight, SpotLight
+from .lights import DirectionalLight, Light, PointLight
 
 # A single perspective frustum can hold samples up to this angle from its axis.
 MAX_HALF_ANGLE_DEG = 85.0
+MAX_FRUSTA = 6
+
+LAYOUT_CASCADES = 0  # frusta split the visible eye-depth range (1 = a single frustum)
+LAYOUT_CUBE = 1  # the six faces of a cube around a point light
+
+# Cube faces: +x, -x, +y, -y, +z, -z (the order of frustum_of() in glsl/common/frusta.glsl).
+CUBE_AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], np.float64)
 
 
 @dataclass(frozen=True)
 class LightFrustum:
-    """The fitted light frustum of one frame.
+    """One fitted light frustum.
 
     Attributes
     ----------
@@ -33,8 +41,8 @@ class LightFrustum:
     matrix : (4, 4) float64
         Rows: clip x, clip y, linear depth, clip w (what the shaders use).
     half_extent : (2,) float64
-        Half size of the frustum cross-section: world units (directional) or tangent units
-        at unit distance (positional).
+        Half size of the cross-section: world units (directional) or tangent units at unit
+        distance (positional).
     depth_range : (2,) float64
         (near, far) along the light axis, world units.
     clip_w : float
@@ -57,15 +65,31 @@ class LightFrustum:
         return width / (far if self.positional else (far - near))
 
 
+@dataclass(frozen=True)
+class FrustumPlan:
+    """How the visible samples are split among light frusta, before fitting.
+
+    ``views`` (F, 4, 4): each frustum's light view. ``splits`` (F + 1,): cascade boundaries in
+    eye depth (cascade layout; the outer two are -inf and +inf).
+    """
+
+    layout: int
+    views: np.ndarray
+    splits: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return len(self.views)
+
+
 def _up_for(axis: np.ndarray) -> np.ndarray:
     return np.array([0.0, 1.0, 0.0]) if abs(axis[1]) < 0.99 else np.array([1.0, 0.0, 0.0])
 
 
 def light_axis(light: Light, origin: np.ndarray, sample_center: np.ndarray | None) -> np.ndarray:
-    """Unit axis of the light's frustum: its direction, or (point lights) towards the samples."""
-    if isinstance(light, (DirectionalLight, SpotLight)):
+    """Unit axis of a single frustum: the light's direction, or (point lights) towards the samples."""
+    if not isinstance(light, PointLight):
         return np.asarray(light.direction, np.float64)
-    assert isinstance(light, PointLight)
     if sample_center is None:
         raise IzbValueError("a point light needs the visible samples' bounds to aim its frustum")
     axis = sample_center - (light.position - origin)
@@ -83,6 +107,36 @@ def light_view(light: Light, origin: np.ndarray, axis: np.ndarray) -> np.ndarray
     return look_at_matrix(position, position + axis, _up_for(axis))
 
 
+def cascade_splits(near: float, far: float, count: int) -> np.ndarray:
+    """Logarithmic split depths over [near, far] (sample-distribution shadow maps): (count + 1,),
+    with the outer boundaries opened to -inf and +inf so every sample has a cascade."""
+    near = max(float(near), 1e-12)
+    far = max(float(far), near)
+    splits = near * (far / near) ** (np.arange(count + 1) / count)
+    splits[0], splits[-1] = -np.inf, np.inf
+    return splits
+
+
+def plan_frusta(
+    light: Light,
+    origin: np.ndarray,
+    cascades: int,
+    eye_depth_range: tuple[float, float],
+    sample_center: np.ndarray | None,
+    cube: bool,
+) -> FrustumPlan:
+    """The frusta of one frame: a cube for point lights (when ``cube``), else ``cascades``
+    splits of the visible eye depths, all looking along the light's axis."""
+    if cube:
+        position = np.asarray(light.position, np.float64) - origin
+        views = np.stack([look_at_matrix(position, position + a, _up_for(a)) for a in CUBE_AXES])
+        return FrustumPlan(LAYOUT_CUBE, views, np.array([-np.inf, np.inf]))
+    view = light_view(light, origin, light_axis(light, origin, sample_center))
+    return FrustumPlan(
+        LAYOUT_CASCADES, np.repeat(view[None], cascades, axis=0), cascade_splits(*eye_depth_range, cascades)
+    )
+
+
 def _padded(lo: float, hi: float, resolution: int, floor: float) -> tuple[float, float]:
     """Centre and half size of [lo, hi], padded by a texel so rounding stays inside."""
     half = 0.5 * (hi - lo)
@@ -92,18 +146,20 @@ def _padded(lo: float, hi: float, resolution: int, floor: float) -> tuple[float,
 
 def fit_light_frustum(
     light: Light,
-    origin: np.ndarray,
+    view: np.ndarray,
     sample_min: np.ndarray,
     sample_max: np.ndarray,
     behind_count: int,
     scene_bounds_local: np.ndarray,
     resolution: int,
-    axis: np.ndarray,
+    check_width: bool = True,
 ) -> LightFrustum:
-    """Build the frustum from the light-space extents of the samples.
+    """Build one frustum from the light-space extents of its samples.
 
     Parameters
     ----------
+    view : (4, 4) float64
+        The frustum's light view.
     sample_min, sample_max : (3,) float64
         Directional: (x, y, depth) extents in light view space. Positional:
         (x/depth, y/depth, depth).
@@ -111,10 +167,11 @@ def fit_light_frustum(
         Positional lights: samples at or behind the light's plane.
     scene_bounds_local : (2, 3) float64
         The scene's local AABB; every occluder lies inside it.
+    check_width
+        Refuse a point light's samples that one frustum cannot hold (single-frustum use).
     """
     scale = float(np.abs(scene_bounds_local).max()) + 1e-30
     if isinstance(light, DirectionalLight):
-        view = light_view(light, origin, axis)
         cx, hx = _padded(sample_min[0], sample_max[0], resolution, 1e-6 * scale)
         cy, hy = _padded(sample_min[1], sample_max[1], resolution, 1e-6 * scale)
         corners = np.array(np.meshgrid(*scene_bounds_local.T)).reshape(3, -1).T
@@ -134,15 +191,14 @@ def fit_light_frustum(
         depth_row = (-view[2] - near * np.array([0, 0, 0, 1.0])) / (far - near)
         clip_w = 0.0
     else:
-        view = light_view(light, origin, axis)
         limit = np.tan(np.radians(MAX_HALF_ANGLE_DEG))
         widest = float(np.abs(np.concatenate([sample_min[:2], sample_max[:2]])).max())
-        if isinstance(light, PointLight) and (behind_count > 0 or widest > limit):
+        if check_width and isinstance(light, PointLight) and (behind_count > 0 or widest > limit):
             raise IzbValueError(
                 "the point light sees the visible samples over more than about "
                 f"{2 * MAX_HALF_ANGLE_DEG:.0f} degrees, which one perspective frustum cannot hold; "
-                "move the light outside the geometry it lights, aim a SpotLight, or use a "
-                "DirectionalLight (six-frustum point lights arrive with the multi-frustum work)"
+                "move the light outside the geometry it lights, aim a SpotLight, or use "
+                "method='izb' (which gives point lights six frusta)"
             )
         cx, hx = _padded(sample_min[0], sample_max[0], resolution, 1e-7)
         cy, hy = _padded(sample_min[1], sample_max[1], resolution, 1e-7)

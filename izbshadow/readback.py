@@ -79,7 +79,7 @@ def assemble_result(
     normal = _with_nan(staging.read(screen.normal, 4, np.float32)[..., :3], surface)
     color = np.array(staging.read(screen.color, 4, np.float32)[..., :3])
     settings = frame.settings
-    if settings.method == "shadow_map" and frame.frustum is not None:
+    if settings.method == "shadow_map" and frame.lit_at_all:
         pcf = staging.read_buffer(screen.pcf_lit, np.float32, h, w)
         lit = np.where(valid, pcf, np.float32(1.0)).astype(np.float32)
     else:
@@ -111,7 +111,7 @@ def assemble_result(
             IzbOverflowWarning,
             stacklevel=4,
         )
-    frustum = frame.frustum
+    frustum = next((f for f in frame.frusta if f is not None), None)
     for arr in (visibility, lit, valid, position, local, normal, color):
         arr.setflags(write=False)
     return RenderResult(
@@ -131,5 +131,6 @@ def assemble_result(
         timings_ms=timings,
         clock=clock,
         settings=settings,
-        extra={"frustum": frustum, "camera": camera},
+        frusta=frame.frusta,
+        extra={"camera": camera, "plan": frame.plan},
     )

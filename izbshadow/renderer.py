@@ -13,6 +13,7 @@ from .context import GLContext, adopt_context, create_context, timers_meaningful
 from .errors import IzbError, IzbLimitError, IzbValueError, RendererReleasedError
 from .frame import Frame, FrameBuffers, LightTargets, ScreenTargets
 from .gpu_scene import SceneBuffers
+from .light_fit import LAYOUT_CASCADES, LAYOUT_CUBE
 from .lights import DirectionalLight, Light, PointLight, SpotLight
 from .passes import (
     BoundsPass,
@@ -23,6 +24,7 @@ from .passes import (
     ShadowMapPass,
     ZCullPass,
 )
+from .passes.bounds import frustum_uniforms
 from .passes.common import read_counters
 from .readback import Staging, assemble_result
 from .result import RenderResult
@@ -203,30 +205,28 @@ class ShadowRenderer:
             self.gbuffer.execute(frame)
         with timer.measure("bounds"):
             self.bounds.execute(frame)
-        if frame.frustum is not None:
-            frame.uniforms.update(
-                {
-                    "u_light_matrix": frame.frustum.matrix,
-                    "u_light_res": frame.light_resolution,
-                    "u_clip_w": frame.frustum.clip_w,
-                }
-            )
-        else:
-            frame.uniforms.update({"u_light_matrix": np.eye(4), "u_light_res": 1, "u_clip_w": 0.0})
+        frame.uniforms.update(
+            frustum_uniforms(frame.plan, [f.matrix if f else np.eye(4) for f in frame.frusta])
+        )
+        frame.uniforms["u_light_res"] = frame.light_resolution
         izb = frame.settings.method == "izb"
         with timer.measure("build_izb"):
             self.build_izb.execute(frame, insert_nodes=izb)
-        if frame.frustum is not None and izb:
-            if frame.settings.zcull:
-                with timer.measure("zcull"):
-                    self.zcull.execute(frame)
-            with timer.measure("light_raster"):
-                self.light_raster.execute(frame)
-        elif frame.frustum is not None:
+        if izb:
+            # One z-cull prepass and one light-space raster per frustum (cascade or cube face).
+            for index, fitted in enumerate(frame.frusta):
+                if fitted is None:
+                    continue
+                if frame.settings.zcull:
+                    with timer.measure("zcull"):
+                        self.zcull.execute(frame, index)
+                with timer.measure("light_raster"):
+                    self.light_raster.execute(frame, index)
+        elif frame.lit_at_all:
             with timer.measure("shadow_map"):
                 self.shadow_map.execute(frame)
         with timer.measure("shade"):
-            self.shade.execute(frame, pcf=not izb and frame.frustum is not None)
+            self.shade.execute(frame, pcf=not izb and frame.lit_at_all)
 
     def _frame(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> Frame:
         width, height = self.width, self.height
@@ -240,10 +240,15 @@ class ShadowRenderer:
             if self._screen is not None:
                 self._screen.release()
             self._screen = ScreenTargets(self.ctx, width, height, multisample)
-        if self._lights is None or self._lights.resolution != settings.light_resolution:
+        cube = isinstance(light, PointLight) and settings.method == "izb"
+        frusta = 6 if cube else (settings.cascades if settings.method == "izb" else 1)
+        if self._lights is None or (self._lights.resolution, self._lights.frusta) != (
+            settings.light_resolution,
+            frusta,
+        ):
             if self._lights is not None:
                 self._lights.release()
-            self._lights = LightTargets(self.ctx, settings.light_resolution)
+            self._lights = LightTargets(self.ctx, settings.light_resolution, frusta)
         origin = scene.origin
         bounds = scene.bounds if scene.triangle_count else np.stack([camera.target] * 2)
         near, far = camera.fitted_range(bounds[0], bounds[1])
@@ -282,6 +287,7 @@ class ShadowRenderer:
             view_proj_local=proj @ view_local,
             uniforms=uniforms,
             light_defines={
+                "FRUSTUM_LAYOUT": LAYOUT_CUBE if cube else LAYOUT_CASCADES,
                 "LIGHT_POSITIONAL": int(positional),
                 "LIGHT_SPOT": int(isinstance(light, SpotLight)),
             },

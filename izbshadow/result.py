@@ -47,7 +47,11 @@ class RenderResult:
     view, proj : (4, 4) float64
         Camera matrices, OpenGL convention (clip = proj @ view @ p, world coordinates).
     light_view, light_proj : (4, 4) float64
-        The fitted light frustum, relative to ``origin`` (clip = light_proj @ light_view @ p_local).
+        The first fitted light frustum, relative to ``origin``
+        (clip = light_proj @ light_view @ p_local); ``frusta`` has them all.
+    frusta : tuple of LightFrustum or None
+        Every light frustum of the frame (cascades, or the six cube faces of a point light),
+        ``None`` where a frustum held no sample.
     origin : (3,) float64
         World point the scene's GPU coordinates are relative to.
     counters : dict[str, int]
@@ -78,6 +82,7 @@ class RenderResult:
     timings_ms: dict[str, float]
     clock: str
     settings: Settings
+    frusta: tuple = ()
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property

@@ -47,8 +47,12 @@ class Settings:
     method
         ``"izb"`` (irregular z-buffer, exact) or ``"shadow_map"`` (the classic baseline
         over the same light frustum, for comparisons).
+    cascades
+        Light frusta that split the visible eye depths logarithmically (paper 6.4), 1 to 4, each
+        with its own IZB; point lights use the six faces of a cube instead. Changes speed, never
+        the mask. The shadow-map baseline always uses one frustum.
     light_resolution
-        Side of the light-space grid of IZB list heads, in texels (paper 6.3: 1400-2500
+        Side of each light-space grid of IZB list heads, in texels (paper 6.3: 1400-2500
         is the sweet spot at 1080p). Changes speed, never the mask.
     shadow_map_resolution
         Side of the baseline's depth map; ``None`` uses ``light_resolution``. Up to 8192.
@@ -95,6 +99,7 @@ class Settings:
     lut_resolution: tuple[int, int] = DEFAULT_LUT_RESOLUTION
     mask_test: MaskTest = "table"
     method: Method = "izb"
+    cascades: int = 4
     light_resolution: int = 2048
     shadow_map_resolution: int | None = None
     shadow_map_bias: tuple[float, float] = (1.0, 2.0)
@@ -136,6 +141,7 @@ class Settings:
         _choice("conservative", self.conservative, ("auto", "geometry", "nv"))
         _choice("clock", self.clock, ("auto", "wall", "gpu"))
         _int_range("light_resolution", self.light_resolution, 16, 16384)
+        _int_range("cascades", self.cascades, 1, 4)
         if self.shadow_map_resolution is not None:
             _int_range("shadow_map_resolution", self.shadow_map_resolution, 16, 16384)
         if self.pcf not in (1, 3, 5):

@@ -94,15 +94,40 @@ def test_point_light_matches_embree(renderer, report_rate) -> None:
     assert ((ref & 1) == 0)[res.valid].sum() > 100
 
 
-def test_point_light_too_wide_is_refused(renderer) -> None:
+def test_point_light_in_all_directions_matches_embree(renderer, report_rate) -> None:
+    """A point light just above the ground sees ~180 degrees: six cube frusta hold it."""
+    renderer.resize(SIZE, SIZE)
+    base = scenes.get("ground_sphere")
+    light = izb.PointLight(position=(7.0, 3.0, -6.0))  # beside the sphere, at its height
+    ps = scenes.ProceduralScene(base.scene, base.camera, light, "ground_sphere+low point", {})
+    res, ref, rep = _agreement(renderer, ps, izb.Settings(light_resolution=LIGHT_RES), report_rate)
+    assert 1 - rep["rate"] >= THRESHOLD
+    assert len(res.frusta) == 6 and sum(f is not None for f in res.frusta) >= 4
+    assert ((ref & 1) == 0)[res.valid].sum() > 100
+
+
+def test_point_light_inside_the_hairball_matches_embree(renderer, report_rate) -> None:
+    renderer.resize(SIZE, SIZE)
+    base = scenes.get("hairball", triangles=20_000)
+    centre = 0.5 * (base.scene.bounds[0] + base.scene.bounds[1])
+    light = izb.PointLight(position=centre)
+    ps = scenes.ProceduralScene(base.scene, base.camera, light, "hairball+inner point", {})
+    res, ref, rep = _agreement(renderer, ps, izb.Settings(light_resolution=LIGHT_RES), report_rate)
+    assert 1 - rep["rate"] >= THRESHOLD
+    assert ((ref & 1) == 0)[res.valid].sum() > 100
+
+
+def test_shadow_map_point_light_too_wide_is_refused(renderer) -> None:
     renderer.resize(64, 64)
     ps = scenes.get("ground_sphere")
     light = izb.PointLight(position=(0.0, 0.05, 0.0))  # just above the ground: sees ~180 degrees
     with pytest.raises(ValueError, match="frustum"):
-        renderer.render(ps.scene, ps.camera, light, izb.Settings(light_resolution=256))
+        renderer.render(ps.scene, ps.camera, light, izb.Settings(method="shadow_map", light_resolution=256))
 
 
 SWITCHES = [
+    {"cascades": 1},
+    {"cascades": 2},
     {"zcull": False},
     {"node_removal": False},
     {"skip_unchanged_masks": False},

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import izbshadow as izb
-from izbshadow.light_fit import fit_light_frustum, light_axis, light_view
+from izbshadow.light_fit import cascade_splits, fit_light_frustum, light_axis, light_view, plan_frusta
 from izbshadow.passes.bounds import ordered_to_float
 
 
@@ -118,7 +118,7 @@ def test_directional_fit_contains_samples_and_occluders() -> None:
     view = light_view(light, np.zeros(3), axis)
     lv = (view @ np.c_[samples, np.ones(500)].T).T
     ext = np.c_[lv[:, 0], lv[:, 1], -lv[:, 2]]
-    f = fit_light_frustum(light, np.zeros(3), ext.min(0), ext.max(0), 0, bounds, 1024, axis)
+    f = fit_light_frustum(light, view, ext.min(0), ext.max(0), 0, bounds, 1024)
     ndc, depth = _project(f, samples)
     assert np.abs(ndc).max() < 1.0 and depth.min() > 0 and depth.max() < 1.0
     corners = np.array(np.meshgrid(*bounds.T)).reshape(3, -1).T
@@ -136,12 +136,29 @@ def test_point_light_fit_and_too_wide() -> None:
     depth = -lv[:, 2]
     ext = np.c_[lv[:, 0] / depth, lv[:, 1] / depth, depth]
     bounds = np.array([[-5.0, 0, -5], [5, 1, 5]])
-    f = fit_light_frustum(light, np.zeros(3), ext.min(0), ext.max(0), 0, bounds, 512, axis)
+    f = fit_light_frustum(light, view, ext.min(0), ext.max(0), 0, bounds, 512)
     ndc, d = _project(f, samples)
     assert np.abs(ndc).max() < 1.0 and (d > 0).all() and d.max() < 1.0
     with pytest.raises(ValueError, match="170 degrees"):
-        fit_light_frustum(
-            light, np.zeros(3), np.array([-20.0, -1, 1]), np.array([1.0, 1, 2]), 0, bounds, 512, axis
-        )
+        fit_light_frustum(light, view, np.array([-20.0, -1, 1]), np.array([1.0, 1, 2]), 0, bounds, 512)
     with pytest.raises(ValueError, match="frustum"):
-        fit_light_frustum(light, np.zeros(3), ext.min(0), ext.max(0), 3, bounds, 512, axis)
+        fit_light_frustum(light, view, ext.min(0), ext.max(0), 3, bounds, 512)
+
+
+def test_cascade_splits_are_logarithmic_and_cover_everything() -> None:
+    s = cascade_splits(1.0, 1000.0, 4)
+    assert s[0] == -np.inf and s[-1] == np.inf
+    assert np.allclose(s[1:-1], [10**0.75, 10**1.5, 10**2.25])
+    assert np.array_equal(cascade_splits(2.0, 2.0, 1), [-np.inf, np.inf])
+
+
+def test_point_lights_plan_six_cube_faces() -> None:
+    light = izb.PointLight((1.0, 2.0, 3.0))
+    plan = plan_frusta(light, np.zeros(3), 4, (1.0, 10.0), None, cube=True)
+    assert plan.count == 6
+    # Each face looks down its axis from the light.
+    axes = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+    for view, axis in zip(plan.views, axes, strict=True):
+        assert np.allclose(view @ np.r_[light.position + axis, 1.0], [0, 0, -1, 1], atol=1e-9)
+    directional = plan_frusta(izb.DirectionalLight((0, -1, 0)), np.zeros(3), 3, (1.0, 8.0), None, cube=False)
+    assert directional.count == 3 and np.allclose(directional.views[0], directional.views[2])

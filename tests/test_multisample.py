@@ -58,7 +58,7 @@ def test_thin_edge_shadows_exactly_the_samples_on_its_side(renderer, mask_test, 
     renderer.resize(48, 48)
     scene, cam, light, n, offset = _thin_edge_scene(angle_deg=27.0, offset=0.031)
     # Light texels a little larger than the pixel footprints: exact insertion fits 8 nodes.
-    settings = izb.Settings(spp=32, light_resolution=32, insertion="exact", mask_test=mask_test)
+    settings = izb.Settings(spp=32, light_resolution=32, cascades=1, insertion="exact", mask_test=mask_test)
     res = renderer.render(scene, cam, light, settings)
     pts = reference.sample_origins(res, settings.pattern)  # (H, W, 32, 3) local
     world = pts + res.origin
@@ -88,7 +88,8 @@ def test_thin_edge_shadows_exactly_the_samples_on_its_side(renderer, mask_test, 
 def test_exact_insertion_matches_embree(renderer, name, report_rate) -> None:
     renderer.resize(SIZE, SIZE)
     ps = scenes.get(name)
-    settings = izb.Settings(spp=32, insertion="exact", light_resolution=SIZE // 2)
+    # One frustum, light texels about twice the pixel footprint: exact insertion fits 8 nodes.
+    settings = izb.Settings(spp=32, insertion="exact", cascades=1, light_resolution=SIZE // 2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IzbOverflowWarning)
         _, _, rep, _, within = _compare(renderer, ps, settings, report_rate, f"{name} exact")
@@ -120,7 +121,7 @@ def _mesh_files() -> list:
 def test_shared_mesh_exact_insertion_matches_embree(renderer, path, report_rate) -> None:
     renderer.resize(128, 128)
     ps = scenes.from_mesh_file(path)
-    settings = izb.Settings(spp=32, insertion="exact", light_resolution=64)
+    settings = izb.Settings(spp=32, insertion="exact", cascades=1, light_resolution=64)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IzbOverflowWarning)
         _, _, rep, _, _ = _compare(renderer, ps, settings, report_rate, f"{path.name} exact")

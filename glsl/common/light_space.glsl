@@ -1,8 +1,10 @@
-// Light-space transform: one matrix whose rows give clip x, clip y, linear depth and clip w.
-// Linear depth is 0 at the nearest possible occluder and 1 at the furthest sample; it is not
-// divided by w, so it stays linear for perspective lights too.
+// Light-space transform of the frustum being drawn (raster, z-cull, shadow map): one matrix
+// whose rows give clip x, clip y, linear depth and clip w. Linear depth is 0 at the nearest
+// possible occluder and 1 at the frustum's furthest sample; it is not divided by w, so it stays
+// linear for perspective lights too.
 uniform mat4 u_light_matrix;
-uniform int u_light_res;        // side of the light grid, texels
+uniform int u_light_res;        // side of each frustum's light grid, texels
+uniform uint u_grid_offset;     // first texel of this frustum's grid in the per-texel buffers
 
 vec4 light_transform(vec3 p) {
     return u_light_matrix * vec4(p, 1.0);

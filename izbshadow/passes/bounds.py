@@ -1,4 +1,4 @@
-"""Pass 2: scene bounds -> light frustum (paper 5.2)."""
+"""Pass 2: scene bounds -> light frusta (paper 5.2, 6.4)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import moderngl
 import numpy as np
 
-from ..light_fit import fit_light_frustum, light_axis, light_view
+from ..light_fit import MAX_FRUSTA, FrustumPlan, fit_light_frustum, plan_frusta
 from ..lights import PointLight
 from ..shaders import ShaderLibrary
 from .common import dispatch_2d, groups_for, set_uniforms
@@ -15,7 +15,8 @@ from .common import dispatch_2d, groups_for, set_uniforms
 if TYPE_CHECKING:
     from ..frame import Frame
 
-_EMPTY_BOUNDS = np.array([0xFFFFFFFF] * 3 + [0] * 3 + [0, 0], dtype=np.uint32)
+SLOT_UINTS = 12  # struct Slot in glsl/bounds.comp: lo[4], hi[4], count, behind, 2 pad
+_EMPTY_SLOT = np.array([0xFFFFFFFF] * 4 + [0] * 4 + [0, 0, 0, 0], dtype=np.uint32)
 
 
 def ordered_to_float(keys: np.ndarray) -> np.ndarray:
@@ -26,11 +27,35 @@ def ordered_to_float(keys: np.ndarray) -> np.ndarray:
     return bits.view(np.float32).astype(np.float64)
 
 
-class BoundsPass:
-    """Reduce the valid samples on the GPU and fit the light's frustum to them.
+def frustum_uniforms(plan: FrustumPlan | None, matrices: list[np.ndarray] | None = None) -> dict:
+    """The uniforms of glsl/common/frusta.glsl for a plan (and, once fitted, its matrices)."""
+    views = np.repeat(np.eye(4)[None], MAX_FRUSTA, axis=0)
+    splits = np.full(MAX_FRUSTA + 1, 3.0e38)
+    splits[0] = -3.0e38
+    count = 1
+    if plan is not None:
+        count = plan.count
+        views[:count] = plan.views
+        finite = np.clip(plan.splits, -3.0e38, 3.0e38)
+        splits[: len(finite)] = finite
+    mats = np.repeat(np.eye(4)[None], MAX_FRUSTA, axis=0)
+    if matrices is not None:
+        for i, m in enumerate(matrices):
+            mats[i] = m
+    return {
+        "u_light_views": views,
+        "u_light_matrices": mats,
+        "u_cascade_splits": splits,
+        "u_frustum_count": count,
+    }
 
-    Reads: G-buffer position and normal. Writes: ``frame.frustum`` (``None`` when no pixel
-    faces the light) and ``frame.extra["valid_samples"]``.
+
+class BoundsPass:
+    """Reduce the valid samples on the GPU, plan the light frusta and fit each to its samples.
+
+    Reads: G-buffer position and normal. Writes: ``frame.plan`` and ``frame.frusta`` (one
+    fitted frustum per planned one, ``None`` where it holds no sample; empty when no pixel
+    faces the light).
     """
 
     name = "bounds"
@@ -39,50 +64,61 @@ class BoundsPass:
         self.ctx = ctx
         self.shaders = shaders
 
-    def _reduce(self, frame: Frame, mode: int, light_view: np.ndarray) -> tuple[np.ndarray, ...]:
+    def _reduce(self, frame: Frame, mode: int, plan: FrustumPlan | None) -> list[tuple]:
+        """Per slot: (min (4,), max (4,), count, behind)."""
         shader = self.shaders.compute(
             "bounds.comp",
             {"BOUNDS_MODE": mode, "SPP": frame.settings.spp, **frame.light_defines},
             label="izb.bounds",
         )
-        set_uniforms(shader, {**frame.uniforms, "u_light_view": light_view})
+        set_uniforms(shader, {**frame.uniforms, **frustum_uniforms(plan)})
         buffers = frame.buffers
-        buffers.bounds.write(_EMPTY_BOUNDS.tobytes())
+        buffers.bounds.write(np.tile(_EMPTY_SLOT, MAX_FRUSTA).tobytes())
         buffers.bounds.bind_to_storage_buffer(0)
         frame.screen.position.use(0)
         frame.screen.normal.use(1)
         # 8x8 invocations of 4x4 pixels each: a group covers 32x32 pixels (glsl/bounds.comp).
         dispatch_2d(shader, groups_for(frame.width, 32), groups_for(frame.height, 32))
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
-        raw = np.frombuffer(buffers.bounds.read(), dtype=np.uint32)
-        return ordered_to_float(raw[0:3]), ordered_to_float(raw[3:6]), int(raw[6]), int(raw[7])
+        raw = np.frombuffer(buffers.bounds.read(), dtype=np.uint32).reshape(MAX_FRUSTA, SLOT_UINTS)
+        return [(ordered_to_float(s[0:4]), ordered_to_float(s[4:8]), int(s[8]), int(s[9])) for s in raw]
 
     def execute(self, frame: Frame) -> None:
         scene = frame.scene.scene
         origin = scene.origin
-        center = None
-        if isinstance(frame.light, PointLight):
-            lo, hi, count, _ = self._reduce(frame, 0, np.eye(4))
+        settings = frame.settings
+        light = frame.light
+        cube = frame.light_defines["FRUSTUM_LAYOUT"] == 1
+        cascades = settings.cascades if settings.method == "izb" else 1
+        depth_range, center = (1.0, 1.0), None
+        if not cube and (cascades > 1 or isinstance(light, PointLight)):
+            lo, hi, count, _ = self._reduce(frame, 0, None)[0]
             frame.extra["valid_samples"] = count
             if count == 0:
-                frame.frustum = None
+                frame.plan, frame.frusta = None, ()
                 return
-            center = 0.5 * (lo + hi)
-        axis = light_axis(frame.light, origin, center)
-        lo, hi, count, behind = self._reduce(frame, 1, light_view(frame.light, origin, axis))
-        frame.extra["valid_samples"] = count
-        if count == 0:
-            frame.frustum = None
+            depth_range, center = (lo[3], hi[3]), 0.5 * (lo[:3] + hi[:3])
+        plan = plan_frusta(light, origin, cascades, depth_range, center, cube)
+        slots = self._reduce(frame, 1, plan)[: plan.count]
+        frame.extra["valid_samples"] = sum(s[2] for s in slots) if plan.count == 1 else None
+        frame.plan = plan
+        if not any(s[2] for s in slots):
+            frame.frusta = ()
             return
-        frame.frustum = fit_light_frustum(
-            frame.light,
-            origin,
-            lo,
-            hi,
-            behind,
-            scene.bounds - origin,
-            frame.light_resolution,
-            axis,
+        frame.frusta = tuple(
+            fit_light_frustum(
+                light,
+                plan.views[f],
+                lo[:3],
+                hi[:3],
+                behind,
+                scene.bounds - origin,
+                frame.light_resolution,
+                check_width=not cube,
+            )
+            if count
+            else None
+            for f, (lo, hi, count, behind) in enumerate(slots)
         )
 
     def release(self) -> None:

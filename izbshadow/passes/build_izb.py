@@ -58,7 +58,7 @@ class BuildIzbPass:
         defines = {
             **frame.light_defines,
             "NL_CULLING": int(settings.nl_culling),
-            "INSERT_NODES": int(insert_nodes and frame.frustum is not None),
+            "INSERT_NODES": int(insert_nodes and frame.lit_at_all),
             "COUNTERS": int(settings.counters),
         }
         if settings.spp > 1:

@@ -45,8 +45,9 @@ MAX_GROUPS_PER_DIMENSION = 65535
 def set_uniforms(program: moderngl.Program | moderngl.ComputeShader, values: Mapping[str, Any]) -> None:
     """Set every uniform in ``values`` that the program uses (the compiler drops unused ones).
 
-    4x4 matrices are given as numpy (4, 4) arrays in row-major maths order and uploaded
-    column-major as GLSL expects.
+    4x4 matrices are given as numpy (4, 4) arrays (or (N, 4, 4) for a mat4[N]) in row-major
+    maths order and uploaded column-major as GLSL expects; a 1-D array longer than 4 fills a
+    float[] uniform.
     """
     for name, value in values.items():
         if name not in program:
@@ -54,6 +55,11 @@ def set_uniforms(program: moderngl.Program | moderngl.ComputeShader, values: Map
         member = program[name]
         if isinstance(value, np.ndarray) and value.shape == (4, 4):
             member.write(np.ascontiguousarray(value.T, dtype=np.float32).tobytes())
+        elif isinstance(value, np.ndarray) and value.ndim == 3 and value.shape[1:] == (4, 4):
+            # An array of matrices, each column-major.
+            member.write(np.ascontiguousarray(value.transpose(0, 2, 1), dtype=np.float32).tobytes())
+        elif isinstance(value, np.ndarray) and value.ndim == 1 and len(value) > 4:
+            member.write(np.ascontiguousarray(value, dtype=np.float32).tobytes())  # float[]
         elif isinstance(value, np.ndarray):
             member.value = tuple(float(v) for v in value.reshape(-1))
         else:

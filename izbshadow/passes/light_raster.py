@@ -58,8 +58,11 @@ class LightRasterPass:
         self.fragment_query = ctx.query(samples=True)
         self._tables: dict[tuple, moderngl.Buffer] = {}
 
-    def execute(self, frame: Frame) -> None:
+    def execute(self, frame: Frame, frustum: int) -> None:
+        """Rasterise the scene over one light frustum's grid."""
         settings = frame.settings
+        fitted = frame.frusta[frustum]
+        assert fitted is not None
         mode = conservative_mode(settings.conservative, set(self.ctx.extensions))
         defines = {
             **frame.light_defines,
@@ -79,11 +82,20 @@ class LightRasterPass:
             label="izb.light_raster",
         )
         dilation = settings.effective_dilation if mode == "geometry" else 0.0
-        set_uniforms(program, {**frame.uniforms, "u_dilation": dilation})
+        lights = frame.lights
+        set_uniforms(
+            program,
+            {
+                **frame.uniforms,
+                "u_dilation": dilation,
+                "u_light_matrix": fitted.matrix,
+                "u_clip_w": fitted.clip_w,
+                "u_grid_offset": lights.grid_offset(frustum),
+            },
+        )
         if settings.spp > 1 and "u_sample_offsets" in program:
             program["u_sample_offsets"].write(np.ascontiguousarray(settings.pattern, np.float32).tobytes())
-        lights = frame.lights
-        fbo = lights.framebuffer
+        fbo = lights.framebuffers[frustum]
         fbo.use()
         self.ctx.viewport = (0, 0, lights.resolution, lights.resolution)
         if settings.zcull:
@@ -109,7 +121,9 @@ class LightRasterPass:
                 # Fragments that survive early-z: the paper's "light-space fragments".
                 with self.fragment_query:
                     frame.scene.draw(program)
-                frame.extra["light_fragments"] = int(self.fragment_query.samples)
+                frame.extra["light_fragments"] = frame.extra.get("light_fragments", 0) + int(
+                    self.fragment_query.samples
+                )
             else:
                 frame.scene.draw(program)
         finally:

@@ -40,8 +40,9 @@ class ShadowMapPass:
         settings = frame.settings
         resolution = settings.effective_shadow_map_resolution
         targets = self._targets(resolution)
-        assert frame.frustum is not None
-        uniforms = {**frame.uniforms, "u_light_res": resolution}
+        fitted = frame.frusta[0]  # the baseline uses one frustum (no cascades)
+        assert fitted is not None and len(frame.frusta) == 1
+        uniforms = {**frame.uniforms, "u_light_res": resolution, "u_light_matrix": fitted.matrix}
         depth_program = self.shaders.program("shadow_map.vert", "shadow_map.frag", label="izb.shadow_map")
         set_uniforms(depth_program, uniforms)
         targets.framebuffer.use()
@@ -65,7 +66,7 @@ class ShadowMapPass:
                 **uniforms,
                 "u_map_res": resolution,
                 "u_bias": tuple(float(b) for b in settings.shadow_map_bias),
-                "u_texel_depth": frame.frustum.texel_depth(resolution),
+                "u_texel_depth": fitted.texel_depth(resolution),
             },
         )
         frame.screen.normal.use(0)

@@ -27,9 +27,9 @@ class ZCullPass:
         self.program = shaders.program("fullscreen.vert", "zcull.frag", label="izb.zcull")
         self.triangle = FullscreenTriangle(ctx, self.program)
 
-    def execute(self, frame: Frame) -> None:
+    def execute(self, frame: Frame, frustum: int) -> None:
         lights = frame.lights
-        fbo = lights.framebuffer
+        fbo = lights.framebuffers[frustum]
         fbo.use()
         self.ctx.viewport = (0, 0, lights.resolution, lights.resolution)
         self.ctx.enable(moderngl.DEPTH_TEST)
@@ -37,6 +37,7 @@ class ZCullPass:
         fbo.depth_mask = True
         lights.zmax.bind_to_storage_buffer(BINDING_ZMAX)
         self.program["u_light_res"].value = lights.resolution
+        self.program["u_grid_offset"].value = lights.grid_offset(frustum)
         self.triangle.draw()
 
     def release(self) -> None:
