@@ -32,37 +32,47 @@ uniform ivec2 u_group_offset;
 struct Slot { uint lo[4]; uint hi[4]; uint count; uint behind; uint pad0; uint pad1; };
 layout(std430, binding = 0) buffer Bounds { Slot slots[MAX_FRUSTA]; };
 
-const int SLOTS = BOUNDS_MODE == 0 ? 1 : MAX_FRUSTA;
+#ifndef FRUSTA
+#error "FRUSTA must be defined (the frame's number of light frusta)"
+#endif
+const int SLOTS = BOUNDS_MODE == 0 ? 1 : FRUSTA;
 shared uint s_lo[SLOTS * 4], s_hi[SLOTS * 4], s_count[SLOTS], s_behind[SLOTS];
 
+// Per-invocation partial results. Every loop over slots runs to the constant SLOTS so the
+// compiler unrolls it and keeps these in registers (dynamic indexing spills them to memory,
+// which tripled this pass's time on llvmpipe).
 vec4 lo[SLOTS], hi[SLOTS];
 uint count[SLOTS], behind[SLOTS];
-
-void add(int slot, vec4 value) {
-    lo[slot] = min(lo[slot], value);
-    hi[slot] = max(hi[slot], value);
-}
 
 // One point of a sample (or footprint) that belongs to the frusta in `mask`.
 void add_point(vec3 p, uint mask) {
 #if BOUNDS_MODE == 0
-    add(0, vec4(p, dot(p - u_eye_local, u_view_forward)));
+    vec4 value = vec4(p, dot(p - u_eye_local, u_view_forward));
+    lo[0] = min(lo[0], value);
+    hi[0] = max(hi[0], value);
 #else
-    for (int f = 0; f < u_frustum_count; ++f) {
+    for (int f = 0; f < SLOTS; ++f) {
         if ((mask & (1u << uint(f))) == 0u) continue;
         vec3 lv = (u_light_views[f] * vec4(p, 1.0)).xyz;
         float depth = -lv.z;
+        vec4 value = vec4(lv.xy, depth, 0.0);
 #if LIGHT_POSITIONAL
-        if (depth > 0.0) {
-            add(f, vec4(lv.xy / depth, depth, 0.0));
-        } else {
+        if (!(depth > 0.0)) {
             ++behind[f];
+            continue;
         }
-#else
-        add(f, vec4(lv.xy, depth, 0.0));
+        value.xy /= depth;
 #endif
+        lo[f] = min(lo[f], value);
+        hi[f] = max(hi[f], value);
     }
 #endif
+}
+
+void count_in(uint mask) {
+    for (int f = 0; f < SLOTS; ++f) {
+        if ((mask & (1u << uint(f))) != 0u) ++count[f];
+    }
 }
 
 void main() {
@@ -92,14 +102,21 @@ void main() {
             const vec2 offsets[4] = vec2[4](vec2(-0.5, -0.5), vec2(0.5, -0.5), vec2(0.5, 0.5), vec2(-0.5, 0.5));
             vec3 corners[4];
             for (int k = 0; k < 4; ++k) corners[k] = footprint_point(u_eye_local, d0, frame, offsets[k]);
-            uint mask = BOUNDS_MODE == 0 ? 1u : frusta_of_footprint(corners);
-            for (int k = 0; k < 4; ++k) add_point(corners[k], mask);
-            for (int f = 0; f < SLOTS; ++f) if ((mask & (1u << uint(f))) != 0u) ++count[f];
+#if BOUNDS_MODE == 0
+            uint mask = 1u;
 #else
-            int f = BOUNDS_MODE == 0 ? 0 : frustum_of(raised);
-            add_point(raised, 1u << uint(f));
-            ++count[f];
+            uint mask = frusta_of_footprint(corners);
 #endif
+            for (int k = 0; k < 4; ++k) add_point(corners[k], mask);
+#else
+#if BOUNDS_MODE == 0
+            uint mask = 1u;
+#else
+            uint mask = 1u << uint(frustum_of(raised));
+#endif
+            add_point(raised, mask);
+#endif
+            count_in(mask);
         }
     }
     for (int s = 0; s < SLOTS; ++s) {

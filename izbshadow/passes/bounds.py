@@ -68,7 +68,12 @@ class BoundsPass:
         """Per slot: (min (4,), max (4,), count, behind)."""
         shader = self.shaders.compute(
             "bounds.comp",
-            {"BOUNDS_MODE": mode, "SPP": frame.settings.spp, **frame.light_defines},
+            {
+                "BOUNDS_MODE": mode,
+                "SPP": frame.settings.spp,
+                "FRUSTA": plan.count if plan is not None else 1,
+                **frame.light_defines,
+            },
             label="izb.bounds",
         )
         set_uniforms(shader, {**frame.uniforms, **frustum_uniforms(plan)})

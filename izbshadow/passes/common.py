@@ -56,10 +56,13 @@ def set_uniforms(program: moderngl.Program | moderngl.ComputeShader, values: Map
         if isinstance(value, np.ndarray) and value.shape == (4, 4):
             member.write(np.ascontiguousarray(value.T, dtype=np.float32).tobytes())
         elif isinstance(value, np.ndarray) and value.ndim == 3 and value.shape[1:] == (4, 4):
-            # An array of matrices, each column-major.
-            member.write(np.ascontiguousarray(value.transpose(0, 2, 1), dtype=np.float32).tobytes())
+            # An array of matrices, each column-major; the compiler may have trimmed the
+            # array to the elements the shader reads.
+            used = value[: member.array_length]
+            member.write(np.ascontiguousarray(used.transpose(0, 2, 1), dtype=np.float32).tobytes())
         elif isinstance(value, np.ndarray) and value.ndim == 1 and len(value) > 4:
-            member.write(np.ascontiguousarray(value, dtype=np.float32).tobytes())  # float[]
+            used = value[: member.array_length]
+            member.write(np.ascontiguousarray(used, dtype=np.float32).tobytes())  # float[]
         elif isinstance(value, np.ndarray):
             member.value = tuple(float(v) for v in value.reshape(-1))
         else:
