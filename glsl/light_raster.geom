@@ -13,6 +13,7 @@ layout(triangles) in;
 layout(triangle_strip, max_vertices = 7) out;
 #include "common/light.glsl"
 #include "common/light_space.glsl"
+#include "common/occluder_planes.glsl"
 
 in vec3 v_local[];
 flat out vec4 g_edge0;
@@ -20,6 +21,7 @@ flat out vec4 g_edge1;
 flat out vec4 g_edge2;
 flat out vec4 g_plane;
 flat out vec4 g_bounds;         // NDC (min.xy, max.xy) the fragment stage clips to
+flat out uint g_triangle;       // the triangle's index (for the speed-of-light recording)
 
 uniform float u_dilation;       // texels
 uniform float u_clip_w;         // positional lights: geometry with w below this is clipped
@@ -55,33 +57,8 @@ void emit_vertex(vec2 ndc, float z) {
 
 void main() {
     vec3 a = v_local[0], b = v_local[1], c = v_local[2];
-    vec3 nt = cross(b - a, c - a);
-#if LIGHT_POSITIONAL
-    vec3 light = u_light_pos;
-    float facing = dot(nt, light - a);
-    float facing_scale = length(nt) * length(light - a);
-#else
-    vec3 toward_light = -u_light_dir;
-    float facing = dot(nt, toward_light);
-    float facing_scale = length(nt);
-#endif
-    // Edge-on to the light: the shadow has zero area.
-    if (!(abs(facing) > 1e-7 * facing_scale)) return;
-    if (facing < 0.0) { vec3 t = b; b = c; c = t; nt = -nt; }
-
-#if LIGHT_POSITIONAL
-    vec3 n0 = cross(b - light, a - light);
-    vec3 n1 = cross(c - light, b - light);
-    vec3 n2 = cross(a - light, c - light);
-#else
-    vec3 n0 = cross(toward_light, b - a);
-    vec3 n1 = cross(toward_light, c - b);
-    vec3 n2 = cross(toward_light, a - c);
-#endif
-    vec4 edge0 = vec4(n0, -dot(n0, a));
-    vec4 edge1 = vec4(n1, -dot(n1, b));
-    vec4 edge2 = vec4(n2, -dot(n2, c));
-    vec4 plane = vec4(nt, -dot(nt, a));
+    vec4 edge0, edge1, edge2, plane;
+    if (!occluder_planes(a, b, c, edge0, edge1, edge2, plane)) return;   // edge-on to the light
 
     vec4 lc[3] = vec4[3](light_transform(a), light_transform(b), light_transform(c));
     float depth_min = min(lc[0].z, min(lc[1].z, lc[2].z));
@@ -145,6 +122,7 @@ void main() {
         if (!sharp) {
             for (int i = 0; i < 3; ++i) {
                 g_edge0 = edge0; g_edge1 = edge1; g_edge2 = edge2; g_plane = plane; g_bounds = bounds;
+                g_triangle = uint(gl_PrimitiveIDIn);
                 emit_vertex(corner[i], z);
             }
             EndPrimitive();
@@ -187,6 +165,7 @@ void main() {
     for (int i = 0; i < poly_count; ++i) {
         int idx = i == 0 ? 0 : ((i & 1) == 1 ? front++ : back--);
         g_edge0 = edge0; g_edge1 = edge1; g_edge2 = edge2; g_plane = plane;
+        g_triangle = uint(gl_PrimitiveIDIn);
         g_bounds = vec4(-4.0, -4.0, 4.0, 4.0);     // already clipped
         emit_vertex(poly[idx], z);
     }

@@ -12,6 +12,7 @@ from .errors import IzbOverflowWarning
 from .frame import Frame
 from .passes.common import NODES_PER_PIXEL
 from .result import COUNTER_NAMES, RenderResult
+from .statistics import list_statistics
 
 
 class Staging:
@@ -111,6 +112,13 @@ def assemble_result(
             IzbOverflowWarning,
             stacklevel=4,
         )
+    statistics = {}
+    if settings.statistics and settings.method == "izb":
+        grids = frame.lights
+        lengths = np.frombuffer(grids.list_length.read(), np.uint32).reshape(
+            grids.frusta, grids.resolution, grids.resolution
+        )
+        statistics = list_statistics(lengths, all_counters["izb_nodes"], all_counters["valid_pixels"])
     frustum = next((f for f in frame.frusta if f is not None), None)
     for arr in (visibility, lit, valid, position, local, normal, color):
         arr.setflags(write=False)
@@ -132,5 +140,6 @@ def assemble_result(
         clock=clock,
         settings=settings,
         frusta=frame.frusta,
+        statistics=statistics,
         extra={"camera": camera, "plan": frame.plan},
     )

@@ -25,7 +25,8 @@ from .passes import (
     ZCullPass,
 )
 from .passes.bounds import frustum_uniforms
-from .passes.common import read_counters
+from .passes.common import NODES_PER_PIXEL, read_counters
+from .passes.speed_of_light import SpeedOfLightPass
 from .readback import Staging, assemble_result
 from .result import RenderResult
 from .scene import Scene
@@ -78,6 +79,7 @@ class ShadowRenderer:
             self.light_raster = LightRasterPass(self.ctx, self.shaders)
             self.shade = ShadePass(self.ctx, self.shaders)
             self.shadow_map = ShadowMapPass(self.ctx, self.shaders)
+            self.sol = SpeedOfLightPass(self.ctx, self.shaders)
             self.buffers = FrameBuffers(self.ctx)
             self._limits = self._gl.device_info()["limits"]
             # Framebuffer 0, bound whenever our own framebuffers may be released: moderngl
@@ -118,6 +120,7 @@ class ShadowRenderer:
                 self.light_raster,
                 self.shade,
                 self.shadow_map,
+                self.sol,
                 self.buffers,
                 self.shaders,
             ):
@@ -174,7 +177,7 @@ class ShadowRenderer:
         self._alive()
         settings = settings if settings is not None else self.settings
         _check_inputs(scene, camera, light, settings)
-        self._check_limits(settings)
+        self._check_limits(settings, light)
         with self.ctx:
             caller_fbo = self.ctx.fbo
             try:
@@ -199,8 +202,63 @@ class ShadowRenderer:
             raise IzbError(f"OpenGL reported {error} during render; please report this bug")
         return result
 
-    def _run_passes(self, frame: Frame, timer: PassTimer) -> None:
-        """The paper's six passes, top to bottom (or the shadow-map baseline)."""
+    def speed_of_light(
+        self,
+        scene: Scene,
+        camera: Camera,
+        light: Light,
+        settings: Settings | None = None,
+        repeats: int = 3,
+    ) -> dict[str, Any]:
+        """Our list walk against the device's speed of light for the same tests (paper Table 2).
+
+        Renders ``repeats`` frames normally (the light raster's median time and its tests),
+        records every test of one more frame, then runs exactly those tests one per thread.
+        Returns tests, milliseconds and tests per millisecond of both, and ``fraction`` =
+        list-walk throughput / speed-of-light throughput (wall clock on llvmpipe; the raster
+        time includes rasterisation and the walk, as in the paper).
+        """
+        settings = settings if settings is not None else self.settings
+        if settings.method != "izb":
+            raise IzbValueError("speed_of_light measures the IZB; use method='izb'")
+        frames = [self.render(scene, camera, light, settings) for _ in range(max(1, repeats) + 1)][1:]
+        raster_ms = float(np.median([f.timings_ms.get("light_raster", 0.0) for f in frames]))
+        walk_tests = frames[-1].counters["visibility_tests"]
+        capacity = min(int(walk_tests * 1.1) + 1024, int(self._limits["max_ssbo_block_size"]) // 8 - 1)
+        self._alive()
+        with self.ctx:
+            caller_fbo = self.ctx.fbo
+            try:
+                frame = self._frame(scene, camera, light, settings)
+                record = self.sol.record_buffer(capacity)
+                self.buffers.clear_counters()
+                self._run_passes(frame, PassTimer(self.ctx, "wall", self._timer_queries), record)
+                listed = self.sol.recorded()
+                recorded = min(listed, capacity)
+                sol_times = []
+                for _ in range(max(1, repeats)):
+                    frame.screen.occluded.clear()
+                    sol_times.append(self.sol.execute(frame, recorded, self.light_raster))
+            finally:
+                (caller_fbo or self._parking_fbo).use()
+        sol_ms = float(np.median(sol_times))
+        ours = walk_tests / raster_ms if raster_ms > 0 else 0.0
+        ceiling = recorded / sol_ms if sol_ms > 0 else 0.0
+        return {
+            "tests": walk_tests,
+            "recorded_tests": recorded,
+            "truncated": recorded < listed,
+            "raster_ms": raster_ms,
+            "speed_of_light_ms": sol_ms,
+            "raster_tests_per_ms": ours,
+            "speed_of_light_tests_per_ms": ceiling,
+            "fraction": ours / ceiling if ceiling > 0 else 0.0,
+            "clock": "wall",
+        }
+
+    def _run_passes(self, frame: Frame, timer: PassTimer, record: moderngl.Buffer | None = None) -> None:
+        """The paper's six passes, top to bottom (or the shadow-map baseline). With ``record``,
+        the light raster also lists every test it runs (speed of light)."""
         with timer.measure("gbuffer"):
             self.gbuffer.execute(frame)
         with timer.measure("bounds"):
@@ -221,7 +279,7 @@ class ShadowRenderer:
                     with timer.measure("zcull"):
                         self.zcull.execute(frame, index)
                 with timer.measure("light_raster"):
-                    self.light_raster.execute(frame, index)
+                    self.light_raster.execute(frame, index, record)
         elif frame.lit_at_all:
             with timer.measure("shadow_map"):
                 self.shadow_map.execute(frame)
@@ -241,7 +299,7 @@ class ShadowRenderer:
                 self._screen.release()
             self._screen = ScreenTargets(self.ctx, width, height, multisample)
         cube = isinstance(light, PointLight) and settings.method == "izb"
-        frusta = 6 if cube else (settings.cascades if settings.method == "izb" else 1)
+        frusta = frusta_for(light, settings)
         if self._lights is None or (self._lights.resolution, self._lights.frusta) != (
             settings.light_resolution,
             frusta,
@@ -313,7 +371,7 @@ class ShadowRenderer:
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value <= 0:
                 raise IzbValueError(f"{name} must be a positive integer, got {value!r}")
 
-    def _check_limits(self, settings: Settings) -> None:
+    def _check_limits(self, settings: Settings, light: Light) -> None:
         limits = self._limits
         max_tex = int(limits["max_texture_size"])
         if max(self.width, self.height) > max_tex:
@@ -330,11 +388,40 @@ class ShadowRenderer:
                     f"Settings.{name}={res} exceeds this GL's texture limit {max_tex}; lower {name}"
                 )
         ssbo = int(limits["max_ssbo_block_size"])
-        if self.width * self.height * 4 > ssbo:
-            raise IzbLimitError(
-                f"{self.width}x{self.height} needs {self.width * self.height * 4} bytes of node "
-                f"storage, over this GL's {ssbo}-byte storage-block limit; lower width/height"
-            )
+        for what, size, fix in self._storage_blocks(settings, light):
+            if size > ssbo:
+                raise IzbLimitError(
+                    f"{what} needs {size:,} bytes, over this GL's {ssbo:,}-byte storage-block limit "
+                    f"(GL_MAX_SHADER_STORAGE_BLOCK_SIZE); {fix}"
+                )
+
+    def _storage_blocks(self, settings: Settings, light: Light) -> list[tuple[str, int, str]]:
+        """The renderer's largest storage buffers for these settings: (what, bytes, what to lower)."""
+        pixels = self.width * self.height
+        nodes = NODES_PER_PIXEL if settings.spp > 1 else 1
+        frusta = frusta_for(light, settings)
+        size = f"{self.width}x{self.height}"
+        return [
+            (
+                f"the list nodes of {size} at spp={settings.spp}",
+                pixels * 4 * nodes,
+                "lower width/height" + (" or spp" if settings.spp > 1 else ""),
+            ),
+            (f"the sample records of {size}", pixels * 16, "lower width/height"),
+            (
+                f"the light grids ({frusta} x {settings.light_resolution}^2)",
+                frusta * settings.light_resolution**2 * 4,
+                "lower light_resolution" + (" or cascades" if frusta > 1 and frusta != 6 else ""),
+            ),
+        ]
+
+
+def frusta_for(light: Light, settings: Settings) -> int:
+    """Light frusta of a frame: six cube faces for an IZB point light, else the cascades (one for
+    the shadow-map baseline)."""
+    if settings.method != "izb":
+        return 1
+    return 6 if isinstance(light, PointLight) else settings.cascades
 
 
 def _check_inputs(scene: object, camera: object, light: object, settings: object) -> None:

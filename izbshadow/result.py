@@ -64,6 +64,10 @@ class RenderResult:
         ``"wall"`` (wall clock after ``ctx.finish()``) or ``"gpu"`` (GL timer queries).
     settings : Settings
         The settings used.
+    statistics : dict
+        With ``Settings(statistics=True)``: list-length statistics per light frustum (mean,
+        max, standard deviation, a histogram) and IZB nodes per pixel
+        (:func:`izbshadow.statistics.list_statistics`); else empty.
     """
 
     visibility: np.ndarray
@@ -83,6 +87,7 @@ class RenderResult:
     clock: str
     settings: Settings
     frusta: tuple = ()
+    statistics: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property

@@ -91,6 +91,9 @@ class Settings:
         (llvmpipe).
     counters
         Count work on the GPU (fragments, tests, removals...). Off saves a few atomics.
+    statistics
+        Also read back every list's length and report per-frustum list statistics in
+        ``RenderResult.statistics`` (needs ``counters``; costs a readback of the light grids).
     """
 
     spp: int = 1
@@ -116,6 +119,7 @@ class Settings:
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
     clock: Clock = "auto"
     counters: bool = True
+    statistics: bool = False
 
     def __post_init__(self) -> None:
         if self.spp not in SUPPORTED_SPP:
@@ -156,6 +160,8 @@ class Settings:
             raise IzbValueError(
                 f"dilation must be in [0.5, 4] texels (0.5 is exact coverage), got {self.dilation}"
             )
+        if self.statistics and not self.counters:
+            raise IzbValueError("statistics=True needs counters=True (list lengths are counted on the GPU)")
         if not _finite(self.ambient) or not 0 <= self.ambient <= 1:
             raise IzbValueError(f"ambient must be in [0, 1], got {self.ambient}")
         if len(self.background) != 3 or any(not _finite(c) for c in self.background):

@@ -10,6 +10,8 @@
 #define BINDING_LIST_LENGTH 7
 #define BINDING_FRAMES 8
 #define BINDING_EDGE_MASKS 9
+#define BINDING_TEST_RECORDS 10
+#define BINDING_OCCLUDER_PLANES 11
 
 // Multi-sample IZB: up to this many list nodes per pixel; node handle = pixel * 8 + slot + 1.
 #define NODES_PER_PIXEL 8u
@@ -45,3 +47,11 @@
 
 #define PCF_LIT_BUFFER(qualifier) \
     layout(std430, binding = BINDING_PCF_LIT) qualifier buffer LitFractions { float pcf_lit[]; }
+
+// Speed of light (paper Table 2): every visibility test the list walk ran, as (pixel, triangle).
+#define TEST_RECORDS_BUFFER \
+    layout(std430, binding = BINDING_TEST_RECORDS) buffer TestRecords { uint record_count; uint record_pad; uvec2 records[]; }
+
+// Speed of light: each triangle's four planes (common/occluder_planes.glsl), or zeros.
+#define OCCLUDER_PLANES_BUFFER(qualifier) \
+    layout(std430, binding = BINDING_OCCLUDER_PLANES) qualifier buffer OccluderPlanes { vec4 stored_planes[]; }

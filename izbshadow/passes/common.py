@@ -34,6 +34,8 @@ BINDING_ZMAX = 6
 BINDING_LIST_LENGTH = 7
 BINDING_FRAMES = 8
 BINDING_EDGE_MASKS = 9
+BINDING_TEST_RECORDS = 10
+BINDING_OCCLUDER_PLANES = 11
 
 # Multi-sample pixels own this many preallocated list nodes (glsl NODES_PER_PIXEL).
 NODES_PER_PIXEL = 8
@@ -84,6 +86,16 @@ def dispatch_2d(
             shader.run(min(limit, groups_x - x0), min(limit, groups_y - y0), 1)
             dispatches += 1
     return dispatches
+
+
+def dispatch_linear(shader: moderngl.ComputeShader, items: int, group_size: int) -> int:
+    """Run a 1-D job of ``items`` over groups of ``group_size``, folded into a 2-D grid so no
+    dimension passes the dispatch limit. The shader rebuilds its group index from
+    ``u_groups_x`` and ``u_group_offset``."""
+    groups = max(1, groups_for(items, group_size))
+    groups_x = min(groups, 4096)
+    shader["u_groups_x"].value = groups_x
+    return dispatch_2d(shader, groups_x, groups_for(groups, groups_x))
 
 
 def groups_for(size: int, tile: int = 16) -> int:

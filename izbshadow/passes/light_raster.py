@@ -18,6 +18,7 @@ from .common import (
     BINDING_NEXT_NODES,
     BINDING_OCCLUDED,
     BINDING_SAMPLES,
+    BINDING_TEST_RECORDS,
     set_uniforms,
 )
 
@@ -58,8 +59,9 @@ class LightRasterPass:
         self.fragment_query = ctx.query(samples=True)
         self._tables: dict[tuple, moderngl.Buffer] = {}
 
-    def execute(self, frame: Frame, frustum: int) -> None:
-        """Rasterise the scene over one light frustum's grid."""
+    def execute(self, frame: Frame, frustum: int, record: moderngl.Buffer | None = None) -> None:
+        """Rasterise the scene over one light frustum's grid; with ``record`` (a test-record
+        buffer), also list every visibility test for the speed-of-light pass."""
         settings = frame.settings
         fitted = frame.frusta[frustum]
         assert fitted is not None
@@ -71,6 +73,7 @@ class LightRasterPass:
             "PIPELINED": int(settings.pipelining),
             "COUNTERS": int(settings.counters),
             "SPP": settings.spp,
+            "RECORD_TESTS": int(record is not None),
         }
         if settings.spp > 1:
             defines["MASK_TEST_EXACT"] = int(settings.mask_test == "exact")
@@ -110,9 +113,12 @@ class LightRasterPass:
         frame.screen.next_nodes.bind_to_storage_buffer(BINDING_NEXT_NODES)
         frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
         frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
+        if record is not None:
+            record.bind_to_storage_buffer(BINDING_TEST_RECORDS)
+            program["u_record_capacity"].value = (record.size - 8) // 8
         if settings.spp > 1:
             frame.screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
-            self._edge_masks(settings).bind_to_storage_buffer(BINDING_EDGE_MASKS)
+            self.edge_mask_buffer(settings).bind_to_storage_buffer(BINDING_EDGE_MASKS)
             set_uniforms(program, {"u_edge_mask_size": tuple(settings.lut_resolution[::-1])})
         if mode == "nv":
             self.ctx.enable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)
@@ -132,7 +138,7 @@ class LightRasterPass:
             fbo.depth_mask = True
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
-    def _edge_masks(self, settings: Settings) -> moderngl.Buffer:
+    def edge_mask_buffer(self, settings: Settings) -> moderngl.Buffer:
         """The edge-mask table (angles x distances, row-major) for the settings' sample
         pattern, built once and kept."""
         key = (settings.spp, settings.sample_pattern, settings.lut_resolution)

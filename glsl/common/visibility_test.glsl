@@ -1,0 +1,97 @@
+// The visibility test of one listed pixel against one occluder triangle (paper 3, 4), shared
+// by the light raster's fragment stage and the speed-of-light pass. Requires SPP,
+// NODES_PER_PIXEL (common/buffers.glsl); for SPP > 1 also MASK_TEST_EXACT.
+//  SPP == 1: the exact four-plane ray-triangle test on the pixel's shadow-ray origin;
+//  SPP > 1:  the frustum-triangle test: each of the four planes becomes a line in the pixel's
+//            sub-pixel offset space, looked up in the edge-mask table, and the masks ANDed.
+const uint FULL_MASK = SPP == 32 ? 0xffffffffu : ((1u << SPP) - 1u);
+
+SAMPLES_BUFFER(readonly);
+
+// An occluder's four planes (three edge planes through the light and the triangle's plane),
+// oriented so that the shadowed side is positive. `planes` come from the geometry stage (or
+// the speed-of-light plane pass) with the triangle plane's light side positive.
+struct Occluder {
+    vec4 planes[4];
+    vec3 terms[4];      // multi-sample: (n.E + d, n.Dx, n.Dy) of each plane
+};
+
+#if SPP == 1
+// One node per pixel: the handle is pixel + 1.
+uint pixel_of(uint node) { return node_pixel(node); }
+
+struct SampleRecord { vec3 origin; };
+
+SampleRecord load_sample(uint pixel) { return SampleRecord(samples[pixel].xyz); }
+
+Occluder make_occluder(vec4 edge0, vec4 edge1, vec4 edge2, vec4 plane) {
+    Occluder o;
+    o.planes = vec4[4](edge0, edge1, edge2, -plane);
+    return o;
+}
+
+// Bit 0 set when the shadow ray from the origin towards the light hits the triangle.
+uint occluded_samples(Occluder o, SampleRecord s) {
+    vec4 p = vec4(s.origin, 1.0);
+    bool hit = dot(o.planes[0], p) >= 0.0 && dot(o.planes[1], p) >= 0.0
+        && dot(o.planes[2], p) >= 0.0 && dot(o.planes[3], p) > 0.0;
+    return hit ? 1u : 0u;
+}
+#else
+#ifndef MASK_TEST_EXACT
+#error "MASK_TEST_EXACT must be defined (0: edge-mask table, 1: every sample tested exactly)"
+#endif
+#include "common/edge_masks.glsl"
+FRAMES_BUFFER(readonly);
+uniform vec2 u_sample_offsets[SPP];
+uniform vec3 u_eye_local;
+uniform vec3 u_ray_dx;
+uniform vec3 u_ray_dy;
+
+// The exact mask of samples with a*o.x + b*o.y + c >= 0 (the table's quality reference).
+uint exact_mask(float a, float b, float c) {
+    uint mask = 0u;
+    for (int i = 0; i < SPP; ++i) {
+        if (a * u_sample_offsets[i].x + b * u_sample_offsets[i].y + c >= 0.0) mask |= 1u << uint(i);
+    }
+    return mask;
+}
+
+// Up to eight nodes per pixel: the handle is pixel * 8 + slot + 1.
+uint pixel_of(uint node) { return (node - 1u) / NODES_PER_PIXEL; }
+
+struct SampleRecord { vec3 ray; vec4 frame; };   // D0, (N.D0, N.Dx, N.Dy, h)
+
+SampleRecord load_sample(uint pixel) { return SampleRecord(samples[pixel].xyz, frames[pixel]); }
+
+Occluder make_occluder(vec4 edge0, vec4 edge1, vec4 edge2, vec4 plane) {
+    Occluder o;
+    o.planes = vec4[4](edge0, edge1, edge2, -plane);
+    for (int j = 0; j < 4; ++j) {
+        vec3 n = o.planes[j].xyz;
+        o.terms[j] = vec3(dot(n, u_eye_local) + o.planes[j].w, dot(n, u_ray_dx), dot(n, u_ray_dy));
+    }
+    return o;
+}
+
+// Samples of the pixel whose shadow rays hit the triangle. For a plane g(x) = n.x + d and the
+// footprint S(o) = E + D(o) h / (N.D(o)), g(S(o)) * (N.D(o)) is linear in the offset o, and
+// N.D(o) < 0 on a camera-facing surface: so "g(S(o)) >= 0" is the line
+//     -[k (N.D0) + h (n.D0)] - [k (N.Dx) + h (n.Dx)] o.x - [k (N.Dy) + h (n.Dy)] o.y >= 0,
+// with k = g(E): exact for the projective footprint, no linearisation.
+uint occluded_samples(Occluder o, SampleRecord s) {
+    uint mask = FULL_MASK;
+    for (int j = 0; j < 4 && mask != 0u; ++j) {
+        vec3 t = o.terms[j];
+        float c = t.x * s.frame.x + s.frame.w * dot(o.planes[j].xyz, s.ray);
+        float a = t.x * s.frame.y + s.frame.w * t.y;
+        float b = t.x * s.frame.z + s.frame.w * t.z;
+#if MASK_TEST_EXACT
+        mask &= exact_mask(-a, -b, -c);
+#else
+        mask &= edge_mask(-a, -b, -c);
+#endif
+    }
+    return mask;
+}
+#endif

@@ -1,0 +1,101 @@
+"""Speed of light (paper Table 2): the same visibility tests, one per thread, no list walk.
+
+A recording run of the light raster lists every test it performs as (pixel, triangle); a
+compute pass then runs exactly those tests, one per thread, with the triangles' planes
+precomputed. Its throughput is the ceiling for this device; the list walk's throughput as a
+fraction of it says how much the walk (divergence, memory latency) costs.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+import moderngl
+import numpy as np
+
+from ..shaders import ShaderLibrary
+from .common import (
+    BINDING_EDGE_MASKS,
+    BINDING_FRAMES,
+    BINDING_OCCLUDED,
+    BINDING_OCCLUDER_PLANES,
+    BINDING_SAMPLES,
+    BINDING_TEST_RECORDS,
+    dispatch_linear,
+    set_uniforms,
+)
+
+if TYPE_CHECKING:
+    from ..frame import Frame
+    from .light_raster import LightRasterPass
+
+
+class SpeedOfLightPass:
+    """Owns the record and plane buffers; runs the plane pass and the one-test-per-thread pass."""
+
+    name = "speed_of_light"
+
+    def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary) -> None:
+        self.ctx = ctx
+        self.shaders = shaders
+        self.records: moderngl.Buffer | None = None
+        self.planes: moderngl.Buffer | None = None
+
+    def record_buffer(self, capacity: int) -> moderngl.Buffer:
+        """A test-record buffer for ``capacity`` tests, its counter zeroed."""
+        size = 8 + 8 * capacity
+        if self.records is None or self.records.size != size:
+            if self.records is not None:
+                self.records.release()
+            self.records = self.ctx.buffer(reserve=size)
+        self.records.write(np.zeros(2, np.uint32).tobytes())
+        return self.records
+
+    def recorded(self) -> int:
+        assert self.records is not None
+        return int(np.frombuffer(self.records.read(4), np.uint32)[0])
+
+    def execute(self, frame: Frame, tests: int, raster: LightRasterPass) -> float:
+        """Run ``tests`` recorded tests; returns the milliseconds of the test dispatch alone."""
+        assert self.records is not None
+        settings = frame.settings
+        scene = frame.scene
+        plane_bytes = max(scene.triangle_count, 1) * 64
+        if self.planes is None or self.planes.size != plane_bytes:
+            if self.planes is not None:
+                self.planes.release()
+            self.planes = self.ctx.buffer(reserve=plane_bytes)
+        planes = self.shaders.compute("sol_planes.comp", frame.light_defines, label="izb.sol_planes")
+        set_uniforms(planes, {**frame.uniforms, "u_triangles": scene.triangle_count})
+        scene.indices.bind_to_storage_buffer(0)
+        scene.vertices.bind_to_storage_buffer(1)
+        self.planes.bind_to_storage_buffer(BINDING_OCCLUDER_PLANES)
+        dispatch_linear(planes, scene.triangle_count, 64)
+        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+
+        defines = {**frame.light_defines, "SPP": settings.spp}
+        if settings.spp > 1:
+            defines["MASK_TEST_EXACT"] = int(settings.mask_test == "exact")
+        test = self.shaders.compute("sol_test.comp", defines, label="izb.sol_test")
+        set_uniforms(test, {**frame.uniforms, "u_tests": tests})
+        self.records.bind_to_storage_buffer(BINDING_TEST_RECORDS)
+        frame.screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
+        frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
+        if settings.spp > 1:
+            frame.screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
+            raster.edge_mask_buffer(settings).bind_to_storage_buffer(BINDING_EDGE_MASKS)
+            set_uniforms(test, {"u_edge_mask_size": tuple(settings.lut_resolution[::-1])})
+            if "u_sample_offsets" in test:
+                test["u_sample_offsets"].write(np.ascontiguousarray(settings.pattern, np.float32).tobytes())
+        self.ctx.finish()
+        start = time.perf_counter()
+        dispatch_linear(test, tests, 64)
+        self.ctx.finish()
+        return (time.perf_counter() - start) * 1e3
+
+    def release(self) -> None:
+        for buf in (self.records, self.planes):
+            if buf is not None:
+                buf.release()
+        self.records = self.planes = None
