@@ -135,7 +135,7 @@ SWITCHES = [
     {"nl_culling": False},
     {"counters": False},
     {"light_resolution": 256},
-    {"light_resolution": 3000},
+    {"light_resolution": 2800},
     {"dilation": 1.5},
 ]
 
