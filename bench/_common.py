@@ -101,3 +101,49 @@ def update_docs_section(section: str, body: str) -> None:
         text = text.rstrip() + "\n\n" + block + "\n"
     DOCS.parent.mkdir(parents=True, exist_ok=True)
     DOCS.write_text(text)
+
+
+PASSES = ("gbuffer", "bounds", "build_izb", "zcull", "light_raster", "shade")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    width, height = (int(v) for v in text.lower().split("x"))
+    return width, height
+
+
+def measure(renderer: Any, ps: Any, settings: Any, repeats: int) -> tuple[dict[str, float], Any]:
+    """Median milliseconds per pass (and total) over ``repeats`` frames after one untimed frame,
+    and the last frame's result."""
+    import warnings
+
+    from izbshadow.errors import IzbOverflowWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IzbOverflowWarning)
+        renderer.render(ps.scene, ps.camera, ps.light, settings)
+        frames = [renderer.render(ps.scene, ps.camera, ps.light, settings) for _ in range(repeats)]
+    keys = set().union(*(f.timings_ms for f in frames))
+    return {k: median([f.timings_ms.get(k, 0.0) for f in frames]) for k in keys}, frames[-1]
+
+
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (headless), or a clear error."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise SystemExit('the benchmarks plot with matplotlib: pip install -e ".[bench]"') from exc
+    return plt
+
+
+def command_line(script: str, argv: list[str] | None) -> str:
+    return f"python bench/{script} " + " ".join(argv if argv is not None else sys.argv[1:])
+
+
+def device_line(device: dict[str, Any]) -> str:
+    return (
+        f"Device: {device['renderer']} ({device['gl_version']}, {device['backend']}) on "
+        f"{device['cpu']} × {device['cpu_count']}; commit {device['commit']}."
+    )
