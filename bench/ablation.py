@@ -1,0 +1,192 @@
+"""The gain of each optimisation, one switch at a time, next to the paper's figures.
+
+For each scene at 1920x1080, the frame with every switch on (the default) against the frame
+with one switch off, in the same run; gain = time(off) / time(on) - 1. Also checks that the
+switch left the mask unchanged (it must: switches change speed only). Writes
+bench/results/ablation.json, bench/results/ablation.png and the "ablation" section of
+docs/benchmarks.md.
+
+    python bench/ablation.py
+    python bench/ablation.py --size 640x360 --scenes wires --repeats 1 --no-docs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np
+from _common import (
+    RESULTS,
+    command_line,
+    device_line,
+    device_summary,
+    markdown_table,
+    measure,
+    parse_size,
+    pyplot,
+    update_docs_section,
+    write_json,
+)
+
+import izbshadow as izb
+from izbshadow import scenes
+
+SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain"]
+# (label, the change that turns it off, the paper's measured gain)
+SWITCHES = [
+    ("z-cull prepass (5.4)", {"zcull": False}, "30-50 %"),
+    ("N.L culling (6.5)", {"nl_culling": False}, "10-15 %"),
+    ("node removal (6.6)", {"node_removal": False}, "10-15 %"),
+    ("unchanged masks (6.7)", {"skip_unchanged_masks": False}, "up to 14 %"),
+    ("software pipelining (6.8)", {"pipelining": False}, "5-15 %"),
+    # Approximate 32-spp insertion covers a little differently on another grid (its leak).
+    ("4 cascades -> 1 (6.4)", {"cascades": 1}, "(scene-dependent)"),
+    ("GPU counters", {"counters": False}, "-"),
+]
+
+
+def run_scene(r: izb.ShadowRenderer, name: str, spp: int, repeats: int) -> list[dict]:
+    ps = scenes.get(name)
+    base_settings = izb.Settings(spp=spp)
+    base_ms, base = measure(r, ps, base_settings, repeats)
+    out = []
+    for label, change, paper in SWITCHES:
+        ms, res = measure(r, ps, base_settings.replace(**change), repeats)
+        out.append(
+            {
+                "scene": name,
+                "spp": spp,
+                "switch": label,
+                "paper": paper,
+                "on_ms": base_ms["total"],
+                "off_ms": ms["total"],
+                "on_raster_ms": base_ms.get("light_raster", 0.0),
+                "off_raster_ms": ms.get("light_raster", 0.0),
+                "gain": ms["total"] / base_ms["total"] - 1,
+                "mask_unchanged": bool(np.array_equal(res.visibility, base.visibility)),
+            }
+        )
+    return out
+
+
+def summarise(rows: list[dict]) -> list[list]:
+    table = []
+    for label, _, paper in SWITCHES:
+        for spp in (1, 32):
+            sel = [r for r in rows if r["switch"] == label and r["spp"] == spp]
+            if not sel:
+                continue
+            gains = np.array([r["gain"] for r in sel])
+            table.append(
+                [
+                    label,
+                    spp,
+                    paper,
+                    f"{np.median(gains) * 100:+.1f} %",
+                    f"{gains.min() * 100:+.1f} … {gains.max() * 100:+.1f} %",
+                    "yes" if all(r["mask_unchanged"] for r in sel) else "NO",
+                ]
+            )
+    return table
+
+
+def write_docs(payload: dict) -> None:
+    table = markdown_table(
+        [
+            "switch turned off",
+            "spp",
+            "paper's gain",
+            "our gain (median)",
+            "our range over scenes",
+            "mask unchanged",
+        ],
+        summarise(payload["rows"]),
+    )
+    width, height = payload["size"]
+    body = (
+        f"## Ablation: each optimisation's gain, {width}×{height}\n\n{device_line(payload['device'])}\n"
+        f"Command: `{payload['command']}`. Gain = frame time with the switch off ÷ with every "
+        f"switch on − 1, both measured in the same run (median of {payload['repeats']} frames), "
+        f"over the scenes {', '.join(payload['scenes'])}. A negative gain means the optimisation "
+        "costs more than it saves on this device. The mask column checks every scene's "
+        "visibility bit for bit (at 32 spp, approximate insertion's coverage depends on the grids, "
+        "so cascades change its few leaking samples).\n\n"
+        f"{table}\n\n![ablation](../bench/results/ablation.png)\n"
+    )
+    update_docs_section("ablation", body)
+
+
+def plot(payload: dict) -> Path:
+    plt = pyplot()
+    rows = payload["rows"]
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    labels = [s[0] for s in SWITCHES]
+    y = np.arange(len(labels))
+    for k, spp in enumerate((1, 32)):
+        med = [
+            np.median([r["gain"] * 100 for r in rows if r["switch"] == lab and r["spp"] == spp] or [0])
+            for lab in labels
+        ]
+        ax.barh(y + (k - 0.5) * 0.4, med, 0.4, label=f"{spp} spp")
+    ax.axvline(0, color="black", lw=0.8)
+    ax.set_yticks(y, labels)
+    ax.set_xlabel("gain of the optimisation (%; median over scenes)")
+    ax.legend()
+    fig.tight_layout()
+    path = RESULTS / "ablation.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--size", default="1920x1080")
+    parser.add_argument("--scenes", default=",".join(SCENES))
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-docs", action="store_true")
+    parser.add_argument("--docs-only", action="store_true")
+    args = parser.parse_args(argv)
+    if args.docs_only:
+        payload = json.loads((RESULTS / "ablation.json").read_text())
+        plot(payload)
+        write_docs(payload)
+        return 0
+    width, height = parse_size(args.size)
+    rows = []
+    names = args.scenes.split(",")
+    with izb.ShadowRenderer(width, height) as r:
+        device = device_summary(r.device_info)
+        for name in names:
+            for spp in (1, 32):
+                for row in run_scene(r, name, spp, args.repeats):
+                    rows.append(row)
+                    print(
+                        f"{name:13s} {spp:2d} spp  {row['switch']:26s} gain {row['gain'] * 100:+6.1f} %  "
+                        f"mask {'same' if row['mask_unchanged'] else 'CHANGED'}",
+                        flush=True,
+                    )
+    payload = {
+        "benchmark": "ablation",
+        "command": command_line("ablation.py", argv),
+        "size": [width, height],
+        "repeats": args.repeats,
+        "scenes": names,
+        "device": device,
+        "rows": rows,
+    }
+    print(f"wrote {write_json('ablation', payload)} and {plot(payload)}")
+    if not args.no_docs:
+        write_docs(payload)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,168 @@
+"""Light-raster time against the light grid's resolution, 256² to 4096² (the paper's Figure 9).
+
+Scenes terrain and sunset_city at 1920x1080, 1 spp and 32 spp, 4 cascades where the grids fit
+this device's storage blocks (one cascade beyond, flagged). The paper found 1-spp time flat
+across 1400²-2500² and 32 spp slower at high resolutions. Writes
+bench/results/sweep_light_resolution.json, .png and the docs section.
+
+    python bench/sweep_light_resolution.py
+    python bench/sweep_light_resolution.py --size 320x180 --resolutions 256,512 --scenes wires --no-docs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import (
+    RESULTS,
+    command_line,
+    device_line,
+    device_summary,
+    markdown_table,
+    measure,
+    parse_size,
+    pyplot,
+    update_docs_section,
+    write_json,
+)
+
+import izbshadow as izb
+from izbshadow import scenes
+from izbshadow.errors import IzbLimitError
+
+RESOLUTIONS = "256,512,1024,1400,2048,2500,4096"
+
+
+def settings_for(r: izb.ShadowRenderer, spp: int, res: int, light) -> izb.Settings:
+    """4 cascades when the grids fit the storage-block limit, else 1."""
+    limit = r.device_info["limits"]["max_ssbo_block_size"]
+    cascades = 4 if 4 * res * res * 4 <= limit else 1
+    return izb.Settings(spp=spp, light_resolution=res, cascades=cascades)
+
+
+def write_docs(payload: dict) -> None:
+    rows = payload["rows"]
+    resolutions = payload["resolutions"]
+    table_rows, notes = [], []
+    for name in payload["scenes"]:
+        for spp in (1, 32):
+            sel = {r["resolution"]: r for r in rows if r["scene"] == name and r["spp"] == spp}
+            cells = [
+                f"{sel[q]['raster_ms']:,.0f}" + ("¹" if sel[q]["cascades"] == 1 else "") if q in sel else "—"
+                for q in resolutions
+            ]
+            band = [sel[q]["raster_ms"] for q in resolutions if q in sel and 1400 <= q <= 2500]
+            spread = f"{(max(band) / min(band) - 1) * 100:.0f} %" if len(band) > 1 else "—"
+            table_rows.append([name, spp, *cells, spread])
+    if any(r["cascades"] == 1 for r in rows):
+        notes.append("¹ one cascade: four grids of that size exceed the device's storage-block limit.")
+    table = markdown_table(
+        ["scene", "spp", *[f"{q}²" for q in resolutions], "spread 1400²–2500²"], table_rows
+    )
+    width, height = payload["size"]
+    body = (
+        f"## Light-grid resolution sweep (Figure 9), {width}×{height}\n\n{device_line(payload['device'])}\n"
+        f"Command: `{payload['command']}`. Light-raster pass only (ms, median of {payload['repeats']} "
+        "frames), as in the paper's figure; spread = max ÷ min − 1 over 1400²–2500².\n\n"
+        f"{table}\n\n{' '.join(notes)}\n\n"
+        "![light resolution sweep](../bench/results/sweep_light_resolution.png)\n"
+    )
+    update_docs_section("sweep_light_resolution", body)
+
+
+def plot(payload: dict) -> Path:
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for ax, spp in zip(axes, (32, 1), strict=True):
+        for name in payload["scenes"]:
+            pts = [
+                (r["resolution"], r["raster_ms"])
+                for r in payload["rows"]
+                if r["scene"] == name and r["spp"] == spp
+            ]
+            if pts:
+                ax.plot(*zip(*pts, strict=True), marker="o", label=name)
+        ax.set_xscale("log", base=2)
+        ax.axvspan(1400, 2500, alpha=0.1)
+        ax.set_title(f"{spp} spp")
+        ax.set_xlabel("light grid side (texels)")
+        ax.set_ylabel("light raster ms")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = RESULTS / "sweep_light_resolution.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--size", default="1920x1080")
+    parser.add_argument("--resolutions", default=RESOLUTIONS)
+    parser.add_argument("--scenes", default="terrain,sunset_city")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-docs", action="store_true")
+    parser.add_argument("--docs-only", action="store_true")
+    args = parser.parse_args(argv)
+    if args.docs_only:
+        payload = json.loads((RESULTS / "sweep_light_resolution.json").read_text())
+        plot(payload)
+        write_docs(payload)
+        return 0
+    width, height = parse_size(args.size)
+    resolutions = [int(q) for q in args.resolutions.split(",")]
+    names = args.scenes.split(",")
+    rows = []
+    with izb.ShadowRenderer(width, height) as r:
+        device = device_summary(r.device_info)
+        for name in names:
+            ps = scenes.get(name)
+            for spp in (1, 32):
+                for res in resolutions:
+                    settings = settings_for(r, spp, res, ps.light)
+                    try:
+                        times, result = measure(r, ps, settings, args.repeats)
+                    except IzbLimitError as exc:
+                        print(f"{name} {spp} spp {res}: skipped ({exc})")
+                        continue
+                    rows.append(
+                        {
+                            "scene": name,
+                            "spp": spp,
+                            "resolution": res,
+                            "cascades": settings.cascades,
+                            "raster_ms": times.get("light_raster", 0.0),
+                            "total_ms": times["total"],
+                            "light_fragments": result.counters["light_fragments"],
+                            "visibility_tests": result.counters["visibility_tests"],
+                        }
+                    )
+                    print(
+                        f"{name:13s} {spp:2d} spp {res:5d}²: raster {rows[-1]['raster_ms']:8.1f} ms",
+                        flush=True,
+                    )
+    payload = {
+        "benchmark": "sweep_light_resolution",
+        "command": command_line("sweep_light_resolution.py", argv),
+        "size": [width, height],
+        "resolutions": resolutions,
+        "scenes": names,
+        "repeats": args.repeats,
+        "device": device,
+        "rows": rows,
+    }
+    print(f"wrote {write_json('sweep_light_resolution', payload)} and {plot(payload)}")
+    if not args.no_docs:
+        write_docs(payload)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

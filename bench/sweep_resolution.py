@@ -1,0 +1,155 @@
+"""Frame time against screen resolution, 720p to 2160p (the paper's Figure 8, left).
+
+Scenes terrain and sunset_city (and whatever --scenes names), 1 spp and 32 spp, default
+settings. The paper saw 1080p -> 2160p cost about 2x, not the 4x of the pixel count, thanks to
+node removal. Writes bench/results/sweep_resolution.json, .png and the docs section.
+
+    python bench/sweep_resolution.py
+    python bench/sweep_resolution.py --sizes 320x180,640x360 --scenes wires --repeats 1 --no-docs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import (
+    RESULTS,
+    command_line,
+    device_line,
+    device_summary,
+    markdown_table,
+    measure,
+    parse_size,
+    pyplot,
+    update_docs_section,
+    write_json,
+)
+
+import izbshadow as izb
+from izbshadow import scenes
+from izbshadow.errors import IzbLimitError
+
+SIZES = "1280x720,1920x1080,2560x1440,3840x2160"
+
+
+def write_docs(payload: dict) -> None:
+    rows = payload["rows"]
+    sizes = payload["sizes"]
+    table_rows = []
+    for name in payload["scenes"]:
+        for spp in (1, 32):
+            sel = {tuple(r["size"]): r for r in rows if r["scene"] == name and r["spp"] == spp}
+            cells = [
+                f"{sel[tuple(s)]['ms']:,.0f}"
+                if tuple(s) in sel and sel[tuple(s)]["ms"]
+                else (sel[tuple(s)]["skipped"] if tuple(s) in sel else "—")
+                for s in sizes
+            ]
+            a, b = sel.get((1920, 1080)), sel.get((3840, 2160))
+            ratio = f"{b['ms'] / a['ms']:.2f}" if a and b and a["ms"] and b["ms"] else "—"
+            table_rows.append([name, spp, *cells, ratio])
+    table = markdown_table(["scene", "spp", *[f"{w}×{h} ms" for w, h in sizes], "2160p ÷ 1080p"], table_rows)
+    body = (
+        f"## Screen resolution sweep (Figure 8, left)\n\n{device_line(payload['device'])}\n"
+        f"Command: `{payload['command']}`. Median of {payload['repeats']} frames, default settings "
+        "(4 cascades of 2048²). A cell that names a limit is a size this device's storage blocks "
+        "cannot hold (llvmpipe: 128 MiB).\n\n"
+        f"{table}\n\n![resolution sweep](../bench/results/sweep_resolution.png)\n"
+    )
+    update_docs_section("sweep_resolution", body)
+
+
+def plot(payload: dict) -> Path:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name in payload["scenes"]:
+        for spp in (1, 32):
+            pts = [
+                (r["size"][0] * r["size"][1] / 1e6, r["ms"])
+                for r in payload["rows"]
+                if r["scene"] == name and r["spp"] == spp and r["ms"]
+            ]
+            if pts:
+                ax.plot(*zip(*pts, strict=True), marker="o", label=f"{name}, {spp} spp")
+    ax.set_xlabel("megapixels")
+    ax.set_ylabel("ms per frame")
+    ax.legend(fontsize=8)
+    ax.set_title(f"Frame time vs resolution, {payload['device']['renderer']}")
+    fig.tight_layout()
+    path = RESULTS / "sweep_resolution.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--sizes", default=SIZES)
+    parser.add_argument("--scenes", default="terrain,sunset_city")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-docs", action="store_true")
+    parser.add_argument("--docs-only", action="store_true")
+    args = parser.parse_args(argv)
+    if args.docs_only:
+        payload = json.loads((RESULTS / "sweep_resolution.json").read_text())
+        plot(payload)
+        write_docs(payload)
+        return 0
+    sizes = [parse_size(s) for s in args.sizes.split(",")]
+    names = args.scenes.split(",")
+    rows = []
+    with izb.ShadowRenderer(*sizes[0]) as r:
+        device = device_summary(r.device_info)
+        for name in names:
+            ps = scenes.get(name)
+            for spp in (1, 32):
+                for size in sizes:
+                    r.resize(*size)
+                    try:
+                        times, _ = measure(r, ps, izb.Settings(spp=spp), args.repeats)
+                        row = {
+                            "scene": name,
+                            "spp": spp,
+                            "size": list(size),
+                            "ms": times["total"],
+                            "passes": times,
+                        }
+                    except IzbLimitError as exc:
+                        row = {
+                            "scene": name,
+                            "spp": spp,
+                            "size": list(size),
+                            "ms": None,
+                            "skipped": "over the storage-block limit",
+                            "error": str(exc),
+                        }
+                    rows.append(row)
+                    print(
+                        f"{name:13s} {spp:2d} spp {size[0]}x{size[1]}: "
+                        f"{row['ms'] if row['ms'] is None else round(row['ms'])} ms",
+                        flush=True,
+                    )
+    payload = {
+        "benchmark": "sweep_resolution",
+        "command": command_line("sweep_resolution.py", argv),
+        "sizes": [list(s) for s in sizes],
+        "scenes": names,
+        "repeats": args.repeats,
+        "device": device,
+        "rows": rows,
+    }
+    print(f"wrote {write_json('sweep_resolution', payload)} and {plot(payload)}")
+    if not args.no_docs:
+        write_docs(payload)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

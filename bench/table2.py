@@ -1,0 +1,153 @@
+"""Table 2 of the paper: the list walk against the device's speed of light for the same tests.
+
+For each scene at 1920x1080 (default settings): the light raster's visibility tests and time,
+then exactly those tests run one per thread by a compute pass (`ShadowRenderer.speed_of_light`),
+and our throughput as a fraction of it. 32 spp and 1 spp. Writes bench/results/table2.json,
+bench/results/table2.png and the "table2" section of docs/benchmarks.md.
+
+    python bench/table2.py
+    python bench/table2.py --size 640x360 --scenes wires --repeats 1 --no-docs
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np
+from _common import (
+    RESULTS,
+    command_line,
+    device_line,
+    device_summary,
+    markdown_table,
+    parse_size,
+    pyplot,
+    update_docs_section,
+    write_json,
+)
+
+import izbshadow as izb
+from izbshadow import scenes
+
+SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain"]
+GAME_LIKE = ["ground_sphere", "grass", "sunset_city", "terrain"]  # the paper's "game scenes"
+
+
+def write_docs(payload: dict) -> None:
+    rows = payload["rows"]
+    table = markdown_table(
+        [
+            "scene",
+            "spp",
+            "tests (M)",
+            "speed of light ms",
+            "speed of light tests/ms",
+            "our raster ms",
+            "our tests/ms",
+            "fraction",
+        ],
+        [
+            [
+                r["scene"],
+                r["spp"],
+                r["tests"] / 1e6,
+                r["speed_of_light_ms"],
+                r["speed_of_light_tests_per_ms"],
+                r["raster_ms"],
+                r["raster_tests_per_ms"],
+                f"{r['fraction'] * 100:.1f} %",
+            ]
+            for r in rows
+        ],
+    )
+    game = [r["fraction"] for r in rows if r["spp"] == 32 and r["scene"] in GAME_LIKE]
+    width, height = payload["size"]
+    body = (
+        f"## Table 2: speed of light, {width}×{height}\n\n{device_line(payload['device'])}\n"
+        f"Command: `{payload['command']}`. A recording run lists every visibility test the list "
+        "walk performs; a compute pass then runs exactly those tests one per thread (planes "
+        "precomputed per triangle) with the same mask update. Our time is the whole light-raster "
+        "pass (rasterisation, early-z, list walk and tests), as in the paper. Median of "
+        f"{payload['repeats']} runs each. Mean fraction over the game-like scenes at 32 spp: "
+        f"{np.mean(game) * 100 if game else float('nan'):.1f} % (the paper: 33 % on average, 75 % "
+        f"at best).\n\n{table}\n\n![table 2](../bench/results/table2.png)\n"
+    )
+    update_docs_section("table2", body)
+
+
+def plot(payload: dict) -> Path:
+    plt = pyplot()
+    rows = payload["rows"]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    names = sorted({r["scene"] for r in rows}, key=[r["scene"] for r in rows].index)
+    x = np.arange(len(names))
+    for k, spp in enumerate((32, 1)):
+        vals = [
+            next((r["fraction"] * 100 for r in rows if r["scene"] == n and r["spp"] == spp), 0) for n in names
+        ]
+        ax.bar(x + (k - 0.5) * 0.4, vals, 0.4, label=f"{spp} spp")
+    ax.set_xticks(x, names, rotation=20)
+    ax.set_ylabel("list walk / speed of light (%)")
+    ax.legend()
+    ax.set_title(f"Fraction of speed of light, {payload['device']['renderer']}")
+    fig.tight_layout()
+    path = RESULTS / "table2.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--size", default="1920x1080")
+    parser.add_argument("--scenes", default=",".join(SCENES))
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-docs", action="store_true")
+    parser.add_argument("--docs-only", action="store_true")
+    args = parser.parse_args(argv)
+    if args.docs_only:
+        payload = json.loads((RESULTS / "table2.json").read_text())
+        plot(payload)
+        write_docs(payload)
+        return 0
+    width, height = parse_size(args.size)
+    rows = []
+    with izb.ShadowRenderer(width, height) as r:
+        device = device_summary(r.device_info)
+        for name in args.scenes.split(","):
+            ps = scenes.get(name)
+            for spp in (32, 1):
+                out = r.speed_of_light(
+                    ps.scene, ps.camera, ps.light, izb.Settings(spp=spp), repeats=args.repeats
+                )
+                rows.append({"scene": name, "spp": spp, **out})
+                print(
+                    f"{name:13s} {spp:2d} spp  tests {out['tests']:>11,}  "
+                    f"SoL {out['speed_of_light_ms']:7.1f} ms "
+                    f"({out['speed_of_light_tests_per_ms']:,.0f}/ms)  ours {out['raster_ms']:7.1f} ms "
+                    f"({out['raster_tests_per_ms']:,.0f}/ms)  {out['fraction'] * 100:.1f} %",
+                    flush=True,
+                )
+    payload = {
+        "benchmark": "table2",
+        "command": command_line("table2.py", argv),
+        "size": [width, height],
+        "repeats": args.repeats,
+        "device": device,
+        "rows": rows,
+    }
+    print(f"wrote {write_json('table2', payload)} and {plot(payload)}")
+    if not args.no_docs:
+        write_docs(payload)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
