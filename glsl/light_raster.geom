@@ -57,9 +57,6 @@ void emit_vertex(vec2 ndc, float z) {
 
 void main() {
     vec3 a = v_local[0], b = v_local[1], c = v_local[2];
-    vec4 edge0, edge1, edge2, plane;
-    if (!occluder_planes(a, b, c, edge0, edge1, edge2, plane)) return;   // edge-on to the light
-
     vec4 lc[3] = vec4[3](light_transform(a), light_transform(b), light_transform(c));
     float depth_min = min(lc[0].z, min(lc[1].z, lc[2].z));
     if (depth_min > 1.0 + 1e-5) return;     // behind the furthest sample of the frame
@@ -93,6 +90,9 @@ void main() {
     if (any(greaterThan(lo, vec2(1.0))) || any(lessThan(hi, vec2(-1.0)))) return;
     lo = max(lo, vec2(-1.0 - h));
     hi = min(hi, vec2(1.0 + h));
+    // Planes last: most triangles of a cascade fall outside its frustum and leave above.
+    vec4 edge0, edge1, edge2, plane;
+    if (!occluder_planes(a, b, c, edge0, edge1, edge2, plane)) return;   // edge-on to the light
 
     vec4 bounds = vec4(lo, hi);
     float z = 2.0 * max(depth_min - 1e-6, 0.0) - 1.0;
