@@ -7,6 +7,7 @@ every table names the device and the command that made it.
 from __future__ import annotations
 
 import json
+import os
 import platform
 import statistics
 import subprocess
@@ -17,7 +18,8 @@ from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
-RESULTS = REPO / "bench" / "results"
+# IZBSHADOW_BENCH_RESULTS redirects results (smoke runs must not overwrite the measured ones).
+RESULTS = Path(os.environ.get("IZBSHADOW_BENCH_RESULTS", REPO / "bench" / "results"))
 DOCS = REPO / "docs" / "benchmarks.md"
 
 
@@ -31,8 +33,6 @@ def device_summary(device_info: dict[str, Any]) -> dict[str, Any]:
         )
     except (OSError, StopIteration):
         cpu = platform.processor()
-    import os
-
     return {
         "renderer": device_info.get("renderer"),
         "gl_version": device_info.get("gl_version"),

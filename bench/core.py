@@ -65,9 +65,11 @@ def embree_times(ps: scenes.ProceduralScene, res: izb.RenderResult, repeats: int
     return median(build_ms), trace, mask
 
 
-def run_case(r: izb.ShadowRenderer, name: str, params: dict, repeats: int, light_res: int) -> dict:
+def run_case(
+    r: izb.ShadowRenderer, name: str, params: dict, repeats: int, light_res: int, cascades: int
+) -> dict:
     ps = scenes.get(name, **params)
-    izb_settings = izb.Settings(light_resolution=light_res)
+    izb_settings = izb.Settings(light_resolution=light_res, cascades=cascades)
     r.render(ps.scene, ps.camera, ps.light, izb_settings)  # compile + upload, untimed
     frames = [r.render(ps.scene, ps.camera, ps.light, izb_settings) for _ in range(repeats)]
     res = frames[-1]
@@ -187,7 +189,8 @@ def write_docs(payload: dict) -> None:
         "without readback. Embree casts one shadow ray per valid pixel from the very origins the "
         "IZB tests (`izbshadow.reference`), on the same 2 CPU cores that run llvmpipe; its trace "
         "time is the occlusion query alone (rays prepared beforehand). Agreement is the fraction "
-        f"of valid pixels whose bit matches Embree's. Light grid {payload['light_resolution']}².\n\n"
+        f"of valid pixels whose bit matches Embree's. Light grid {payload['light_resolution']}², "
+        f"{payload.get('cascades', 4)} light frustum(s) (`bench/ablation.py` measures cascades).\n\n"
         f"{table}\n\nIZB per-pass medians (ms; `readback` is not in the IZB total):\n\n{passes}\n\n"
         f"Work counters (the paper's Table 1 columns):\n\n{work}\n"
     )
@@ -203,6 +206,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenes", default=None, help="comma-separated names (default: the full suite)")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--light-resolution", type=int, default=2048)
+    parser.add_argument(
+        "--cascades",
+        type=int,
+        default=1,
+        help="light frusta (default 1: the single-frustum pipeline this benchmark measures)",
+    )
     parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/benchmarks.md")
     parser.add_argument(
         "--docs-only",
@@ -220,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     with izb.ShadowRenderer(width, height) as r:
         device = device_summary(r.device_info)
         for name, params in cases:
-            row = run_case(r, name, params, args.repeats, args.light_resolution)
+            row = run_case(r, name, params, args.repeats, args.light_resolution, args.cascades)
             rows.append(row)
             print(
                 f"{name:13s} {row['triangles']:>9,} tris  IZB {row['izb_ms']:7.1f} ms "
@@ -237,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": command.strip(),
         "size": [width, height],
         "light_resolution": args.light_resolution,
+        "cascades": args.cascades,
         "repeats": args.repeats,
         "device": device,
         "rows": rows,

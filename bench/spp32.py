@@ -71,12 +71,14 @@ def embree_32(ps, res: izb.RenderResult) -> tuple[float, float, np.ndarray]:
     return bvh.build_seconds * 1e3, trace * 1e3, mask
 
 
-def run_scene(r: izb.ShadowRenderer, name: str, repeats: int, light_res: int) -> dict:
+def run_scene(r: izb.ShadowRenderer, name: str, repeats: int, light_res: int, cascades: int) -> dict:
     ps = scenes.get(name)
-    one_ms, _ = frame_ms(r, ps, izb.Settings(spp=1, light_resolution=light_res), repeats)
-    approx_ms, approx = frame_ms(r, ps, izb.Settings(spp=32, light_resolution=light_res), repeats)
+    one_ms, _ = frame_ms(r, ps, izb.Settings(spp=1, light_resolution=light_res, cascades=cascades), repeats)
+    approx_ms, approx = frame_ms(
+        r, ps, izb.Settings(spp=32, light_resolution=light_res, cascades=cascades), repeats
+    )
     exact_ms, exact = frame_ms(
-        r, ps, izb.Settings(spp=32, insertion="exact", light_resolution=light_res), repeats
+        r, ps, izb.Settings(spp=32, insertion="exact", light_resolution=light_res, cascades=cascades), repeats
     )
     build_ms, trace_ms, truth = embree_32(ps, approx)
     row = {
@@ -152,7 +154,8 @@ def write_docs(payload: dict) -> None:
         f"Device: {device['renderer']} ({device['gl_version']}, {device['backend']}) on "
         f"{device['cpu']} × {device['cpu_count']}; commit {device['commit']}.\n"
         f"Command: `{payload['command']}`. Median of {payload['repeats']} frames; GPU passes only. "
-        f"Light grid {payload['light_resolution']}², edge-mask table 1024×1024. Agreement and leak "
+        f"Light grid {payload['light_resolution']}², {payload.get('cascades', 4)} light frustum(s), "
+        "edge-mask table 1024×1024. Agreement and leak "
         "are over the samples of valid pixels, against Embree casting 32 rays per pixel from the "
         "same sample points (leak = lit by the IZB, shadowed by Embree). Embree's trace time is "
         "its occlusion queries alone. 32 ÷ 1 ranges "
@@ -170,6 +173,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenes", default=",".join(SCENES))
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--light-resolution", type=int, default=2048)
+    parser.add_argument(
+        "--cascades",
+        type=int,
+        default=1,
+        help="light frusta (default 1: the single-frustum pipeline this benchmark measures)",
+    )
     parser.add_argument("--no-docs", action="store_true")
     parser.add_argument("--docs-only", action="store_true", help="rewrite docs from the last JSON")
     args = parser.parse_args(argv)
@@ -181,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     with izb.ShadowRenderer(width, height) as r:
         device = device_summary(r.device_info)
         for name in args.scenes.split(","):
-            row = run_scene(r, name, args.repeats, args.light_resolution)
+            row = run_scene(r, name, args.repeats, args.light_resolution, args.cascades)
             rows.append(row)
             print(
                 f"{name:13s} 1spp {row['spp1_ms']:7.1f}  32spp {row['approx_ms']:7.1f} "
@@ -198,6 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": command.strip(),
         "size": [width, height],
         "light_resolution": args.light_resolution,
+        "cascades": args.cascades,
         "repeats": args.repeats,
         "device": device,
         "rows": rows,

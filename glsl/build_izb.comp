@@ -20,6 +20,9 @@ const int PIXELS_PER_SIDE = 2;
 #ifndef COUNTERS
 #error "COUNTERS must be defined (0/1)"
 #endif
+#ifndef LIST_LENGTHS
+#error "LIST_LENGTHS must be defined (1: count each list's length and the longest)"
+#endif
 #ifndef INSERT_NODES
 #error "INSERT_NODES must be defined (0: only write samples, 1: also build the lists)"
 #endif
@@ -72,7 +75,7 @@ void main() {
                 next_node[pixel] = atomicExchange(izb_heads[texel], node_handle(pixel));
                 atomicMax(furthest_depth[texel], floatBitsToUint(max(lc.z, 0.0)));
                 ++nodes;
-#if COUNTERS
+#if LIST_LENGTHS
                 longest = max(longest, atomicAdd(list_length[texel], 1u) + 1u);
 #endif
             }
@@ -83,10 +86,12 @@ void main() {
         atomicAdd(s_pixels, pixels);
         atomicAdd(s_valid, valid_pixels);
         atomicAdd(s_nodes, nodes);
-        atomicMax(s_max_length, longest);
     }
 #endif
-#if COUNTERS
+#if LIST_LENGTHS
+    if (longest > 0u) atomicMax(s_max_length, longest);
+#endif
+#if COUNTERS || LIST_LENGTHS
     barrier();
     if (gl_LocalInvocationIndex == 0u) {
         if (s_pixels > 0u) atomicAdd(counters[CTR_PIXELS], s_pixels);

@@ -21,6 +21,9 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #ifndef COUNTERS
 #error "COUNTERS must be defined (0/1)"
 #endif
+#ifndef LIST_LENGTHS
+#error "LIST_LENGTHS must be defined (1: count each list's length and the longest)"
+#endif
 #ifndef INSERT_NODES
 #error "INSERT_NODES must be defined (0/1)"
 #endif
@@ -62,7 +65,7 @@ void insert(uint pixel, uint texel, float depth) {
     uint node = pixel * NODES_PER_PIXEL + slot;
     next_node[node] = atomicExchange(izb_heads[texel], node + 1u);
     atomicMax(furthest_depth[texel], floatBitsToUint(max(depth, 0.0)));
-#if COUNTERS
+#if LIST_LENGTHS
     longest = max(longest, atomicAdd(list_length[texel], 1u) + 1u);
 #endif
 }
@@ -182,8 +185,10 @@ void main() {
         atomicAdd(s_pixels, pixels);
         atomicAdd(s_valid, valid_pixels);
         atomicAdd(s_nodes, nodes);
-        atomicMax(s_max_length, longest);
     }
+#endif
+#if LIST_LENGTHS
+    if (longest > 0u) atomicMax(s_max_length, longest);
 #endif
     if (overflow_total > 0u) atomicAdd(s_overflow, overflow_total);
     barrier();
@@ -192,6 +197,8 @@ void main() {
         if (s_pixels > 0u) atomicAdd(counters[CTR_PIXELS], s_pixels);
         if (s_valid > 0u) atomicAdd(counters[CTR_VALID_PIXELS], s_valid);
         if (s_nodes > 0u) atomicAdd(counters[CTR_IZB_NODES], s_nodes);
+#endif
+#if LIST_LENGTHS
         if (s_max_length > 0u) atomicMax(counters[CTR_MAX_LIST_LENGTH], s_max_length);
 #endif
         if (s_overflow > 0u) atomicAdd(counters[CTR_OVERFLOW], s_overflow);

@@ -15,6 +15,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from .cli_batch import BENCHES, UsageError, run_bench, run_dataset
 from .errors import IzbError
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
@@ -23,10 +24,6 @@ CLOCKS = {
     "wall": "wall clock, each pass bracketed by ctx.finish()",
     "gpu": "GPU timer queries",
 }
-
-
-class UsageError(Exception):
-    """Bad command-line input; exit code 2."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -108,6 +105,41 @@ def build_parser() -> argparse.ArgumentParser:
         "pipeline extensions and limits.",
     )  # fmt: skip
     info.set_defaults(handler=_info)
+
+    dataset = sub.add_parser(
+        "dataset", parents=[common], help="render a shadow dataset from a TOML spec",
+        description="Render every frame of a dataset spec (docs/datasets.md): sRGB PNGs, EXRs with "
+        "colour, lit, visibility mask, depth and normals, and an index.jsonl of every frame. "
+        "Resumable: a re-run skips finished frames.",
+    )  # fmt: skip
+    dataset.add_argument("spec", metavar="SPEC.toml", help="the dataset spec")
+    dataset.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="render in N processes, each with its own GL context (default 1)",
+    )
+    dataset.add_argument("--out", metavar="DIR", help="output folder (default: the spec's output.dir)")
+    dataset.add_argument("--no-progress", action="store_true", help="no progress bar")
+    dataset.add_argument(
+        "--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+        help="render on a Ray cluster: no value = a local one, 'auto' = the cluster this node "
+        "joined, or ray://HOST:PORT (pip install 'izbshadow[ray]')",
+    )  # fmt: skip
+    dataset.add_argument("--chunk", type=int, default=4, metavar="N", help="frames per Ray task (default 4)")
+    dataset.set_defaults(handler=run_dataset)
+
+    bench = sub.add_parser(
+        "bench", help="run the benchmark suite (bench/*.py in a clone of the repository)",
+        description="Run benchmarks from the repository's bench/ folder, each writing "
+        "bench/results/*.json, a plot and its section of docs/benchmarks.md.",
+    )  # fmt: skip
+    bench.add_argument(
+        "names", nargs="*", metavar="NAME", help=f"benchmarks to run (default: {' '.join(BENCHES)})"
+    )
+    bench.add_argument("--quick", action="store_true", help="tiny sizes and one repeat, no docs: a smoke run")
+    bench.set_defaults(handler=run_bench)
     return parser
 
 

@@ -57,6 +57,10 @@ class RendererReleasedError(IzbError, RuntimeError):
     """The renderer was released; create a new ``ShadowRenderer``."""
 
 
+class IzbOverflowError(IzbError, RuntimeError):
+    """IZB nodes did not fit and ``Settings(strict=True)`` asked for an error instead of a warning."""
+
+
 class IzbOverflowWarning(UserWarning):
     """IZB nodes did not fit the preallocated pool; counted in ``counters['overflow']``."""
 

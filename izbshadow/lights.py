@@ -80,8 +80,9 @@ class SpotLight(Light):
 class PointLight(Light):
     """A point light shining in every direction.
 
-    Until multi-frustum rendering lands, the visible samples must fit one
-    perspective frustum of under about 170 degrees as seen from the light.
+    The IZB gives it six frusta (the faces of a cube), so it may sit anywhere, inside the
+    scene too. The shadow-map baseline uses one frustum, which must hold the visible samples
+    within about 170 degrees as seen from the light.
     """
 
     position: np.ndarray

@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 
 from .camera import Camera
-from .errors import IzbOverflowWarning
+from .errors import IzbOverflowError, IzbOverflowWarning
 from .frame import Frame
 from .passes.common import NODES_PER_PIXEL
 from .result import COUNTER_NAMES, RenderResult
@@ -105,13 +105,14 @@ def assemble_result(
         all_counters["pixels"] = int(surface.sum())
         all_counters["valid_pixels"] = int(valid.sum())
     if all_counters["overflow"]:
-        warnings.warn(
+        message = (
             f"{all_counters['overflow']} IZB nodes did not fit the {NODES_PER_PIXEL} preallocated per "
             "pixel (counters['overflow']); their samples may miss occluders. Lower "
-            "light_resolution, or use insertion='approximate'",
-            IzbOverflowWarning,
-            stacklevel=4,
+            "light_resolution, or use insertion='approximate'"
         )
+        if settings.strict:
+            raise IzbOverflowError(message)
+        warnings.warn(message, IzbOverflowWarning, stacklevel=4)
     statistics = {}
     if settings.statistics and settings.method == "izb":
         grids = frame.lights

@@ -3,18 +3,20 @@
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import moderngl
 import numpy as np
 
+from .animation import Keyframe, frame_times, interpolate
 from .camera import Camera, pixel_ray_steps
-from .context import GLContext, adopt_context, create_context, timers_meaningful
+from .context import GLContext, adopt_context, create_context, is_software, timers_meaningful
 from .errors import IzbError, IzbLimitError, IzbValueError, RendererReleasedError
 from .frame import Frame, FrameBuffers, LightTargets, ScreenTargets
 from .gpu_scene import SceneBuffers
 from .light_fit import LAYOUT_CASCADES, LAYOUT_CUBE
-from .lights import DirectionalLight, Light, PointLight, SpotLight
+from .lights import Light, PointLight, SpotLight
 from .passes import (
     BoundsPass,
     BuildIzbPass,
@@ -25,7 +27,7 @@ from .passes import (
     ZCullPass,
 )
 from .passes.bounds import frustum_uniforms
-from .passes.common import NODES_PER_PIXEL, read_counters
+from .passes.common import COUNTER_SLOTS, read_counters
 from .passes.speed_of_light import SpeedOfLightPass
 from .readback import Staging, assemble_result
 from .result import RenderResult
@@ -33,8 +35,11 @@ from .scene import Scene
 from .settings import Settings
 from .shaders import ShaderLibrary
 from .timing import PassTimer
+from .validation import check_inputs, check_limits, check_size, frusta_for
 
 SCENE_CACHE_SIZE = 4
+# llvmpipe ends any loop after 65,535 iterations; keep a margin.
+SOFTWARE_WALK_LIMIT = 65_000
 
 
 class ShadowRenderer:
@@ -64,7 +69,7 @@ class ShadowRenderer:
         backend: str | None = None,
         settings: Settings | None = None,
     ) -> None:
-        self._check_size(width, height)
+        check_size(width, height)
         self.width, self.height = int(width), int(height)
         self.settings = settings if settings is not None else Settings()
         self._gl: GLContext = adopt_context(ctx) if ctx is not None else create_context(backend)
@@ -85,6 +90,8 @@ class ShadowRenderer:
             # Framebuffer 0, bound whenever our own framebuffers may be released: moderngl
             # re-binds the previous framebuffer after creating one, and a deleted one is an error.
             self._parking_fbo = self.ctx.detect_framebuffer(0)
+        # The longest list one fragment may walk: software rasterisers stop loops early.
+        self.walk_limit: int | None = SOFTWARE_WALK_LIMIT if is_software(self.ctx) else None
         self._screen: ScreenTargets | None = None
         self._lights: LightTargets | None = None
         self._scenes: OrderedDict[int, tuple[Scene, SceneBuffers]] = OrderedDict()
@@ -166,7 +173,7 @@ class ShadowRenderer:
     def resize(self, width: int, height: int) -> None:
         """Change the image size of later renders."""
         self._alive()
-        self._check_size(width, height)
+        check_size(width, height)
         self.width, self.height = int(width), int(height)
 
     # -- rendering ---------------------------------------------------------------------------
@@ -176,14 +183,20 @@ class ShadowRenderer:
         """Render ``scene`` from ``camera`` lit by ``light``; returns a :class:`RenderResult`."""
         self._alive()
         settings = settings if settings is not None else self.settings
-        _check_inputs(scene, camera, light, settings)
-        self._check_limits(settings, light)
+        check_inputs(scene, camera, light, settings)
+        if settings.method == "pyrender":
+            from .interop.pyrender import render_with_pyrender
+
+            return render_with_pyrender(self, scene, camera, light, settings)
+        check_limits(self._limits, self.width, self.height, settings, light)
         with self.ctx:
-            caller_fbo = self.ctx.fbo
+            caller_fbo, caller_viewport = self.ctx.fbo, self.ctx.viewport
             try:
                 return self._render(scene, camera, light, settings)
             finally:
+                # Leave a caller's context as we found it: its framebuffer and viewport.
                 (caller_fbo or self._parking_fbo).use()
+                self.ctx.viewport = caller_viewport
 
     def _render(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> RenderResult:
         frame = self._frame(scene, camera, light, settings)
@@ -201,6 +214,19 @@ class ShadowRenderer:
         if error != "GL_NO_ERROR":
             raise IzbError(f"OpenGL reported {error} during render; please report this bug")
         return result
+
+    def render_sequence(
+        self,
+        scene: Scene,
+        keyframes: Sequence[Keyframe],
+        frames: int,
+        settings: Settings | None = None,
+    ) -> Iterator[RenderResult]:
+        """Render ``frames`` frames spread evenly over keyframed cameras and lights (see
+        :mod:`izbshadow.animation`); yields one :class:`RenderResult` per frame."""
+        for t in frame_times(keyframes, frames):
+            camera, light = interpolate(keyframes, float(t))
+            yield self.render(scene, camera, light, settings)
 
     def speed_of_light(
         self,
@@ -270,6 +296,8 @@ class ShadowRenderer:
         izb = frame.settings.method == "izb"
         with timer.measure("build_izb"):
             self.build_izb.execute(frame, insert_nodes=izb)
+        if izb and self.walk_limit is not None:
+            self._check_walk(frame)
         if izb:
             # One z-cull prepass and one light-space raster per frustum (cascade or cube face).
             for index, fitted in enumerate(frame.frusta):
@@ -285,6 +313,18 @@ class ShadowRenderer:
                 self.shadow_map.execute(frame)
         with timer.measure("shade"):
             self.shade.execute(frame, pcf=not izb and frame.lit_at_all)
+
+    def _check_walk(self, frame: Frame) -> None:
+        """Software rasterisers cap every loop (llvmpipe at 65,535 iterations per invocation): a
+        longer list would be walked only in part, silently. Refuse such a frame instead."""
+        slot = COUNTER_SLOTS.index("max_list_length")
+        longest = int(np.frombuffer(self.buffers.counters.read(4, offset=slot * 4), np.uint32)[0])
+        if longest > self.walk_limit:
+            raise IzbLimitError(
+                f"a light texel lists {longest:,} pixels, more than this driver's loop limit lets one "
+                f"fragment walk ({self.walk_limit:,}); raise light_resolution or cascades so the "
+                "samples spread over more texels"
+            )
 
     def _frame(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> Frame:
         width, height = self.width, self.height
@@ -349,7 +389,7 @@ class ShadowRenderer:
                 "LIGHT_POSITIONAL": int(positional),
                 "LIGHT_SPOT": int(isinstance(light, SpotLight)),
             },
-            extra={"view": camera.view, "proj": proj},
+            extra={"view": camera.view, "proj": proj, "walk_limit": self.walk_limit},
         )
 
     def _scene_buffers(self, scene: Scene) -> SceneBuffers:
@@ -363,78 +403,3 @@ class ShadowRenderer:
             _, (_, old) = self._scenes.popitem(last=False)
             old.release()
         return buffers
-
-    # -- validation --------------------------------------------------------------------------
-    @staticmethod
-    def _check_size(width: object, height: object) -> None:
-        for name, value in (("width", width), ("height", height)):
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value <= 0:
-                raise IzbValueError(f"{name} must be a positive integer, got {value!r}")
-
-    def _check_limits(self, settings: Settings, light: Light) -> None:
-        limits = self._limits
-        max_tex = int(limits["max_texture_size"])
-        if max(self.width, self.height) > max_tex:
-            raise IzbLimitError(
-                f"image {self.width}x{self.height} exceeds this GL's texture limit {max_tex}; "
-                "lower width/height"
-            )
-        for name, res in (
-            ("light_resolution", settings.light_resolution),
-            ("shadow_map_resolution", settings.effective_shadow_map_resolution),
-        ):
-            if res > max_tex:
-                raise IzbLimitError(
-                    f"Settings.{name}={res} exceeds this GL's texture limit {max_tex}; lower {name}"
-                )
-        ssbo = int(limits["max_ssbo_block_size"])
-        for what, size, fix in self._storage_blocks(settings, light):
-            if size > ssbo:
-                raise IzbLimitError(
-                    f"{what} needs {size:,} bytes, over this GL's {ssbo:,}-byte storage-block limit "
-                    f"(GL_MAX_SHADER_STORAGE_BLOCK_SIZE); {fix}"
-                )
-
-    def _storage_blocks(self, settings: Settings, light: Light) -> list[tuple[str, int, str]]:
-        """The renderer's largest storage buffers for these settings: (what, bytes, what to lower)."""
-        pixels = self.width * self.height
-        nodes = NODES_PER_PIXEL if settings.spp > 1 else 1
-        frusta = frusta_for(light, settings)
-        size = f"{self.width}x{self.height}"
-        return [
-            (
-                f"the list nodes of {size} at spp={settings.spp}",
-                pixels * 4 * nodes,
-                "lower width/height" + (" or spp" if settings.spp > 1 else ""),
-            ),
-            (f"the sample records of {size}", pixels * 16, "lower width/height"),
-            (
-                f"the light grids ({frusta} x {settings.light_resolution}^2)",
-                frusta * settings.light_resolution**2 * 4,
-                "lower light_resolution" + (" or cascades" if frusta > 1 and frusta != 6 else ""),
-            ),
-        ]
-
-
-def frusta_for(light: Light, settings: Settings) -> int:
-    """Light frusta of a frame: six cube faces for an IZB point light, else the cascades (one for
-    the shadow-map baseline)."""
-    if settings.method != "izb":
-        return 1
-    return 6 if isinstance(light, PointLight) else settings.cascades
-
-
-def _check_inputs(scene: object, camera: object, light: object, settings: object) -> None:
-    if not isinstance(scene, Scene):
-        raise IzbValueError(
-            f"scene must be an izbshadow.Scene, got {type(scene).__name__} "
-            "(use Scene(vertices, faces) or Scene.from_trimesh)"
-        )
-    if not isinstance(camera, Camera):
-        raise IzbValueError(f"camera must be an izbshadow.Camera, got {type(camera).__name__}")
-    if not isinstance(light, (DirectionalLight, SpotLight, PointLight)):
-        raise IzbValueError(
-            f"light must be a DirectionalLight, SpotLight or PointLight, got {type(light).__name__}"
-        )
-    if not isinstance(settings, Settings):
-        raise IzbValueError(f"settings must be an izbshadow.Settings, got {type(settings).__name__}")

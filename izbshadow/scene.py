@@ -152,6 +152,14 @@ class Scene:
         )
 
     @classmethod
+    def from_pyrender(cls, scene: Any, name: str = "pyrender") -> Scene:
+        """Scene from a ``pyrender.Scene``: every mesh primitive with its node pose and base
+        colour. :func:`izbshadow.interop.pyrender.view_from_pyrender` reads its camera and light."""
+        from .interop.pyrender import scene_from_pyrender
+
+        return scene_from_pyrender(scene, name=name)
+
+    @classmethod
     def from_trimesh(cls, mesh: Any, name: str | None = None) -> Scene:
         """Scene from a ``trimesh.Trimesh`` or a ``trimesh.Scene`` (node transforms applied).
 

@@ -14,7 +14,7 @@ import numpy as np
 from .errors import IzbValueError
 from .sampling import DEFAULT_LUT_RESOLUTION, SUPPORTED_SPP, default_pattern, validate_pattern
 
-Method = Literal["izb", "shadow_map"]
+Method = Literal["izb", "shadow_map", "pyrender"]
 Conservative = Literal["auto", "geometry", "nv"]
 Clock = Literal["auto", "wall", "gpu"]
 
@@ -45,8 +45,9 @@ class Settings:
         paper's edge-mask lookup table) or ``"exact"`` (every sample against every line; the
         table's quality reference).
     method
-        ``"izb"`` (irregular z-buffer, exact) or ``"shadow_map"`` (the classic baseline
-        over the same light frustum, for comparisons).
+        ``"izb"`` (irregular z-buffer, exact), ``"shadow_map"`` (the classic baseline over the
+        same light frustum), or ``"pyrender"`` (the same view through pyrender's own shadow
+        mapping; needs ``pip install "izbshadow[pyrender]"``), for comparisons.
     cascades
         Light frusta that split the visible eye depths logarithmically (paper 6.4), 1 to 4, each
         with its own IZB; point lights use the six faces of a cube instead. Changes speed, never
@@ -91,6 +92,9 @@ class Settings:
         (llvmpipe).
     counters
         Count work on the GPU (fragments, tests, removals...). Off saves a few atomics.
+    strict
+        Raise :class:`~izbshadow.errors.IzbOverflowError` when IZB nodes overflow (exact
+        multi-sample insertion), instead of warning.
     statistics
         Also read back every list's length and report per-frustum list statistics in
         ``RenderResult.statistics`` (needs ``counters``; costs a readback of the light grids).
@@ -120,6 +124,7 @@ class Settings:
     clock: Clock = "auto"
     counters: bool = True
     statistics: bool = False
+    strict: bool = False
 
     def __post_init__(self) -> None:
         if self.spp not in SUPPORTED_SPP:
@@ -136,11 +141,11 @@ class Settings:
                 f"lut_resolution must be (angles, distances), integers in [16, 4096], "
                 f"got {self.lut_resolution!r}"
             )
-        _choice("method", self.method, ("izb", "shadow_map"))
-        if self.method == "shadow_map" and self.spp != 1:
+        _choice("method", self.method, ("izb", "shadow_map", "pyrender"))
+        if self.method != "izb" and self.spp != 1:
             raise IzbValueError(
-                "the shadow-map baseline samples pixel centres only; use spp=1 with "
-                "method='shadow_map' (its PCF gives the filtered lit fraction)"
+                f"method={self.method!r} samples pixel centres only; use spp=1 with it "
+                "(its filtering gives the lit fraction)"
             )
         _choice("conservative", self.conservative, ("auto", "geometry", "nv"))
         _choice("clock", self.clock, ("auto", "wall", "gpu"))

@@ -200,3 +200,30 @@ def test_python_dash_m(tmp_path):
         [sys.executable, "-m", "izbshadow", "--help"], cwd=REPO, capture_output=True, text=True, timeout=120
     )
     assert run.returncode == 0 and "usage: izbshadow" in run.stdout
+
+
+def test_bench_quick_runs_a_benchmark(gl, tmp_path):
+    """`izbshadow bench --quick NAME` runs bench/NAME.py at a tiny size (no docs rewritten)."""
+    import subprocess
+    import sys
+
+    repo = Path(__file__).resolve().parents[1]
+    done = subprocess.run(
+        [sys.executable, "-m", "izbshadow", "bench", "--quick", "table1"],
+        cwd=repo,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "bench/table1.py" in done.stdout and "wrote" in done.stdout
+
+
+def test_bench_unknown_name_exits_2(capsys):
+    assert main(["bench", "nonsense"]) == 2
+    assert "choose from" in capsys.readouterr().err
+
+
+def test_dataset_help_lists_workers(capsys):
+    assert main(["dataset", "--help"]) == 0
+    assert "--workers" in capsys.readouterr().out

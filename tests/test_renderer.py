@@ -217,9 +217,9 @@ def test_limits_are_checked_before_allocating(renderer) -> None:
     the setting to lower, before anything is allocated."""
     limit = renderer.device_info["limits"]["max_ssbo_block_size"]
     ps = scenes.get("ground_sphere", triangles=2000)
-    side = int((limit / 16) ** 0.5) + 64            # 4 cascades of side^2 texels * 4 bytes > limit
+    side = int((limit / 16) ** 0.5) + 64  # 4 cascades of side^2 texels * 4 bytes > limit
     if side > renderer.device_info["limits"]["max_texture_size"]:
         pytest.skip("this GL's storage blocks are larger than any light grid it can texture")
     with pytest.raises(izb.IzbLimitError, match="lower light_resolution or cascades"):
         renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=side))
-    renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256))   # still fine
+    renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256))  # still fine

@@ -60,6 +60,8 @@ class BuildIzbPass:
             "NL_CULLING": int(settings.nl_culling),
             "INSERT_NODES": int(insert_nodes and frame.lit_at_all),
             "COUNTERS": int(settings.counters),
+            # List lengths also guard drivers that cap loops (see ShadowRenderer.walk_limit).
+            "LIST_LENGTHS": int(settings.counters or frame.extra.get("walk_limit") is not None),
         }
         if settings.spp > 1:
             # Footprints with up to eight nodes per pixel (paper 6.1).

@@ -1,0 +1,122 @@
+"""Pathological work: the long-list cases must finish in bounded time (the reliability issue).
+
+At 1920x1080: the sunset city at a 0.5-degree sun (lists stretch along the light: every pixel
+of a street lands in a few texels) and the hairball seen edge-on against the light, 1 spp and
+32 spp, one and four cascades. Reports the frame time and the longest list. Writes
+bench/results/pathological.json and the "pathological" section of docs/benchmarks.md.
+
+    python bench/pathological.py
+    python bench/pathological.py --size 320x180 --no-docs
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np
+from _common import (
+    command_line,
+    device_line,
+    device_summary,
+    markdown_table,
+    measure,
+    parse_size,
+    update_docs_section,
+    write_json,
+)
+
+import izbshadow as izb
+from izbshadow import scenes
+
+
+def cases() -> list[tuple[str, scenes.ProceduralScene]]:
+    city = scenes.sunset_city(sun_elevation=0.5)
+    hair = scenes.get("hairball")
+    # Edge-on: the camera looks along the light's direction, grazing the ball's silhouette.
+    d = np.asarray(hair.light.direction)
+    target = np.asarray(hair.camera.target)
+    side = np.cross(d, [0.0, 1.0, 0.0])
+    side /= np.linalg.norm(side)
+    eye = target - 18 * d + 0.5 * side
+    edge_on = scenes.ProceduralScene(
+        hair.scene, izb.Camera.look_at(eye, target, fov_y=45), hair.light, "hairball edge-on", hair.params
+    )
+    return [("sunset_city at 0.5°", city), ("hairball edge-on", edge_on)]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--size", default="1920x1080")
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--no-docs", action="store_true")
+    args = parser.parse_args(argv)
+    width, height = parse_size(args.size)
+    rows = []
+    with izb.ShadowRenderer(width, height) as r:
+        device = device_summary(r.device_info)
+        for label, ps in cases():
+            for spp in (1, 32):
+                for cascades in (1, 4):
+                    times, res = measure(r, ps, izb.Settings(spp=spp, cascades=cascades), args.repeats)
+                    rows.append(
+                        {
+                            "case": label,
+                            "spp": spp,
+                            "cascades": cascades,
+                            "ms": times["total"],
+                            "raster_ms": times.get("light_raster", 0.0),
+                            "max_list_length": res.counters["max_list_length"],
+                            "visibility_tests": res.counters["visibility_tests"],
+                        }
+                    )
+                    print(
+                        f"{label:22s} {spp:2d} spp {cascades} cascades: {times['total']:8.1f} ms, "
+                        f"longest list {res.counters['max_list_length']}",
+                        flush=True,
+                    )
+    payload = {
+        "benchmark": "pathological",
+        "command": command_line("pathological.py", argv),
+        "size": [width, height],
+        "repeats": args.repeats,
+        "device": device,
+        "rows": rows,
+    }
+    print(f"wrote {write_json('pathological', payload)}")
+    if not args.no_docs:
+        table = markdown_table(
+            ["case", "spp", "cascades", "frame ms", "light raster ms", "longest list", "visibility tests"],
+            [
+                [
+                    x["case"],
+                    x["spp"],
+                    x["cascades"],
+                    x["ms"],
+                    x["raster_ms"],
+                    x["max_list_length"],
+                    x["visibility_tests"],
+                ]
+                for x in rows
+            ],
+        )
+        update_docs_section(
+            "pathological",
+            (
+                f"## Pathological work, {width}×{height}\n\n{device_line(device)}\nCommand: "
+                f"`{payload['command']}`. Every frame finished; the list walk is bounded by the longest "
+                "list (a list holds each pixel at most once per frustum, nodes are never relinked "
+                "backwards, so a walk ends). Median of "
+                f"{args.repeats} frames.\n\n{table}\n"
+            ),
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

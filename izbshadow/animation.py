@@ -1,0 +1,121 @@
+"""Keyframed camera and light animation, and a temporal-stability measure.
+
+Shadow maps crawl and shimmer when the light or camera moves: a pixel's shadow test flips
+although nothing it sees changed. IZB shadows do not, because every pixel is tested exactly.
+:func:`temporal_instability` measures that: between consecutive frames, the fraction of
+pixels whose lit value changed although the ground truth's did not.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import Camera
+from .errors import IzbValueError
+from .lights import DirectionalLight, Light, PointLight, SpotLight
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    """A camera and a light at a time (any unit; frames are spread evenly over the keys)."""
+
+    time: float
+    camera: Camera
+    light: Light
+
+
+def _lerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    return (1.0 - s) * np.asarray(a, np.float64) + s * np.asarray(b, np.float64)
+
+
+def _nlerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    v = _lerp(a, b, s)
+    n = np.linalg.norm(v)
+    if n == 0.0:
+        raise IzbValueError("two keyframes' light directions are opposite; add a keyframe between them")
+    return v / n
+
+
+def _blend_light(a: Light, b: Light, s: float) -> Light:
+    if type(a) is not type(b):
+        raise IzbValueError(
+            f"keyframes mix light types ({type(a).__name__}, {type(b).__name__}); use one type"
+        )
+    color = _lerp(a.color, b.color, s)
+    if isinstance(a, DirectionalLight):
+        return DirectionalLight(_nlerp(a.direction, b.direction, s), color)
+    if isinstance(a, SpotLight):
+        assert isinstance(b, SpotLight)
+        return SpotLight(
+            _lerp(a.position, b.position, s),
+            _nlerp(a.direction, b.direction, s),
+            (1 - s) * a.angle + s * b.angle,
+            color,
+        )
+    assert isinstance(a, PointLight) and isinstance(b, PointLight)
+    return PointLight(_lerp(a.position, b.position, s), color)
+
+
+def interpolate(keyframes: Sequence[Keyframe], t: float) -> tuple[Camera, Light]:
+    """Camera and light at time ``t`` (clamped to the keys): positions and targets linearly,
+    directions by normalised linear interpolation."""
+    keys = sorted(keyframes, key=lambda k: k.time)
+    if not keys:
+        raise IzbValueError("interpolate needs at least one keyframe")
+    if t <= keys[0].time or len(keys) == 1:
+        return keys[0].camera, keys[0].light
+    if t >= keys[-1].time:
+        return keys[-1].camera, keys[-1].light
+    i = next(i for i in range(1, len(keys)) if keys[i].time >= t)
+    a, b = keys[i - 1], keys[i]
+    s = (t - a.time) / (b.time - a.time) if b.time > a.time else 1.0
+    ca, cb = a.camera, b.camera
+    camera = Camera.look_at(
+        _lerp(ca.eye, cb.eye, s),
+        _lerp(ca.target, cb.target, s),
+        _lerp(ca.up, cb.up, s),
+        fov_y=(1 - s) * ca.fov_y + s * cb.fov_y,
+        near=ca.near if ca.near == cb.near else None,
+        far=ca.far if ca.far == cb.far else None,
+    )
+    return camera, _blend_light(a.light, b.light, s)
+
+
+def frame_times(keyframes: Sequence[Keyframe], frames: int) -> np.ndarray:
+    """(frames,) times spread evenly from the first keyframe to the last."""
+    if frames < 1:
+        raise IzbValueError(f"frames must be >= 1, got {frames}")
+    times = [k.time for k in keyframes]
+    return np.linspace(min(times), max(times), frames)
+
+
+def temporal_instability(
+    lit: Sequence[np.ndarray],
+    reference_lit: Sequence[np.ndarray],
+    valid: Sequence[np.ndarray],
+    threshold: float = 1.0 / 64,
+) -> dict[str, float | list[float]]:
+    """How much a sequence flickers where the ground truth holds still.
+
+    Parameters
+    ----------
+    lit, reference_lit : sequences of (H, W) float arrays
+        A method's and the reference's lit fraction per frame.
+    valid : sequence of (H, W) bool
+        Pixels that face the light in each frame.
+
+    Returns ``per_transition`` (for each pair of consecutive frames: among pixels valid in both
+    whose reference lit fraction is unchanged, the fraction whose lit fraction moved by more
+    than ``threshold``) and its ``mean`` and ``max``.
+    """
+    if not (len(lit) == len(reference_lit) == len(valid)) or len(lit) < 2:
+        raise IzbValueError("temporal_instability needs two or more frames, as many of each input")
+    rates = []
+    for i in range(1, len(lit)):
+        steady = valid[i] & valid[i - 1] & (np.abs(reference_lit[i] - reference_lit[i - 1]) < 1e-6)
+        moved = np.abs(np.asarray(lit[i], np.float64) - lit[i - 1]) > threshold
+        rates.append(float(moved[steady].mean()) if steady.any() else 0.0)
+    return {"per_transition": rates, "mean": float(np.mean(rates)), "max": float(np.max(rates))}

@@ -1,0 +1,154 @@
+"""Render frame i of a dataset spec: the one implementation every runner (local processes,
+a Ray cluster) calls, so their outputs cannot drift apart."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..camera import Camera
+from ..lights import DirectionalLight, Light
+from ..scene import Scene
+from .spec import DatasetSpec, SceneEntry
+
+
+class SceneCache:
+    """Builds each of a spec's scenes once per process."""
+
+    def __init__(self) -> None:
+        self._built: dict[int, Any] = {}
+
+    def get(self, spec: DatasetSpec, index: int) -> Any:
+        slot = index % len(spec.scenes)
+        if slot not in self._built:
+            self._built[slot] = build_scene(spec.scenes[slot])
+        return self._built[slot]
+
+
+def build_scene(entry: SceneEntry) -> Any:
+    """A ProceduralScene for a spec entry (procedural name, or a mesh on a ground plane)."""
+    from .. import scenes
+
+    if entry.procedural:
+        return scenes.get(entry.procedural, **entry.params)
+    ps = scenes.from_mesh_file(entry.mesh)
+    if entry.scale != 1.0:
+        mesh = ps.scene
+        scaled = Scene(mesh.vertices * entry.scale, mesh.faces, mesh.face_colors, name=mesh.name)
+        ps = scenes.on_ground_plane(scaled, name=ps.name)
+    return ps
+
+
+def _sun(azimuth_deg: float, elevation_deg: float) -> DirectionalLight:
+    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
+    return DirectionalLight(-np.array([np.cos(el) * np.cos(az), np.sin(el), np.cos(el) * np.sin(az)]))
+
+
+def frame_view(spec: DatasetSpec, index: int, cache: SceneCache) -> tuple[Any, Camera, Light]:
+    """The scene, camera and light of frame ``index``: seeded by (spec.seed, index) alone, so any
+    process, in any order, renders the same frame."""
+    ps = cache.get(spec, index)
+    rng = np.random.default_rng([spec.seed, index])
+    keys = spec.camera.get("keyframes")
+    if keys:
+        from ..animation import Keyframe, interpolate
+
+        frames = [
+            Keyframe(
+                float(k["time"]),
+                Camera.look_at(k["eye"], k["target"], fov_y=ps.camera.fov_y),
+                _sun(*k["sun"]),
+            )
+            for k in keys
+        ]
+        times = [k.time for k in frames]
+        t = times[0] + (times[-1] - times[0]) * (index / max(spec.frames - 1, 1))
+        camera, light = interpolate(frames, t)
+        return ps, camera, light
+    base = ps.camera
+    offset = np.asarray(base.eye) - np.asarray(base.target)
+    distance = np.linalg.norm(offset)
+    azimuth = np.arctan2(offset[2], offset[0]) + np.radians(rng.uniform(*spec.camera["azimuth"]))
+    elevation = np.arcsin(np.clip(offset[1] / distance, -1, 1)) + np.radians(
+        rng.uniform(*spec.camera["elevation"])
+    )
+    elevation = np.clip(elevation, np.radians(-85), np.radians(85))
+    distance *= rng.uniform(*spec.camera["distance"])
+    eye = np.asarray(base.target) + distance * np.array(
+        [np.cos(elevation) * np.cos(azimuth), np.sin(elevation), np.cos(elevation) * np.sin(azimuth)]
+    )
+    camera = Camera.look_at(eye, base.target, up=base.up, fov_y=base.fov_y)
+    light = _sun(rng.uniform(*spec.light["azimuth"]), rng.uniform(*spec.light["elevation"]))
+    return ps, camera, light
+
+
+def describe_camera(camera: Camera) -> dict[str, Any]:
+    return {
+        "eye": camera.eye.tolist(),
+        "target": camera.target.tolist(),
+        "up": camera.up.tolist(),
+        "fov_y": camera.fov_y,
+    }
+
+
+def describe_light(light: Light) -> dict[str, Any]:
+    out: dict[str, Any] = {"type": type(light).__name__, "color": np.asarray(light.color).tolist()}
+    for key in ("direction", "position", "angle"):
+        if hasattr(light, key):
+            value = getattr(light, key)
+            out[key] = value.tolist() if hasattr(value, "tolist") else value
+    return out
+
+
+def frame_files(spec: DatasetSpec, index: int, method: str) -> dict[str, Path]:
+    stem = spec.out_dir / "frames" / f"{index:06d}_{method}"
+    files = {}
+    if spec.png:
+        files["png"] = stem.with_suffix(".png")
+    if spec.exr:
+        files["exr"] = stem.with_suffix(".exr")
+    return files
+
+
+def render_frame(renderer: Any, spec: DatasetSpec, index: int, cache: SceneCache) -> list[dict[str, Any]]:
+    """Render every method of frame ``index``, write its files (each atomically) and return one
+    JSON-ready index record per method."""
+    from .. import io
+
+    ps, camera, light = frame_view(spec, index, cache)
+    records = []
+    for method in spec.methods:
+        settings = spec.settings_for(method)
+        res = renderer.render(ps.scene, camera, light, settings)
+        files = frame_files(spec, index, method)
+        inputs = {
+            "frame": index,
+            "method": method,
+            "scene": {"name": ps.name, "params": _plain(ps.params)},
+            "camera": describe_camera(camera),
+            "light": describe_light(light),
+        }
+        if "png" in files:
+            io.write_png(files["png"], res.color)
+        if "exr" in files:
+            io.write_exr(files["exr"], res, metadata={"dataset": inputs})
+        records.append(
+            {
+                **inputs,
+                "size": list(spec.size),
+                "settings": _plain(settings.as_dict()),
+                "files": {k: str(v.relative_to(spec.out_dir)) for k, v in files.items()},
+                "counters": res.counters,
+                "timings_ms": res.timings_ms,
+                "clock": res.clock,
+            }
+        )
+    return records
+
+
+def _plain(value: Any) -> Any:
+    """JSON-ready copy (tuples to lists, paths and numpy values to plain types)."""
+    return json.loads(json.dumps(value, default=lambda v: v.tolist() if hasattr(v, "tolist") else str(v)))

@@ -1,0 +1,146 @@
+"""Generate a dataset on a Ray cluster: the same spec, the same files, the same index.
+
+Each Ray actor owns one :class:`~izbshadow.ShadowRenderer` (and its GL context) for its whole
+life and renders chunks of frames with :func:`~izbshadow.dataset.render_frame`, the very
+function the local runner uses. Workers write their frames to the output folder, which must
+be storage every node sees (a shared filesystem path); the driver appends each finished
+chunk's records to ``index.jsonl``, so every frame is listed exactly once. Ray restarts an
+actor whose process dies and retries its chunk; a later run resumes like the local one.
+
+    pip install "izbshadow[ray]"
+    izbshadow dataset spec.toml --ray                # a local cluster on this machine
+    izbshadow dataset spec.toml --ray auto           # the cluster `ray start` joined
+    izbshadow dataset spec.toml --ray ray://head:10001
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections import defaultdict
+from typing import Any
+
+from .frames import SceneCache, render_frame
+from .runner import INDEX, GenerateReport, append_records, clean_stale_temporaries, load_index, pending_frames
+from .spec import DatasetSpec, load_spec
+
+
+def _actor_class(ray: Any, gpus: float, max_restarts: int, max_task_retries: int) -> Any:
+    @ray.remote(num_cpus=1, num_gpus=gpus, max_restarts=max_restarts, max_task_retries=max_task_retries)
+    class FrameActor:
+        """One renderer for the actor's lifetime; renders chunks of frames."""
+
+        def __init__(self, spec: DatasetSpec, backend: str | None) -> None:
+            from ..renderer import ShadowRenderer
+
+            self.spec = spec
+            self.renderer = ShadowRenderer(*spec.size, backend=backend)
+            self.cache = SceneCache()
+
+        def pid(self) -> int:
+            return os.getpid()
+
+        def render_chunk(self, frames: list[int]) -> tuple[int, list[dict[str, Any]]]:
+            records = [rec for i in frames for rec in render_frame(self.renderer, self.spec, i, self.cache)]
+            return os.getpid(), records
+
+    return FrameActor
+
+
+def generate_on_ray(
+    spec: DatasetSpec | str | dict[str, Any],
+    *,
+    address: str | None = None,
+    actors: int | None = None,
+    chunk_size: int = 4,
+    gpus_per_actor: float | str = "auto",
+    progress: bool = True,
+    backend: str | None = None,
+    max_restarts: int = 3,
+    on_actors: Any = None,
+) -> GenerateReport:
+    """Render every pending frame of ``spec`` on Ray (see the module docstring).
+
+    Parameters
+    ----------
+    address
+        Ray cluster address (``None``: connect to a running cluster or start a local one).
+    actors
+        Number of renderer actors (default: one per GPU when the cluster has GPUs, else one
+        per CPU, at most the number of chunks).
+    gpus_per_actor
+        ``"auto"`` = 1 when the cluster has GPUs, else 0 (CPU rendering through Mesa).
+    on_actors
+        Called with the list of actor handles once they exist (tests use it to kill one).
+    """
+    try:
+        import ray
+    except ImportError as exc:
+        raise ImportError('the Ray runner needs ray: pip install "izbshadow[ray]"') from exc
+    from tqdm import tqdm
+
+    if not isinstance(spec, DatasetSpec):
+        spec = load_spec(spec)
+    if not ray.is_initialized():
+        ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+    resources = ray.cluster_resources()
+    cluster_gpus = float(resources.get("GPU", 0))
+    gpus = (1.0 if cluster_gpus >= 1 else 0.0) if gpus_per_actor == "auto" else float(gpus_per_actor)
+
+    (spec.out_dir / "frames").mkdir(parents=True, exist_ok=True)
+    clean_stale_temporaries(spec)
+    done = load_index(spec)
+    todo = pending_frames(spec, done)
+    chunks = [todo[i : i + chunk_size] for i in range(0, len(todo), chunk_size)]
+    start = time.perf_counter()
+    if not chunks:
+        return GenerateReport(spec.frames, 0, spec.frames, time.perf_counter() - start)
+    slots = int(cluster_gpus // gpus) if gpus else int(resources.get("CPU", 1))
+    count = max(1, min(actors or slots, len(chunks)))
+    FrameActor = _actor_class(ray, gpus, max_restarts, max_task_retries=max_restarts)
+    pool = [FrameActor.remote(spec, backend) for _ in range(count)]
+    if on_actors is not None:
+        on_actors(pool)
+    index_path = spec.out_dir / INDEX
+    bar = tqdm(
+        total=spec.frames,
+        initial=spec.frames - len(todo),
+        unit="frame",
+        disable=not progress,
+        desc=f"{spec.out_dir.name} (ray, {count} actors)",
+    )
+    per_worker: dict[int, int] = defaultdict(int)
+    rendered = 0
+    queue = list(chunks)
+    in_flight = {}
+    for actor in pool:
+        if queue:
+            in_flight[actor.render_chunk.remote(queue.pop(0))] = actor
+    try:
+        while in_flight:
+            ready, _ = ray.wait(list(in_flight), num_returns=1)
+            ref = ready[0]
+            actor = in_flight.pop(ref)
+            pid, records = ray.get(ref)
+            fresh = [r for r in records if (r["frame"], r["method"]) not in done]
+            append_records(index_path, fresh)
+            for r in fresh:
+                done[(r["frame"], r["method"])] = r
+            frames = len({r["frame"] for r in records})
+            rendered += frames
+            per_worker[pid] += frames
+            elapsed = time.perf_counter() - start
+            bar.update(frames)
+            bar.set_postfix({f"w{i}": f"{n / elapsed:.2f}/s" for i, n in enumerate(per_worker.values())})
+            if queue:
+                in_flight[actor.render_chunk.remote(queue.pop(0))] = actor
+    finally:
+        bar.close()
+        for actor in pool:
+            ray.kill(actor)
+    return GenerateReport(
+        total=spec.frames,
+        rendered=rendered,
+        skipped=spec.frames - len(todo),
+        seconds=time.perf_counter() - start,
+    )

@@ -1,0 +1,230 @@
+"""Dataset specs: what to render, read from TOML (or a dict) and validated up front.
+
+Example::
+
+    seed = 7
+    frames = 12
+
+    [output]
+    dir = "out/dataset"          # relative to the spec file
+    png = true
+    exr = true
+
+    [render]
+    size = [256, 192]
+    spp = 32
+    methods = ["izb", "shadow_map"]
+    settings = { light_resolution = 1024 }    # any izbshadow.Settings field
+
+    [[scenes]]
+    procedural = "wires"
+    params = { triangles = 5000 }
+
+    [[scenes]]
+    mesh = "meshes/bunny.ply"    # relative to the spec file; put on a ground plane
+    scale = 10.0
+
+    [camera]                     # seeded jitter around each scene's default camera
+    azimuth = [-30, 30]          # degrees, added to the default view's azimuth
+    elevation = [-10, 10]        # degrees, added to its elevation
+    distance = [0.8, 1.2]        # times the default distance
+
+    [light]                      # a directional sun, seeded per frame
+    azimuth = [0, 360]
+    elevation = [15, 60]
+
+A ``keyframes`` list (``{time, eye, target, sun = [azimuth, elevation]}`` tables) under
+``[camera]`` replaces the random sampling: frames are then spread evenly over the keys.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+from ..errors import IzbValueError
+from ..settings import Settings
+
+METHODS = ("izb", "shadow_map")
+
+
+class SpecError(IzbValueError):
+    """A dataset spec is invalid; the message names the key and what to change."""
+
+
+@dataclass(frozen=True)
+class SceneEntry:
+    procedural: str | None = None
+    params: dict[str, Any] = field(default_factory=dict)
+    mesh: Path | None = None
+    scale: float = 1.0
+
+    @property
+    def label(self) -> str:
+        return self.procedural if self.procedural else self.mesh.name if self.mesh else "?"
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """A validated dataset spec (see the module docstring for the TOML layout)."""
+
+    frames: int
+    seed: int
+    out_dir: Path
+    png: bool
+    exr: bool
+    size: tuple[int, int]
+    methods: tuple[str, ...]
+    settings: Settings
+    scenes: tuple[SceneEntry, ...]
+    camera: dict[str, Any]
+    light: dict[str, Any]
+    source: dict[str, Any]
+
+    def settings_for(self, method: str) -> Settings:
+        return self.settings.replace(method=method) if method != self.settings.method else self.settings
+
+
+def _table(data: dict[str, Any], key: str) -> dict[str, Any]:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise SpecError(f"[{key}] must be a table, got {type(value).__name__}")
+    return value
+
+
+def _range(
+    table: dict[str, Any], section: str, key: str, default: tuple[float, float]
+) -> tuple[float, float]:
+    value = table.get(key, list(default))
+    if (
+        not isinstance(value, (list, tuple))
+        or len(value) != 2
+        or not all(isinstance(v, (int, float)) for v in value)
+        or value[0] > value[1]
+    ):
+        raise SpecError(f"{section}.{key} must be [low, high] numbers with low <= high, got {value!r}")
+    return float(value[0]), float(value[1])
+
+
+def load_spec(source: str | Path | dict[str, Any], base_dir: Path | None = None) -> DatasetSpec:
+    """Read and validate a spec from a TOML file path or an already-parsed dict."""
+    if isinstance(source, dict):
+        data, base = source, base_dir or Path.cwd()
+    else:
+        path = Path(source)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError as exc:
+            raise SpecError(f"spec file {path} does not exist") from exc
+        except tomllib.TOMLDecodeError as exc:
+            raise SpecError(f"spec file {path} is not valid TOML: {exc}") from exc
+        base = base_dir or path.resolve().parent
+    known = {"seed", "frames", "output", "render", "scenes", "camera", "light"}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise SpecError(f"unknown top-level key(s) {unknown}; allowed: {sorted(known)}")
+    frames = data.get("frames", 1)
+    if not isinstance(frames, int) or frames < 1:
+        raise SpecError(f"frames must be a positive integer, got {frames!r}")
+    seed = data.get("seed", 0)
+    if not isinstance(seed, int) or seed < 0:
+        raise SpecError(f"seed must be a non-negative integer, got {seed!r}")
+
+    output = _table(data, "output")
+    out_dir = Path(output.get("dir", "dataset"))
+    out_dir = out_dir if out_dir.is_absolute() else base / out_dir
+    png, exr = bool(output.get("png", True)), bool(output.get("exr", True))
+    if not (png or exr):
+        raise SpecError("output.png and output.exr are both false: nothing would be written")
+
+    render = _table(data, "render")
+    size = render.get("size", [256, 256])
+    if (
+        not isinstance(size, (list, tuple))
+        or len(size) != 2
+        or not all(isinstance(v, int) and v > 0 for v in size)
+    ):
+        raise SpecError(f"render.size must be [width, height] positive integers, got {size!r}")
+    methods = render.get("methods", ["izb"])
+    if not isinstance(methods, list) or not methods or any(m not in METHODS for m in methods):
+        raise SpecError(f"render.methods must be a non-empty list drawn from {METHODS}, got {methods!r}")
+    overrides = dict(render.get("settings", {}))
+    allowed = {f.name for f in fields(Settings)} - {"method"}
+    bad = sorted(set(overrides) - allowed)
+    if bad:
+        raise SpecError(f"render.settings has unknown key(s) {bad}; allowed: {sorted(allowed)}")
+    if "spp" in render:
+        overrides["spp"] = render["spp"]
+    for key in ("lut_resolution", "shadow_map_bias", "background"):
+        if isinstance(overrides.get(key), list):
+            overrides[key] = tuple(overrides[key])
+    try:
+        settings = Settings(**overrides)
+    except (TypeError, ValueError) as exc:
+        raise SpecError(f"render.settings: {exc}") from exc
+    if "shadow_map" in methods and settings.spp != 1:
+        raise SpecError("render.methods includes shadow_map, which needs spp = 1; drop it or set spp = 1")
+
+    entries = data.get("scenes")
+    if not isinstance(entries, list) or not entries:
+        raise SpecError("scenes must be a non-empty list of [[scenes]] tables")
+    scenes = []
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict) or ("procedural" in entry) == ("mesh" in entry):
+            raise SpecError(f"scenes[{i}] needs exactly one of 'procedural' (a name) or 'mesh' (a file)")
+        extra = sorted(set(entry) - {"procedural", "params", "mesh", "scale"})
+        if extra:
+            raise SpecError(f"scenes[{i}] has unknown key(s) {extra}")
+        if "procedural" in entry:
+            from ..scenes import NAMES
+
+            if entry["procedural"] not in NAMES:
+                raise SpecError(f"scenes[{i}].procedural = {entry['procedural']!r} is not one of {NAMES}")
+            scenes.append(SceneEntry(procedural=entry["procedural"], params=dict(entry.get("params", {}))))
+        else:
+            mesh = Path(entry["mesh"])
+            mesh = mesh if mesh.is_absolute() else base / mesh
+            if not mesh.exists():
+                raise SpecError(f"scenes[{i}].mesh = {entry['mesh']!r}: no such file {mesh}")
+            scale = entry.get("scale", 1.0)
+            if not isinstance(scale, (int, float)) or scale <= 0:
+                raise SpecError(f"scenes[{i}].scale must be a positive number, got {scale!r}")
+            scenes.append(SceneEntry(mesh=mesh, scale=float(scale)))
+
+    camera = _table(data, "camera")
+    if "keyframes" in camera:
+        keys = camera["keyframes"]
+        if not isinstance(keys, list) or not keys:
+            raise SpecError("camera.keyframes must be a non-empty list of tables")
+        for k, key in enumerate(keys):
+            missing = {"time", "eye", "target", "sun"} - set(key)
+            if missing:
+                raise SpecError(f"camera.keyframes[{k}] is missing {sorted(missing)}")
+    else:
+        camera = {
+            "azimuth": _range(camera, "camera", "azimuth", (0.0, 0.0)),
+            "elevation": _range(camera, "camera", "elevation", (0.0, 0.0)),
+            "distance": _range(camera, "camera", "distance", (1.0, 1.0)),
+        }
+    light_table = _table(data, "light")
+    light = {
+        "azimuth": _range(light_table, "light", "azimuth", (0.0, 360.0)),
+        "elevation": _range(light_table, "light", "elevation", (20.0, 60.0)),
+    }
+    return DatasetSpec(
+        frames=frames,
+        seed=seed,
+        out_dir=out_dir,
+        png=png,
+        exr=exr,
+        size=(int(size[0]), int(size[1])),
+        methods=tuple(methods),
+        settings=settings,
+        scenes=tuple(scenes),
+        camera=camera,
+        light=light,
+        source=data,
+    )

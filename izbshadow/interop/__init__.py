@@ -1,0 +1,1 @@
+"""Adapters to other renderers' scenes and images (pyrender)."""

@@ -1,0 +1,201 @@
+"""pyrender interop: read a pyrender scene, and render the same view with pyrender's shadows.
+
+pyrender 0.1.45 predates numpy 2 (it uses ``np.infty``), needs ``PYOPENGL_PLATFORM=egl`` to run
+headless, its shadow programs fail PyOpenGL's link-time validation on Mesa, and deleting its
+renderer terminates the process's shared EGL display; :func:`import_pyrender` mends all four
+before pyrender is first used, so user code needs none of it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+from ..camera import Camera
+from ..errors import IzbValueError
+from ..lights import DirectionalLight, Light, PointLight, SpotLight
+from ..scene import Scene
+
+
+def import_pyrender() -> Any:
+    """Import pyrender headless (EGL) and compatible with numpy 2."""
+    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    if not hasattr(np, "infty"):
+        np.infty = np.inf  # type: ignore[attr-defined]  # removed in numpy 2, used by pyrender
+    try:
+        import pyrender
+        from OpenGL.GL import shaders
+    except ImportError as exc:
+        raise ImportError('pyrender interop needs pyrender: pip install "izbshadow[pyrender]"') from exc
+    # PyOpenGL validates each program at link time; Mesa rejects pyrender's shadow programs
+    # there ("active samplers with a different type refer to the same texture image unit")
+    # although they draw correctly once their samplers are bound. Skip that one check.
+    shaders.ShaderProgram.check_validate = lambda self: self
+    _keep_egl_display_alive()
+    return pyrender
+
+
+def _keep_egl_display_alive() -> None:
+    """pyrender's EGL platform calls eglTerminate when it deletes its context. The display is
+    shared by every EGL context in the process, so that would kill izbshadow's own context (and
+    any other renderer's). Destroy pyrender's context only."""
+    from pyrender.platforms import egl
+
+    def delete_context(self: Any) -> None:
+        from OpenGL.EGL import EGL_NO_CONTEXT, EGL_NO_SURFACE, eglDestroyContext, eglMakeCurrent
+
+        if self._egl_display is not None and self._egl_context is not None:
+            eglMakeCurrent(self._egl_display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT)
+            eglDestroyContext(self._egl_display, self._egl_context)
+            self._egl_context = None
+        self._egl_display = None
+
+    egl.EGLPlatform.delete_context = delete_context
+
+
+def scene_from_pyrender(pr_scene: Any, name: str = "pyrender") -> Scene:
+    """An izbshadow Scene from every mesh primitive of a pyrender scene, posed, with each
+    primitive's base colour."""
+    verts, faces, colors, offset = [], [], [], 0
+    for node in pr_scene.mesh_nodes:
+        pose = pr_scene.get_pose(node)
+        for prim in node.mesh.primitives:
+            p = np.asarray(prim.positions, np.float64)
+            idx = (
+                np.asarray(prim.indices).reshape(-1, 3)
+                if prim.indices is not None
+                else (np.arange(len(p)).reshape(-1, 3))
+            )
+            world = p @ pose[:3, :3].T + pose[:3, 3]
+            factor = getattr(prim.material, "baseColorFactor", None)
+            color = np.asarray(factor if factor is not None else (0.7, 0.7, 0.7, 1.0), np.float64)[:3]
+            verts.append(world)
+            faces.append(idx + offset)
+            colors.append(np.tile(color, (len(idx), 1)))
+            offset += len(p)
+    if not verts:
+        return Scene(np.zeros((0, 3)), np.zeros((0, 3), int), name=name)
+    return Scene(np.concatenate(verts), np.concatenate(faces), np.concatenate(colors), name=name)
+
+
+def view_from_pyrender(pr_scene: Any) -> tuple[Camera | None, Light | None]:
+    """The main camera and the first directional, spot or point light of a pyrender scene."""
+    pyrender = import_pyrender()
+    camera = None
+    if pr_scene.main_camera_node is not None:
+        node = pr_scene.main_camera_node
+        pose = pr_scene.get_pose(node)
+        if not isinstance(node.camera, pyrender.PerspectiveCamera):
+            raise IzbValueError("izbshadow renders perspective cameras; the scene's main camera is not one")
+        eye = pose[:3, 3]
+        camera = Camera.look_at(
+            eye, eye - pose[:3, 2], up=pose[:3, 1], fov_y=float(np.degrees(node.camera.yfov))
+        )
+    light = None
+    for node in pr_scene.light_nodes:
+        pose, src = pr_scene.get_pose(node), node.light
+        color = np.asarray(src.color, np.float64)
+        if isinstance(src, pyrender.DirectionalLight):
+            light = DirectionalLight(-pose[:3, 2], color)
+        elif isinstance(src, pyrender.SpotLight):
+            light = SpotLight(pose[:3, 3], -pose[:3, 2], float(np.degrees(2 * src.outerConeAngle)), color)
+        elif isinstance(src, pyrender.PointLight):
+            light = PointLight(pose[:3, 3], color)
+        if light is not None:
+            break
+    return camera, light
+
+
+def _pyrender_scene(scene: Scene, camera: Camera, light: Light, aspect: float, ambient: float) -> Any:
+    """The same scene, camera and light as a pyrender scene (world coordinates)."""
+    import trimesh
+
+    pyrender = import_pyrender()
+    pr = pyrender.Scene(ambient_light=np.full(3, ambient), bg_color=np.zeros(4))
+    colors = np.clip(np.round(np.c_[scene.face_colors, np.ones(len(scene.faces))] * 255), 0, 255)
+    mesh = trimesh.Trimesh(scene.vertices, scene.faces, face_colors=colors.astype(np.uint8), process=False)
+    pr.add(pyrender.Mesh.from_trimesh(mesh, smooth=False))
+    near, far = camera.fitted_range(scene.bounds[0], scene.bounds[1])
+    pose = np.linalg.inv(camera.view)
+    pr.add(
+        pyrender.PerspectiveCamera(yfov=np.radians(camera.fov_y), znear=near, zfar=far, aspectRatio=aspect),
+        pose=pose,
+    )
+    lpose = np.eye(4)
+    if isinstance(light, DirectionalLight):
+        z = -np.asarray(light.direction)
+        x = np.cross([0.0, 1.0, 0.0] if abs(z[1]) < 0.99 else [1.0, 0.0, 0.0], z)
+        x /= np.linalg.norm(x)
+        lpose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+        pr.add(pyrender.DirectionalLight(color=light.color, intensity=3.0), pose=lpose)
+    else:
+        lpose[:3, 3] = light.position
+        if isinstance(light, SpotLight):
+            z = -np.asarray(light.direction)
+            x = np.cross([0.0, 1.0, 0.0] if abs(z[1]) < 0.99 else [1.0, 0.0, 0.0], z)
+            x /= np.linalg.norm(x)
+            lpose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+            pr.add(
+                pyrender.SpotLight(
+                    color=light.color, intensity=50.0, outerConeAngle=np.radians(light.angle / 2)
+                ),
+                pose=lpose,
+            )
+        else:
+            pr.add(pyrender.PointLight(color=light.color, intensity=50.0), pose=lpose)
+    return pr
+
+
+def render_with_pyrender(renderer: Any, scene: Scene, camera: Camera, light: Light, settings: Any) -> Any:
+    """The view rendered by pyrender with its shadow mapping, as a RenderResult.
+
+    Geometry fields (position, normal, valid) come from izbshadow's own G-buffer for the same
+    view, so masks compare pixel for pixel. pyrender returns no mask: ``lit`` is its shadowed
+    colour over its unshadowed colour (clipped to [0, 1]) and ``visibility`` is ``lit >= 0.5``.
+    """
+    pyrender = import_pyrender()
+    base = renderer.render(scene, camera, light, settings.replace(method="izb"))
+    pr = _pyrender_scene(scene, camera, light, renderer.width / renderer.height, settings.ambient)
+    start = time.perf_counter()
+    offscreen = pyrender.OffscreenRenderer(renderer.width, renderer.height)
+    try:
+        # Only the light's own shadow kind: unused samplers of other types would share unit 0,
+        # which Mesa refuses at draw time.
+        flags = pyrender.RenderFlags
+        shadows = (
+            flags.SHADOWS_DIRECTIONAL
+            if isinstance(light, DirectionalLight)
+            else flags.SHADOWS_SPOT
+            if isinstance(light, SpotLight)
+            else flags.SHADOWS_POINT
+        )
+        with_shadows, _ = offscreen.render(pr, flags=shadows)
+        without, _ = offscreen.render(pr)
+    finally:
+        offscreen.delete()
+    seconds = time.perf_counter() - start
+    shaded = with_shadows[..., :3].astype(np.float64).mean(axis=-1)
+    unshaded = without[..., :3].astype(np.float64).mean(axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lit = np.where(unshaded > 0, np.clip(shaded / unshaded, 0, 1), 1.0)
+    lit = np.where(base.valid, lit, 1.0).astype(np.float32)
+    color = (with_shadows[..., :3].astype(np.float32) / 255.0) ** 2.2  # sRGB-ish to linear
+    visibility = np.where(base.valid, (lit >= 0.5).astype(np.uint32), np.uint32(1)).astype(np.uint32)
+    for arr in (lit, color, visibility):
+        arr.setflags(write=False)
+    return dataclasses.replace(
+        base,
+        visibility=visibility,
+        lit=lit,
+        color=color,
+        settings=settings,
+        timings_ms={"pyrender": seconds * 1e3, "total": seconds * 1e3},
+        clock="wall",
+        counters={
+            k: (v if k in ("pixels", "valid_pixels", "triangles") else 0) for k, v in base.counters.items()
+        },
+    )

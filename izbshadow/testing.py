@@ -1,0 +1,165 @@
+"""Golden-image testing for izbshadow users, and the pytest plugin that carries it.
+
+Installed with izbshadow, the plugin (entry point ``pytest11``) gives every pytest run:
+
+- ``--update-golden``: rewrite the references instead of comparing against them;
+- the ``izb_renderer`` fixture: one headless :class:`~izbshadow.ShadowRenderer` per session
+  (256x256; ``resize`` it), skipped with the reason when no OpenGL 4.3 context can be made;
+- :func:`assert_matches_golden` for use in tests::
+
+      from izbshadow.testing import assert_matches_golden
+
+      def test_my_scene(izb_renderer):
+          res = izb_renderer.render(scene, camera, light)
+          assert_matches_golden("my_scene", res, mask_tolerance=1e-3)
+
+References are EXRs (linear colour, lit fraction, the exact uint32 visibility mask) in a
+``golden/`` folder beside the calling test file. On a mismatch the actual render and a diff
+image (red: samples shadowed only in the render, green: lit only in the render, grey: colour
+difference) are written next to the reference, and the assertion says where.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+_UPDATE = {"golden": False}
+
+
+class GoldenMismatch(AssertionError):
+    """A render differs from its reference by more than the test's tolerance."""
+
+
+def _popcount(masks: np.ndarray) -> np.ndarray:
+    from .readback import popcount32
+
+    return popcount32(masks)
+
+
+def _caller_golden_dir() -> Path:
+    for frame in inspect.stack()[2:]:
+        path = Path(frame.filename)
+        if path.name.startswith("test") or path.name == "conftest.py":
+            return path.resolve().parent / "golden"
+    return Path.cwd() / "golden"
+
+
+def compare(result: Any, reference: dict[str, Any]) -> dict[str, float]:
+    """Differences between a render and a reference read by :func:`izbshadow.io.read_exr`:
+    ``mask_mismatch`` (fraction of (pixel, sample) pairs whose bits differ) and
+    ``color_error`` (mean absolute linear RGB difference)."""
+    spp = result.settings.spp
+    ref_vis = np.asarray(reference["visibility"], np.uint32)
+    if ref_vis.shape != result.visibility.shape:
+        raise GoldenMismatch(
+            f"the reference is {ref_vis.shape[::-1]} pixels, the render "
+            f"{result.visibility.shape[::-1]}: rerun with --update-golden"
+        )
+    diff = _popcount(ref_vis ^ result.visibility)
+    ref_rgb = np.stack([reference["R"], reference["G"], reference["B"]], axis=-1)
+    return {
+        "mask_mismatch": float(diff.sum()) / (diff.size * spp),
+        "color_error": float(np.abs(ref_rgb - result.color).mean()),
+    }
+
+
+def diff_image(result: Any, reference: dict[str, Any]) -> np.ndarray:
+    """(H, W, 3) linear RGB: red where the render shadows samples the reference lights, green
+    where it lights samples the reference shadows, grey the colour difference (x4)."""
+    ref_vis = np.asarray(reference["visibility"], np.uint32)
+    spp = result.settings.spp
+    newly_shadowed = _popcount(ref_vis & ~result.visibility) / spp
+    newly_lit = _popcount(~ref_vis & result.visibility) / spp
+    ref_rgb = np.stack([reference["R"], reference["G"], reference["B"]], axis=-1)
+    grey = np.clip(4 * np.abs(ref_rgb - result.color).mean(axis=-1), 0, 1)
+    out = np.repeat(grey[..., None], 3, axis=-1) * 0.5
+    out[..., 0] = np.maximum(out[..., 0], newly_shadowed)
+    out[..., 1] = np.maximum(out[..., 1], newly_lit)
+    return out.astype(np.float32)
+
+
+def assert_matches_golden(
+    name: str,
+    result: Any,
+    *,
+    mask_tolerance: float = 0.0,
+    color_tolerance: float = 1e-3,
+    golden_dir: str | Path | None = None,
+    update: bool | None = None,
+) -> dict[str, float]:
+    """Check ``result`` against the reference ``<golden_dir>/<name>.exr``.
+
+    Parameters
+    ----------
+    mask_tolerance
+        Largest fraction of (pixel, sample) pairs whose visibility bit may differ.
+    color_tolerance
+        Largest mean absolute difference of the linear colour.
+    golden_dir
+        Where references live; default ``golden/`` beside the calling test file.
+    update
+        Write the reference instead of comparing; default: pytest's ``--update-golden``.
+
+    Returns the measured differences. A missing reference fails, naming ``--update-golden``.
+    """
+    from . import io
+
+    folder = Path(golden_dir) if golden_dir is not None else _caller_golden_dir()
+    path = folder / f"{name}.exr"
+    if update if update is not None else _UPDATE["golden"]:
+        io.write_exr(path, result)
+        return {"mask_mismatch": 0.0, "color_error": 0.0}
+    if not path.exists():
+        raise GoldenMismatch(f"no reference {path}; create it with pytest --update-golden")
+    reference = io.read_exr(path)
+    found = compare(result, reference)
+    if found["mask_mismatch"] > mask_tolerance or found["color_error"] > color_tolerance:
+        actual = io.write_exr(folder / f"{name}.actual.exr", result)
+        diff = io.write_png(folder / f"{name}.diff.png", diff_image(result, reference))
+        raise GoldenMismatch(
+            f"{name}: mask mismatch {found['mask_mismatch']:.5f} (tolerance {mask_tolerance}), "
+            f"colour error {found['color_error']:.5f} (tolerance {color_tolerance}); "
+            f"wrote {actual} and {diff}"
+        )
+    return found
+
+
+# -- the pytest plugin -------------------------------------------------------------------------
+def pytest_addoption(parser: Any) -> None:
+    group = parser.getgroup("izbshadow")
+    group.addoption(
+        "--update-golden",
+        action="store_true",
+        default=False,
+        help="rewrite izbshadow golden references instead of comparing against them",
+    )
+
+
+def pytest_configure(config: Any) -> None:
+    _UPDATE["golden"] = bool(config.getoption("--update-golden", default=False))
+
+
+try:
+    import pytest
+except ImportError:  # pragma: no cover - the plugin only loads under pytest
+    pytest = None  # type: ignore[assignment]
+
+if pytest is not None:
+
+    @pytest.fixture(scope="session")
+    def izb_renderer() -> Iterator[Any]:
+        """A headless ShadowRenderer (256x256) for the session; skips when there is no GL."""
+        from . import ShadowRenderer
+        from .errors import IzbContextError
+
+        try:
+            renderer = ShadowRenderer(256, 256)
+        except IzbContextError as exc:
+            pytest.skip(f"no GL: {exc}")
+        yield renderer
+        renderer.release()

@@ -1,0 +1,34 @@
+"""The quickstart's code blocks run, so the docs cannot rot."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.gl
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+BLOCK = re.compile(r"```python\n(.*?)```", re.S)
+
+
+def _blocks(name: str) -> list[str]:
+    return BLOCK.findall((DOCS / name).read_text())
+
+
+@pytest.mark.parametrize("index", range(len(_blocks("quickstart.md"))))
+def test_quickstart_block_runs(index, tmp_path, gl_context) -> None:
+    code = _blocks("quickstart.md")[index]
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, f"block {index} failed:\n{code}\n--- stderr ---\n{done.stderr}"
+    assert done.stdout.strip(), "each block prints what it shows"
+
+
+def test_api_reference_is_current() -> None:
+    """docs/api.md is generated from the docstrings: regenerate with python docs/make_api.py."""
+    done = subprocess.run([sys.executable, str(DOCS / "make_api.py"), "--check"], capture_output=True)
+    assert done.returncode == 0, "docs/api.md is out of date: run python docs/make_api.py"

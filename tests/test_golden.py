@@ -1,0 +1,53 @@
+"""Golden-image regression tests through izbshadow's own pytest plugin (izbshadow.testing).
+
+References live in tests/golden/; regenerate them with ``pytest --update-golden`` after a
+deliberate change, and look at the diff images a failure writes there first.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+import izbshadow as izb
+from izbshadow import scenes
+from izbshadow.testing import GoldenMismatch, assert_matches_golden
+
+pytestmark = pytest.mark.gl
+
+CASES = {
+    # name: (scene, settings, light override)
+    "wires_1spp": ("wires", izb.Settings(light_resolution=256), None),
+    "wires_32spp": ("wires", izb.Settings(spp=32, light_resolution=256), None),
+    "sunset_city_1spp": ("sunset_city", izb.Settings(light_resolution=256), None),
+    "hairball_point_32spp": (
+        "hairball",
+        izb.Settings(spp=32, light_resolution=128),
+        izb.PointLight((4.0, 22.0, 3.0)),
+    ),
+    "grass_shadow_map": ("grass", izb.Settings(method="shadow_map", light_resolution=512, pcf=3), None),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_render_matches_golden(renderer, name) -> None:
+    scene_name, settings, light = CASES[name]
+    ps = scenes.get(scene_name, triangles=8000)
+    renderer.resize(64, 64)
+    res = renderer.render(ps.scene, ps.camera, light or ps.light, settings)
+    # Same driver: bit-exact masks. Tolerances leave room for another GL driver's rounding.
+    assert_matches_golden(name, res, mask_tolerance=0.002, color_tolerance=0.004)
+
+
+def test_mismatch_writes_a_diff_image(renderer, tmp_path) -> None:
+    ps = scenes.get("ground_sphere", triangles=2000)
+    renderer.resize(32, 32)
+    res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=128))
+    assert_matches_golden("probe", res, golden_dir=tmp_path, update=True)
+    moved = renderer.render(
+        ps.scene, ps.camera, izb.DirectionalLight((0.6, -1, 0.1)), izb.Settings(light_resolution=128)
+    )
+    with pytest.raises(GoldenMismatch, match="mask mismatch"):
+        assert_matches_golden("probe", moved, golden_dir=tmp_path, update=False)
+    assert (tmp_path / "probe.diff.png").exists() and (tmp_path / "probe.actual.exr").exists()
+    with pytest.raises(GoldenMismatch, match="--update-golden"):
+        assert_matches_golden("missing", res, golden_dir=tmp_path, update=False)

@@ -1,0 +1,105 @@
+"""The dataset runner on a local Ray cluster: the same files as the local path, and every frame
+exactly once even when an actor's process is killed mid-run."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from izbshadow import io
+from izbshadow.dataset import generate, generate_on_ray, load_spec
+
+ray = pytest.importorskip("ray")
+pytestmark = pytest.mark.gl
+
+SPEC = """\
+seed = 11
+frames = 16
+
+[output]
+dir = "{out}"
+
+[render]
+size = [48, 32]
+spp = 1
+methods = ["izb"]
+settings = {{ light_resolution = 128, cascades = 1 }}
+
+[[scenes]]
+procedural = "wires"
+params = {{ triangles = 2000 }}
+
+[[scenes]]
+procedural = "hairball"
+params = {{ triangles = 2000 }}
+
+[camera]
+azimuth = [-15, 15]
+
+[light]
+elevation = [25, 60]
+"""
+
+
+@pytest.fixture(scope="module")
+def local_cluster():
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, ignore_reinit_error=True)
+    yield
+    ray.shutdown()
+
+
+def _spec(folder, name):
+    path = folder / f"{name}.toml"
+    path.write_text(SPEC.format(out=name))
+    return load_spec(path)
+
+
+def _records(spec) -> list[dict]:
+    return [json.loads(line) for line in (spec.out_dir / "index.jsonl").read_text().splitlines()]
+
+
+def test_ray_matches_the_local_path(tmp_path, local_cluster, gl_context) -> None:
+    local = _spec(tmp_path, "local")
+    remote = _spec(tmp_path, "ray")
+    generate(local, progress=False)
+    report = generate_on_ray(remote, actors=2, chunk_size=3, progress=False)
+    assert report.rendered == 16
+    assert sorted(r["frame"] for r in _records(remote)) == list(range(16))
+    for i in range(16):
+        a = io.read_exr(local.out_dir / "frames" / f"{i:06d}_izb.exr")
+        b = io.read_exr(remote.out_dir / "frames" / f"{i:06d}_izb.exr")
+        assert a["visibility"].tobytes() == b["visibility"].tobytes()
+        assert np.array_equal(a["R"], b["R"])
+    again = generate_on_ray(remote, actors=2, progress=False)  # resumes: nothing left
+    assert again.rendered == 0 and again.skipped == 16
+
+
+def test_a_killed_actor_is_restarted_and_every_frame_lands_once(tmp_path, local_cluster, gl_context) -> None:
+    spec = _spec(tmp_path, "killed")
+    killed = {}
+
+    def kill_one(actors) -> None:
+        def kill_later() -> None:
+            pid = ray.get(actors[0].pid.remote())
+            index = spec.out_dir / "index.jsonl"
+            deadline = time.time() + 120
+            while time.time() < deadline and (not index.exists() or not index.read_text().strip()):
+                time.sleep(0.02)
+            os.kill(pid, signal.SIGKILL)
+            killed["pid"] = pid
+
+        threading.Thread(target=kill_later, daemon=True).start()
+
+    report = generate_on_ray(spec, actors=2, chunk_size=2, progress=False, on_actors=kill_one)
+    assert "pid" in killed, "the actor was killed mid-run"
+    frames = sorted(r["frame"] for r in _records(spec))
+    assert frames == list(range(16)), "every frame exactly once"
+    assert report.rendered + report.skipped == 16
+    for i in range(16):
+        assert io.read_exr(spec.out_dir / "frames" / f"{i:06d}_izb.exr")["visibility"].shape == (32, 48)

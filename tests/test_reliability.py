@@ -1,0 +1,166 @@
+"""Long runs, determinism, context isolation and strict overflow (the reliability issue)."""
+
+from __future__ import annotations
+
+import gc
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import moderngl
+import numpy as np
+import pytest
+
+import izbshadow as izb
+from izbshadow import scenes
+
+pytestmark = pytest.mark.gl
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return 0.0
+
+
+def _live_gl_objects() -> int:
+    """moderngl wrappers whose GL object is still alive (released ones hold an InvalidObject)."""
+    kinds = (
+        moderngl.Buffer,
+        moderngl.Texture,
+        moderngl.Framebuffer,
+        moderngl.VertexArray,
+        moderngl.Program,
+        moderngl.ComputeShader,
+        moderngl.Query,
+    )
+    return sum(
+        isinstance(o, kinds) and type(getattr(o, "mglo", None)).__name__ != "InvalidObject"
+        for o in gc.get_objects()
+    )
+
+
+def _gl_names(ctx: moderngl.Context) -> tuple[int, int, int]:
+    """The GL names a new buffer, texture and framebuffer get: flat unless names leak."""
+    buf = ctx.buffer(reserve=4)
+    tex = ctx.texture((1, 1), 4)
+    fbo = ctx.framebuffer([tex])
+    names = (buf.glo, tex.glo, fbo.glo)
+    for obj in (fbo, tex, buf):
+        obj.release()
+    return names
+
+
+def test_soak_2000_frames_changing_every_100(gl_context, report_rate) -> None:
+    """Scene, resolution and spp change every 100 frames; GL objects and RSS stay flat."""
+    ctx = gl_context.ctx
+    pool = [scenes.get(name, triangles=1500) for name in ("ground_sphere", "wires", "hairball")]
+    sizes, spps = [(48, 32), (40, 40)], [1, 8, 32]
+    samples: list[tuple[int, float, tuple[int, int, int]]] = []
+    with izb.ShadowRenderer(48, 32, ctx=ctx) as r:
+        for frame in range(2000):
+            block = frame // 100
+            ps = pool[block % len(pool)]
+            if frame % 100 == 0:
+                r.resize(*sizes[block % len(sizes)])
+            settings = izb.Settings(spp=spps[block % len(spps)], light_resolution=64, cascades=2)
+            res = r.render(ps.scene, ps.camera, ps.light, settings)
+            assert res.counters["pixels"] > 0
+            if frame % 100 == 99:
+                gc.collect()
+                with ctx:
+                    names = _gl_names(ctx)
+                samples.append((_live_gl_objects(), _rss_mb(), names))
+    first, last = samples[2], samples[-1]  # after every combination has been seen once
+    growth = last[1] - first[1]
+    report_rate(
+        f"2000 frames: RSS {first[1]:.0f} -> {last[1]:.0f} MB, live GL objects {first[0]} -> "
+        f"{last[0]} (max {max(s[0] for s in samples[2:])}), newest GL names {first[2]} -> {last[2]}"
+    )
+    # Mesa does not always reuse freed names, so names are reported, live objects asserted.
+    assert max(s[0] for s in samples[2:]) <= first[0] + 2
+    assert growth < 40, f"RSS grew {growth:.0f} MB over 1,700 frames"
+
+
+SCRIPT = textwrap.dedent("""
+    import hashlib, json, izbshadow as izb
+    from izbshadow import scenes
+    ps = scenes.get("hairball", triangles=6000)
+    out = {}
+    with izb.ShadowRenderer(96, 72) as r:
+        for spp in (1, 32):
+            res = r.render(ps.scene, ps.camera, ps.light, izb.Settings(spp=spp, light_resolution=128))
+            out[spp] = hashlib.sha256(res.visibility.tobytes()).hexdigest()
+    print(json.dumps(out))
+""")
+
+
+def test_masks_are_bit_identical_across_runs_instances_and_thread_counts(gl_context) -> None:
+    digests = []
+    for threads in ("1", "2", "2"):
+        env = {**os.environ, "LP_NUM_THREADS": threads}
+        done = subprocess.run(
+            [sys.executable, "-c", SCRIPT], capture_output=True, text=True, env=env, timeout=300
+        )
+        assert done.returncode == 0, done.stderr
+        digests.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    assert digests[0] == digests[1] == digests[2]
+    # And two renderer instances in this process agree with them.
+    ps = scenes.get("hairball", triangles=6000)
+    for _ in range(2):
+        with izb.ShadowRenderer(96, 72, ctx=gl_context.ctx) as r:
+            res = r.render(ps.scene, ps.camera, ps.light, izb.Settings(spp=32, light_resolution=128))
+            assert hashlib.sha256(res.visibility.tobytes()).hexdigest() == digests[0]["32"]
+
+
+def test_two_renderers_and_a_callers_state_do_not_disturb_each_other(gl_context) -> None:
+    ctx = gl_context.ctx
+    ps_a, ps_b = scenes.get("wires", triangles=3000), scenes.get("ground_sphere", triangles=3000)
+    with ctx:
+        colour = ctx.texture((20, 10), 4)
+        mine = ctx.framebuffer([colour])
+        mine.use()
+        ctx.viewport = (1, 2, 17, 7)
+    a = izb.ShadowRenderer(64, 48, ctx=ctx)
+    b = izb.ShadowRenderer(80, 40, ctx=ctx)
+    alone_a = a.render(ps_a.scene, ps_a.camera, ps_a.light).visibility
+    alone_b = b.render(ps_b.scene, ps_b.camera, ps_b.light).visibility
+    for _ in range(2):
+        assert np.array_equal(a.render(ps_a.scene, ps_a.camera, ps_a.light).visibility, alone_a)
+        assert np.array_equal(b.render(ps_b.scene, ps_b.camera, ps_b.light).visibility, alone_b)
+    with ctx:
+        assert ctx.fbo.glo == mine.glo and tuple(ctx.viewport) == (1, 2, 17, 7)
+    a.release()
+    assert np.array_equal(b.render(ps_b.scene, ps_b.camera, ps_b.light).visibility, alone_b)
+    b.release()
+    with ctx:
+        assert ctx.error == "GL_NO_ERROR"
+        mine.release()
+        colour.release()
+
+
+def test_strict_turns_overflow_into_an_error(renderer) -> None:
+    renderer.resize(64, 64)
+    ps = scenes.get("sunset_city", triangles=5000)
+    settings = izb.Settings(spp=32, insertion="exact", light_resolution=2048, strict=True)
+    with pytest.raises(izb.IzbOverflowError, match="did not fit"):
+        renderer.render(ps.scene, ps.camera, ps.light, settings)
+
+
+def test_lists_longer_than_the_drivers_loop_limit_are_refused(gl_context) -> None:
+    """llvmpipe stops every loop after 65,535 iterations: a longer list would be walked in
+    part and shadows silently lost. The renderer refuses such a frame, naming what to raise."""
+    with izb.ShadowRenderer(96, 64, ctx=gl_context.ctx) as r:
+        if r.walk_limit is None:
+            pytest.skip("this driver does not cap loops")
+        assert r.walk_limit <= 65_535
+        ps = scenes.get("wires", triangles=3000)
+        r.render(ps.scene, ps.camera, ps.light, izb.Settings(counters=False))  # fine
+        r.walk_limit = 0  # as if lists were huge
+        with pytest.raises(izb.IzbLimitError, match="raise light_resolution or cascades"):
+            r.render(ps.scene, ps.camera, ps.light, izb.Settings(counters=False))
