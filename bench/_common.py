@@ -147,3 +147,61 @@ def device_line(device: dict[str, Any]) -> str:
         f"Device: {device['renderer']} ({device['gl_version']}, {device['backend']}) on "
         f"{device['cpu']} × {device['cpu_count']}; commit {device['commit']}."
     )
+
+
+def bench_parser(
+    doc: str, *, size: str | None = "1920x1080", scenes: list[str] | None = None, repeats: int | None = 3
+) -> Any:
+    """The options every benchmark shares: --size, --scenes, --repeats, --no-docs, --docs-only."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    if size is not None:
+        parser.add_argument("--size", default=size, help=f"image size, WxH (default {size})")
+    if scenes is not None:
+        parser.add_argument("--scenes", default=",".join(scenes), help="comma-separated scene names")
+    if repeats is not None:
+        parser.add_argument("--repeats", type=int, default=repeats, help="frames per measurement (median)")
+    parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/benchmarks.md")
+    parser.add_argument(
+        "--docs-only",
+        action="store_true",
+        help="rewrite the docs section (and plot) from the last JSON without running",
+    )
+    return parser
+
+
+def republish(name: str, plot: Callable[[dict], Path] | None, docs: Callable[[dict], None]) -> int:
+    """--docs-only: the plot and the docs section again, from bench/results/<name>.json."""
+    payload = json.loads((RESULTS / f"{name}.json").read_text())
+    if plot is not None:
+        plot(payload)
+    docs(payload)
+    return 0
+
+
+def publish(
+    name: str,
+    payload: dict[str, Any],
+    no_docs: bool,
+    plot: Callable[[dict], Path] | None = None,
+    docs: Callable[[dict], None] | None = None,
+) -> int:
+    """Write the JSON, the plot and (unless ``no_docs``) the docs section; print where."""
+    print(f"wrote {write_json(name, payload)}")
+    if plot is not None:
+        print(f"wrote {plot(payload)}")
+    if docs is not None and not no_docs:
+        docs(payload)
+        print("updated docs/benchmarks.md")
+    return 0
+
+
+def save_figure(plt: Any, fig: Any, name: str) -> Path:
+    """Save a matplotlib figure as bench/results/<name>.png and close it."""
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    path = RESULTS / f"{name}.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

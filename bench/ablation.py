@@ -12,8 +12,6 @@ docs/benchmarks.md.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -21,16 +19,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np
 from _common import (
-    RESULTS,
+    bench_parser,
     command_line,
     device_line,
     device_summary,
     markdown_table,
     measure,
     parse_size,
+    publish,
     pyplot,
+    republish,
+    save_figure,
     update_docs_section,
-    write_json,
 )
 
 import izbshadow as izb
@@ -48,6 +48,9 @@ SWITCHES = [
     ("4 cascades -> 1 (6.4)", {"cascades": 1}, "(scene-dependent)"),
     ("GPU counters", {"counters": False}, "-"),
 ]
+
+
+PARSER = {"scenes": SCENES}  # bench_parser options
 
 
 def run_scene(r: izb.ShadowRenderer, name: str, spp: int, repeats: int) -> list[dict]:
@@ -137,28 +140,14 @@ def plot(payload: dict) -> Path:
     ax.set_yticks(y, labels)
     ax.set_xlabel("gain of the optimisation (%; median over scenes)")
     ax.legend()
-    fig.tight_layout()
-    path = RESULTS / "ablation.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(plt, fig, "ablation")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--size", default="1920x1080")
-    parser.add_argument("--scenes", default=",".join(SCENES))
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--no-docs", action="store_true")
-    parser.add_argument("--docs-only", action="store_true")
+    parser = bench_parser(__doc__, **PARSER)
     args = parser.parse_args(argv)
     if args.docs_only:
-        payload = json.loads((RESULTS / "ablation.json").read_text())
-        plot(payload)
-        write_docs(payload)
-        return 0
+        return republish("ablation", plot, write_docs)
     width, height = parse_size(args.size)
     rows = []
     names = args.scenes.split(",")
@@ -182,10 +171,7 @@ def main(argv: list[str] | None = None) -> int:
         "device": device,
         "rows": rows,
     }
-    print(f"wrote {write_json('ablation', payload)} and {plot(payload)}")
-    if not args.no_docs:
-        write_docs(payload)
-    return 0
+    return publish("ablation", payload, args.no_docs, plot, write_docs)
 
 
 if __name__ == "__main__":

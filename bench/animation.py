@@ -11,8 +11,6 @@ bench/results/animation.json, .png and the docs section.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -20,19 +18,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np
 from _common import (
-    RESULTS,
+    bench_parser,
     command_line,
     device_line,
     device_summary,
     markdown_table,
     parse_size,
+    publish,
     pyplot,
+    republish,
+    save_figure,
     update_docs_section,
-    write_json,
 )
 
 import izbshadow as izb
 from izbshadow import scenes
+
+PARSER = {"repeats": None}  # bench_parser options
 
 
 def keyframe(ps: scenes.ProceduralScene, t: float) -> tuple[izb.Camera, izb.DirectionalLight]:
@@ -79,29 +81,17 @@ def plot(payload: dict) -> Path:
     ax.set_ylabel("ms")
     ax.set_ylim(bottom=0)
     ax.set_title(f"{payload['scene']}, {payload['spp']} spp, {payload['device']['renderer']}")
-    fig.tight_layout()
-    path = RESULTS / "animation.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(plt, fig, "animation")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--size", default="1920x1080")
+    parser = bench_parser(__doc__, **PARSER)
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--scene", default="terrain")
     parser.add_argument("--spp", type=int, default=1)
-    parser.add_argument("--no-docs", action="store_true")
-    parser.add_argument("--docs-only", action="store_true")
     args = parser.parse_args(argv)
     if args.docs_only:
-        payload = json.loads((RESULTS / "animation.json").read_text())
-        plot(payload)
-        write_docs(payload)
-        return 0
+        return republish("animation", plot, write_docs)
     width, height = parse_size(args.size)
     ps = scenes.get(args.scene)
     settings = izb.Settings(spp=args.spp)
@@ -134,10 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         "summary": summary,
     }
     print(summary)
-    print(f"wrote {write_json('animation', payload)} and {plot(payload)}")
-    if not args.no_docs:
-        write_docs(payload)
-    return 0
+    return publish("animation", payload, args.no_docs, plot, write_docs)
 
 
 if __name__ == "__main__":

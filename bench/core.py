@@ -12,8 +12,6 @@ docs/benchmarks.md.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -21,13 +19,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np
 from _common import (
-    RESULTS,
+    PASSES,
+    bench_parser,
     device_summary,
     markdown_table,
     median,
+    publish,
+    republish,
     timed,
     update_docs_section,
-    write_json,
 )
 
 import izbshadow as izb
@@ -144,7 +144,7 @@ def write_docs(payload: dict) -> None:
             for r in rows
         ],
     )
-    pass_names = [k for k in rows[0]["izb_passes_ms"] if k not in ("total", "readback")]
+    pass_names = [p for p in PASSES if p in rows[0]["izb_passes_ms"]]  # pipeline order
     passes = markdown_table(
         ["scene", "triangles", *pass_names, "readback"],
         [
@@ -195,16 +195,11 @@ def write_docs(payload: dict) -> None:
         f"Work counters (the paper's Table 1 columns):\n\n{work}\n"
     )
     update_docs_section("core", body)
-    print("updated docs/benchmarks.md")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--size", default="1920x1080")
+    parser = bench_parser(__doc__, scenes=None)
     parser.add_argument("--scenes", default=None, help="comma-separated names (default: the full suite)")
-    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--light-resolution", type=int, default=2048)
     parser.add_argument(
         "--cascades",
@@ -212,16 +207,9 @@ def main(argv: list[str] | None = None) -> int:
         default=1,
         help="light frusta (default 1: the single-frustum pipeline this benchmark measures)",
     )
-    parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/benchmarks.md")
-    parser.add_argument(
-        "--docs-only",
-        action="store_true",
-        help="rewrite the docs section from bench/results/core.json without running",
-    )
     args = parser.parse_args(argv)
     if args.docs_only:
-        write_docs(json.loads((RESULTS / "core.json").read_text()))
-        return 0
+        return republish("core", None, write_docs)
     width, height = (int(v) for v in args.size.lower().split("x"))
     cases = DEFAULT_CASES if args.scenes is None else [(n, {}) for n in args.scenes.split(",")]
 
@@ -251,11 +239,7 @@ def main(argv: list[str] | None = None) -> int:
         "device": device,
         "rows": rows,
     }
-    path = write_json("core", payload)
-    print(f"wrote {path}")
-    if not args.no_docs:
-        write_docs(payload)
-    return 0
+    return publish("core", payload, args.no_docs, None, write_docs)
 
 
 if __name__ == "__main__":

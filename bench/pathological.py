@@ -11,7 +11,6 @@ bench/results/pathological.json and the "pathological" section of docs/benchmark
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -19,6 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np
 from _common import (
+    bench_parser,
     command_line,
     device_line,
     device_summary,
@@ -49,12 +49,7 @@ def cases() -> list[tuple[str, scenes.ProceduralScene]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--size", default="1920x1080")
-    parser.add_argument("--repeats", type=int, default=2)
-    parser.add_argument("--no-docs", action="store_true")
+    parser = bench_parser(__doc__, repeats=2)
     args = parser.parse_args(argv)
     width, height = parse_size(args.size)
     rows = []

@@ -12,8 +12,6 @@ bench/results/spp32.json and the "spp32" section of docs/benchmarks.md.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 import warnings
@@ -22,7 +20,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np
-from _common import RESULTS, device_summary, markdown_table, median, update_docs_section, write_json
+from _common import (
+    bench_parser,
+    device_summary,
+    markdown_table,
+    median,
+    publish,
+    republish,
+    update_docs_section,
+)
 
 import izbshadow as izb
 from izbshadow import reference, scenes
@@ -162,16 +168,11 @@ def write_docs(payload: dict) -> None:
         f"{min(ratios):.2f}–{max(ratios):.2f} (mean {np.mean(ratios):.2f}).\n\n{table}\n"
     )
     update_docs_section("spp32", body)
-    print("updated docs/benchmarks.md")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--size", default="1920x1080")
+    parser = bench_parser(__doc__, scenes=None)
     parser.add_argument("--scenes", default=",".join(SCENES))
-    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--light-resolution", type=int, default=2048)
     parser.add_argument(
         "--cascades",
@@ -179,12 +180,9 @@ def main(argv: list[str] | None = None) -> int:
         default=1,
         help="light frusta (default 1: the single-frustum pipeline this benchmark measures)",
     )
-    parser.add_argument("--no-docs", action="store_true")
-    parser.add_argument("--docs-only", action="store_true", help="rewrite docs from the last JSON")
     args = parser.parse_args(argv)
     if args.docs_only:
-        write_docs(json.loads((RESULTS / "spp32.json").read_text()))
-        return 0
+        return republish("spp32", None, write_docs)
     width, height = (int(v) for v in args.size.lower().split("x"))
     rows = []
     with izb.ShadowRenderer(width, height) as r:
@@ -212,10 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         "device": device,
         "rows": rows,
     }
-    print(f"wrote {write_json('spp32', payload)}")
-    if not args.no_docs:
-        write_docs(payload)
-    return 0
+    return publish("spp32", payload, args.no_docs, None, write_docs)
 
 
 if __name__ == "__main__":

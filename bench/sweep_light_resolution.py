@@ -11,24 +11,24 @@ bench/results/sweep_light_resolution.json, .png and the docs section.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import (
-    RESULTS,
+    bench_parser,
     command_line,
     device_line,
     device_summary,
     markdown_table,
     measure,
     parse_size,
+    publish,
     pyplot,
+    republish,
+    save_figure,
     update_docs_section,
-    write_json,
 )
 
 import izbshadow as izb
@@ -36,6 +36,9 @@ from izbshadow import scenes
 from izbshadow.errors import IzbLimitError
 
 RESOLUTIONS = "256,512,1024,1400,2048,2500,4096"
+
+
+PARSER = {}  # bench_parser options
 
 
 def settings_for(r: izb.ShadowRenderer, spp: int, res: int, light) -> izb.Settings:
@@ -93,29 +96,16 @@ def plot(payload: dict) -> Path:
         ax.set_xlabel("light grid side (texels)")
         ax.set_ylabel("light raster ms")
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = RESULTS / "sweep_light_resolution.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(plt, fig, "sweep_light_resolution")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--size", default="1920x1080")
+    parser = bench_parser(__doc__, **PARSER)
     parser.add_argument("--resolutions", default=RESOLUTIONS)
     parser.add_argument("--scenes", default="terrain,sunset_city")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--no-docs", action="store_true")
-    parser.add_argument("--docs-only", action="store_true")
     args = parser.parse_args(argv)
     if args.docs_only:
-        payload = json.loads((RESULTS / "sweep_light_resolution.json").read_text())
-        plot(payload)
-        write_docs(payload)
-        return 0
+        return republish("sweep_light_resolution", plot, write_docs)
     width, height = parse_size(args.size)
     resolutions = [int(q) for q in args.resolutions.split(",")]
     names = args.scenes.split(",")
@@ -158,10 +148,7 @@ def main(argv: list[str] | None = None) -> int:
         "device": device,
         "rows": rows,
     }
-    print(f"wrote {write_json('sweep_light_resolution', payload)} and {plot(payload)}")
-    if not args.no_docs:
-        write_docs(payload)
-    return 0
+    return publish("sweep_light_resolution", payload, args.no_docs, plot, write_docs)
 
 
 if __name__ == "__main__":

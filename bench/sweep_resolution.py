@@ -10,24 +10,24 @@ node removal. Writes bench/results/sweep_resolution.json, .png and the docs sect
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import (
-    RESULTS,
+    bench_parser,
     command_line,
     device_line,
     device_summary,
     markdown_table,
     measure,
     parse_size,
+    publish,
     pyplot,
+    republish,
+    save_figure,
     update_docs_section,
-    write_json,
 )
 
 import izbshadow as izb
@@ -35,6 +35,9 @@ from izbshadow import scenes
 from izbshadow.errors import IzbLimitError
 
 SIZES = "1280x720,1920x1080,2560x1440,3840x2160"
+
+
+PARSER = {"size": None}  # bench_parser options
 
 
 def write_docs(payload: dict) -> None:
@@ -80,28 +83,16 @@ def plot(payload: dict) -> Path:
     ax.set_ylabel("ms per frame")
     ax.legend(fontsize=8)
     ax.set_title(f"Frame time vs resolution, {payload['device']['renderer']}")
-    fig.tight_layout()
-    path = RESULTS / "sweep_resolution.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(plt, fig, "sweep_resolution")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = bench_parser(__doc__, **PARSER)
     parser.add_argument("--sizes", default=SIZES)
     parser.add_argument("--scenes", default="terrain,sunset_city")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--no-docs", action="store_true")
-    parser.add_argument("--docs-only", action="store_true")
     args = parser.parse_args(argv)
     if args.docs_only:
-        payload = json.loads((RESULTS / "sweep_resolution.json").read_text())
-        plot(payload)
-        write_docs(payload)
-        return 0
+        return republish("sweep_resolution", plot, write_docs)
     sizes = [parse_size(s) for s in args.sizes.split(",")]
     names = args.scenes.split(",")
     rows = []
@@ -145,10 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         "device": device,
         "rows": rows,
     }
-    print(f"wrote {write_json('sweep_resolution', payload)} and {plot(payload)}")
-    if not args.no_docs:
-        write_docs(payload)
-    return 0
+    return publish("sweep_resolution", payload, args.no_docs, plot, write_docs)
 
 
 if __name__ == "__main__":

@@ -11,8 +11,6 @@ section of docs/benchmarks.md.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -20,22 +18,27 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import (
     PASSES,
-    RESULTS,
+    bench_parser,
     command_line,
     device_line,
     device_summary,
     markdown_table,
     measure,
     parse_size,
+    publish,
     pyplot,
+    republish,
+    save_figure,
     update_docs_section,
-    write_json,
 )
 
 import izbshadow as izb
 from izbshadow import scenes
 
 SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain"]
+
+
+PARSER = {"scenes": SCENES}  # bench_parser options
 
 
 def run(r: izb.ShadowRenderer, name: str, repeats: int) -> dict:
@@ -108,28 +111,14 @@ def plot(payload: dict) -> Path:
         ax.set_xlabel("ms per frame")
     axes[0].legend(loc="lower right", fontsize=8)
     fig.suptitle(f"Per-pass time, {payload['size'][0]}x{payload['size'][1]}, {payload['device']['renderer']}")
-    fig.tight_layout()
-    path = RESULTS / "table1.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(plt, fig, "table1")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--size", default="1920x1080")
-    parser.add_argument("--scenes", default=",".join(SCENES))
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--no-docs", action="store_true")
-    parser.add_argument("--docs-only", action="store_true", help="rewrite docs and plot from the last JSON")
+    parser = bench_parser(__doc__, **PARSER)
     args = parser.parse_args(argv)
     if args.docs_only:
-        payload = json.loads((RESULTS / "table1.json").read_text())
-        plot(payload)
-        write_docs(payload)
-        return 0
+        return republish("table1", plot, write_docs)
     width, height = parse_size(args.size)
     rows = []
     with izb.ShadowRenderer(width, height) as r:
@@ -151,10 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         "device": device,
         "rows": rows,
     }
-    print(f"wrote {write_json('table1', payload)} and {plot(payload)}")
-    if not args.no_docs:
-        write_docs(payload)
-    return 0
+    return publish("table1", payload, args.no_docs, plot, write_docs)
 
 
 if __name__ == "__main__":

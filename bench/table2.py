@@ -11,8 +11,6 @@ bench/results/table2.png and the "table2" section of docs/benchmarks.md.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -20,15 +18,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np
 from _common import (
-    RESULTS,
+    bench_parser,
     command_line,
     device_line,
     device_summary,
     markdown_table,
     parse_size,
+    publish,
     pyplot,
+    republish,
+    save_figure,
     update_docs_section,
-    write_json,
 )
 
 import izbshadow as izb
@@ -36,6 +36,9 @@ from izbshadow import scenes
 
 SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain"]
 GAME_LIKE = ["ground_sphere", "grass", "sunset_city", "terrain"]  # the paper's "game scenes"
+
+
+PARSER = {"scenes": SCENES}  # bench_parser options
 
 
 def write_docs(payload: dict) -> None:
@@ -95,28 +98,14 @@ def plot(payload: dict) -> Path:
     ax.set_ylabel("list walk / speed of light (%)")
     ax.legend()
     ax.set_title(f"Fraction of speed of light, {payload['device']['renderer']}")
-    fig.tight_layout()
-    path = RESULTS / "table2.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(plt, fig, "table2")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--size", default="1920x1080")
-    parser.add_argument("--scenes", default=",".join(SCENES))
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--no-docs", action="store_true")
-    parser.add_argument("--docs-only", action="store_true")
+    parser = bench_parser(__doc__, **PARSER)
     args = parser.parse_args(argv)
     if args.docs_only:
-        payload = json.loads((RESULTS / "table2.json").read_text())
-        plot(payload)
-        write_docs(payload)
-        return 0
+        return republish("table2", plot, write_docs)
     width, height = parse_size(args.size)
     rows = []
     with izb.ShadowRenderer(width, height) as r:
@@ -143,10 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         "device": device,
         "rows": rows,
     }
-    print(f"wrote {write_json('table2', payload)} and {plot(payload)}")
-    if not args.no_docs:
-        write_docs(payload)
-    return 0
+    return publish("table2", payload, args.no_docs, plot, write_docs)
 
 
 if __name__ == "__main__":

@@ -7,18 +7,11 @@ from typing import Any
 
 import numpy as np
 
+from .passes.common import COUNTER_SLOTS
 from .settings import Settings
 
-COUNTER_NAMES = (
-    "pixels",
-    "izb_nodes",
-    "light_fragments",
-    "visibility_tests",
-    "nodes_removed",
-    "mask_updates",
-    "max_list_length",
-    "overflow",
-)
+# The counters of the public contract (DESIGN.md section 4), in their GPU slot order.
+COUNTER_NAMES = COUNTER_SLOTS[:8]
 
 
 @dataclass(frozen=True)

@@ -89,3 +89,13 @@ def renderer(session_renderer, gl_context: GLContext):
     yield session_renderer
     with ctx:
         assert ctx.error == "GL_NO_ERROR", "this test left a GL error behind"
+
+
+def shared_mesh_params() -> list:
+    """pytest params of the meshes in ../shared/scenes, or one skipped param when it is absent."""
+    from izbshadow import scenes
+
+    folder = scenes.shared_scenes_dir()
+    if folder is None:
+        return [pytest.param(None, marks=pytest.mark.skip(reason="../shared/scenes is absent"))]
+    return sorted(p for p in folder.iterdir() if p.suffix.lower() in {".ply", ".glb", ".obj", ".stl"})

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import shared_mesh_params
 
 import izbshadow as izb
 from izbshadow import reference, scenes
@@ -57,14 +58,7 @@ def test_shadow_map_is_clearly_worse(renderer, name, report_rate) -> None:
     assert sm_rep["rate"] > max(10 * rep["rate"], 0.001)
 
 
-def _mesh_files() -> list:
-    folder = scenes.shared_scenes_dir()
-    if folder is None:
-        return [pytest.param(None, marks=pytest.mark.skip(reason="../shared/scenes is absent"))]
-    return sorted(p for p in folder.iterdir() if p.suffix.lower() in {".ply", ".glb", ".obj", ".stl"})
-
-
-@pytest.mark.parametrize("path", _mesh_files(), ids=lambda p: getattr(p, "name", "none"))
+@pytest.mark.parametrize("path", shared_mesh_params(), ids=lambda p: getattr(p, "name", "none"))
 def test_shared_mesh_on_ground_matches_embree(renderer, path, report_rate) -> None:
     renderer.resize(SIZE, SIZE)
     ps = scenes.from_mesh_file(path)

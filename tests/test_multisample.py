@@ -6,6 +6,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import shared_mesh_params
 
 import izbshadow as izb
 from izbshadow import reference, scenes
@@ -110,14 +111,7 @@ def test_approximate_insertion_leaks_little(renderer, name, report_rate) -> None
         assert within >= 0.99
 
 
-def _mesh_files() -> list:
-    folder = scenes.shared_scenes_dir()
-    if folder is None:
-        return [pytest.param(None, marks=pytest.mark.skip(reason="../shared/scenes is absent"))]
-    return sorted(p for p in folder.iterdir() if p.suffix.lower() in {".ply", ".glb", ".obj", ".stl"})
-
-
-@pytest.mark.parametrize("path", _mesh_files(), ids=lambda p: getattr(p, "name", "none"))
+@pytest.mark.parametrize("path", shared_mesh_params(), ids=lambda p: getattr(p, "name", "none"))
 def test_shared_mesh_exact_insertion_matches_embree(renderer, path, report_rate) -> None:
     renderer.resize(128, 128)
     ps = scenes.from_mesh_file(path)
