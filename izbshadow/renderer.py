@@ -42,6 +42,10 @@ SCENE_CACHE_SIZE = 4
 SOFTWARE_WALK_LIMIT = 65_000
 
 
+class _ListTooLong(IzbLimitError):
+    """A light texel lists more pixels than this driver lets one fragment walk."""
+
+
 class ShadowRenderer:
     """Renders exact hard shadows with an irregular z-buffer.
 
@@ -192,11 +196,36 @@ class ShadowRenderer:
         with self.ctx:
             caller_fbo, caller_viewport = self.ctx.fbo, self.ctx.viewport
             try:
-                return self._render(scene, camera, light, settings)
+                return self._render_split(scene, camera, light, settings)
             finally:
                 # Leave a caller's context as we found it: its framebuffer and viewport.
                 (caller_fbo or self._parking_fbo).use()
                 self.ctx.viewport = caller_viewport
+
+    def _render_split(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> RenderResult:
+        """Render; if a list is too long to walk on this driver, split the work over a finer
+        light grid (the same mask: the grid changes speed only) and render again."""
+        attempt = settings
+        while True:
+            try:
+                result = self._render(scene, camera, light, attempt)
+            except _ListTooLong as exc:
+                finer = attempt.replace(light_resolution=attempt.light_resolution * 2)
+                try:
+                    check_limits(self._limits, self.width, self.height, finer, light)
+                except IzbLimitError:
+                    raise IzbLimitError(
+                        f"{exc}; splitting over a finer grid would pass this GL's limits: raise "
+                        "cascades, or lower width/height"
+                    ) from None
+                attempt = finer
+                continue
+            if attempt is not settings:
+                result.extra["walk_split"] = {
+                    "requested_light_resolution": settings.light_resolution,
+                    "light_resolution": attempt.light_resolution,
+                }
+            return result
 
     def _render(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> RenderResult:
         frame = self._frame(scene, camera, light, settings)
@@ -316,11 +345,12 @@ class ShadowRenderer:
 
     def _check_walk(self, frame: Frame) -> None:
         """Software rasterisers cap every loop (llvmpipe at 65,535 iterations per invocation): a
-        longer list would be walked only in part, silently. Refuse such a frame instead."""
+        longer list would be walked only in part, silently. Stop such a frame before its walk
+        (``render`` then splits it over a finer grid)."""
         slot = COUNTER_SLOTS.index("max_list_length")
         longest = int(np.frombuffer(self.buffers.counters.read(4, offset=slot * 4), np.uint32)[0])
         if longest > self.walk_limit:
-            raise IzbLimitError(
+            raise _ListTooLong(
                 f"a light texel lists {longest:,} pixels, more than this driver's loop limit lets one "
                 f"fragment walk ({self.walk_limit:,}); raise light_resolution or cascades so the "
                 "samples spread over more texels"

@@ -152,15 +152,22 @@ def test_strict_turns_overflow_into_an_error(renderer) -> None:
         renderer.render(ps.scene, ps.camera, ps.light, settings)
 
 
-def test_lists_longer_than_the_drivers_loop_limit_are_refused(gl_context) -> None:
+def test_lists_longer_than_the_drivers_loop_limit_are_split(gl_context) -> None:
     """llvmpipe stops every loop after 65,535 iterations: a longer list would be walked in
-    part and shadows silently lost. The renderer refuses such a frame, naming what to raise."""
+    part and shadows silently lost. The renderer splits such a frame over a finer light grid
+    (the same mask), and refuses it, naming what to change, when no grid is fine enough."""
     with izb.ShadowRenderer(96, 64, ctx=gl_context.ctx) as r:
         if r.walk_limit is None:
             pytest.skip("this driver does not cap loops")
         assert r.walk_limit <= 65_535
-        ps = scenes.get("wires", triangles=3000)
-        r.render(ps.scene, ps.camera, ps.light, izb.Settings(counters=False))  # fine
-        r.walk_limit = 0  # as if lists were huge
-        with pytest.raises(izb.IzbLimitError, match="raise light_resolution or cascades"):
-            r.render(ps.scene, ps.camera, ps.light, izb.Settings(counters=False))
+        ps = scenes.get("ground_sphere", triangles=3000)
+        coarse = izb.Settings(light_resolution=16, cascades=1, counters=False)
+        plain = r.render(ps.scene, ps.camera, ps.light, coarse)
+        fine = r.render(ps.scene, ps.camera, ps.light, coarse.replace(light_resolution=128, counters=True))
+        r.walk_limit = fine.counters["max_list_length"]  # as if 16^2 lists were too long
+        split = r.render(ps.scene, ps.camera, ps.light, coarse)
+        assert split.extra["walk_split"]["light_resolution"] >= 128
+        assert np.array_equal(split.visibility, plain.visibility)
+        r.walk_limit = 0  # no grid is fine enough
+        with pytest.raises(izb.IzbLimitError, match="raise cascades"):
+            r.render(ps.scene, ps.camera, ps.light, coarse)
