@@ -8,10 +8,12 @@ from typing import Any
 import moderngl
 import numpy as np
 
+from .camera import Camera, pixel_ray_steps
 from .gpu_scene import SceneBuffers
-from .light_fit import MAX_FRUSTA, FrustumPlan, LightFrustum
-from .lights import Light
+from .light_fit import LAYOUT_CASCADES, LAYOUT_CUBE, MAX_FRUSTA, FrustumPlan, LightFrustum
+from .lights import Light, PointLight, SpotLight
 from .passes.common import COUNTER_COUNT, NODES_PER_PIXEL
+from .scene import Scene
 from .settings import Settings
 
 
@@ -157,3 +159,55 @@ class Frame:
     @property
     def light_resolution(self) -> int:
         return self.lights.resolution
+
+
+def camera_light_uniforms(
+    scene: Scene, camera: Camera, light: Light, settings: Settings, width: int, height: int
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """The eye and light uniforms every pass shares, in the scene's local frame (vertices are
+    stored relative to ``scene.origin`` so float32 keeps its precision far from the origin).
+
+    Returns
+    -------
+    proj : (4, 4) float64
+        Projection with near/far fitted to the scene's bounds.
+    view_proj_local : (4, 4) float64
+        Local-frame position to clip space.
+    uniforms : dict
+        ``u_*`` values by name.
+    """
+    origin = scene.origin
+    bounds = scene.bounds if scene.triangle_count else np.stack([camera.target] * 2)
+    near, far = camera.fitted_range(bounds[0], bounds[1])
+    proj = camera.projection(width / height, near, far)
+    to_world = np.eye(4)
+    to_world[:3, 3] = origin
+    forward = (camera.target - camera.eye) / np.linalg.norm(camera.target - camera.eye)
+    ray_base, ray_dx, ray_dy = pixel_ray_steps(camera.view, proj, width, height)
+    positional = isinstance(light, (SpotLight, PointLight))
+    spot = isinstance(light, SpotLight)
+    uniforms: dict[str, Any] = {
+        "u_eye_local": camera.eye - origin,
+        "u_view_forward": forward,
+        "u_pixel_angle": 2.0 / (proj[1, 1] * height),
+        "u_ray_offset": settings.ray_offset,
+        "u_light_dir": np.asarray(getattr(light, "direction", (0.0, -1.0, 0.0)), np.float64),
+        "u_light_pos": (np.asarray(light.position) - origin) if positional else np.zeros(3),
+        # Cosine of the spot's half angle; -2 (below any cosine) lights every direction.
+        "u_spot_cos": float(np.cos(np.radians(light.angle) / 2)) if spot else -2.0,
+        "u_ray_base": ray_base,
+        "u_ray_dx": ray_dx,
+        "u_ray_dy": ray_dy,
+        "u_screen": (width, height),
+        "u_screen_width": width,
+    }
+    return proj, proj @ camera.view @ to_world, uniforms
+
+
+def light_defines(light: Light, cube: bool) -> dict[str, int]:
+    """Compile-time switches for the light's kind and frustum layout."""
+    return {
+        "FRUSTUM_LAYOUT": LAYOUT_CUBE if cube else LAYOUT_CASCADES,
+        "LIGHT_POSITIONAL": int(isinstance(light, (SpotLight, PointLight))),
+        "LIGHT_SPOT": int(isinstance(light, SpotLight)),
+    }

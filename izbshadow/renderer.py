@@ -10,13 +10,12 @@ import moderngl
 import numpy as np
 
 from .animation import Keyframe, frame_times, interpolate
-from .camera import Camera, pixel_ray_steps
+from .camera import Camera
 from .context import GLContext, adopt_context, create_context, is_software, timers_meaningful
 from .errors import IzbError, IzbLimitError, IzbValueError, RendererReleasedError
-from .frame import Frame, FrameBuffers, LightTargets, ScreenTargets
+from .frame import Frame, FrameBuffers, LightTargets, ScreenTargets, camera_light_uniforms, light_defines
 from .gpu_scene import SceneBuffers
-from .light_fit import LAYOUT_CASCADES, LAYOUT_CUBE
-from .lights import Light, PointLight, SpotLight
+from .lights import Light, PointLight
 from .passes import (
     BoundsPass,
     BuildIzbPass,
@@ -28,7 +27,7 @@ from .passes import (
 )
 from .passes.bounds import frustum_uniforms
 from .passes.common import COUNTER_SLOTS, read_counters
-from .passes.speed_of_light import SpeedOfLightPass
+from .passes.speed_of_light import SpeedOfLightPass, speed_of_light_summary
 from .readback import Staging, assemble_result
 from .result import RenderResult
 from .scene import Scene
@@ -296,20 +295,7 @@ class ShadowRenderer:
                     sol_times.append(self.sol.execute(frame, recorded, self.light_raster))
             finally:
                 (caller_fbo or self._parking_fbo).use()
-        sol_ms = float(np.median(sol_times))
-        ours = walk_tests / raster_ms if raster_ms > 0 else 0.0
-        ceiling = recorded / sol_ms if sol_ms > 0 else 0.0
-        return {
-            "tests": walk_tests,
-            "recorded_tests": recorded,
-            "truncated": recorded < listed,
-            "raster_ms": raster_ms,
-            "speed_of_light_ms": sol_ms,
-            "raster_tests_per_ms": ours,
-            "speed_of_light_tests_per_ms": ceiling,
-            "fraction": ours / ceiling if ceiling > 0 else 0.0,
-            "clock": "wall",
-        }
+        return speed_of_light_summary(walk_tests, raster_ms, recorded, listed, float(np.median(sol_times)))
 
     def _run_passes(self, frame: Frame, timer: PassTimer, record: moderngl.Buffer | None = None) -> None:
         """The paper's six passes, top to bottom (or the shadow-map baseline). With ``record``,
@@ -377,32 +363,7 @@ class ShadowRenderer:
             if self._lights is not None:
                 self._lights.release()
             self._lights = LightTargets(self.ctx, settings.light_resolution, frusta)
-        origin = scene.origin
-        bounds = scene.bounds if scene.triangle_count else np.stack([camera.target] * 2)
-        near, far = camera.fitted_range(bounds[0], bounds[1])
-        proj = camera.projection(width / height, near, far)
-        to_world = np.eye(4)
-        to_world[:3, 3] = origin
-        view_local = camera.view @ to_world
-        forward = (camera.target - camera.eye) / np.linalg.norm(camera.target - camera.eye)
-        ray_base, ray_dx, ray_dy = pixel_ray_steps(camera.view, proj, width, height)
-        positional = isinstance(light, (SpotLight, PointLight))
-        uniforms: dict[str, Any] = {
-            "u_eye_local": camera.eye - origin,
-            "u_view_forward": forward,
-            "u_pixel_angle": 2.0 / (proj[1, 1] * height),
-            "u_ray_offset": settings.ray_offset,
-            "u_light_dir": np.asarray(getattr(light, "direction", (0.0, -1.0, 0.0)), np.float64),
-            "u_light_pos": (np.asarray(light.position) - origin) if positional else np.zeros(3),
-            "u_spot_cos": float(np.cos(np.radians(light.angle) / 2))
-            if isinstance(light, SpotLight)
-            else -2.0,
-            "u_ray_base": ray_base,
-            "u_ray_dx": ray_dx,
-            "u_ray_dy": ray_dy,
-            "u_screen": (width, height),
-            "u_screen_width": width,
-        }
+        proj, view_proj_local, uniforms = camera_light_uniforms(scene, camera, light, settings, width, height)
         return Frame(
             width=width,
             height=height,
@@ -412,13 +373,9 @@ class ShadowRenderer:
             screen=self._screen,
             lights=self._lights,
             buffers=self.buffers,
-            view_proj_local=proj @ view_local,
+            view_proj_local=view_proj_local,
             uniforms=uniforms,
-            light_defines={
-                "FRUSTUM_LAYOUT": LAYOUT_CUBE if cube else LAYOUT_CASCADES,
-                "LIGHT_POSITIONAL": int(positional),
-                "LIGHT_SPOT": int(isinstance(light, SpotLight)),
-            },
+            light_defines=light_defines(light, cube),
             extra={"view": camera.view, "proj": proj, "walk_limit": self.walk_limit},
         )
 

@@ -9,7 +9,7 @@ fraction of it says how much the walk (divergence, memory latency) costs.
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import moderngl
 import numpy as np
@@ -99,3 +99,23 @@ class SpeedOfLightPass:
             if buf is not None:
                 buf.release()
         self.records = self.planes = None
+
+
+def speed_of_light_summary(
+    walk_tests: int, raster_ms: float, recorded: int, listed: int, sol_ms: float
+) -> dict[str, Any]:
+    """The Table 2 comparison: throughputs of the list walk and of the one-test-per-thread
+    pass, and ``fraction`` = walk throughput / speed-of-light throughput."""
+    ours = walk_tests / raster_ms if raster_ms > 0 else 0.0
+    ceiling = recorded / sol_ms if sol_ms > 0 else 0.0
+    return {
+        "tests": walk_tests,
+        "recorded_tests": recorded,
+        "truncated": recorded < listed,
+        "raster_ms": raster_ms,
+        "speed_of_light_ms": sol_ms,
+        "raster_tests_per_ms": ours,
+        "speed_of_light_tests_per_ms": ceiling,
+        "fraction": ours / ceiling if ceiling > 0 else 0.0,
+        "clock": "wall",
+    }
