@@ -113,7 +113,8 @@ def assemble_result(
         if settings.strict:
             raise IzbOverflowError(message)
         warnings.warn(message, IzbOverflowWarning, stacklevel=4)
-    statistics = {}
+    statistics: dict = {}
+    lengths = None
     if settings.statistics and settings.method == "izb":
         grids = frame.lights
         lengths = np.frombuffer(grids.list_length.read(), np.uint32).reshape(
@@ -142,5 +143,6 @@ def assemble_result(
         settings=settings,
         frusta=frame.frusta,
         statistics=statistics,
-        extra={"camera": camera, "plan": frame.plan},
+        extra={"camera": camera, "plan": frame.plan}
+        | ({"list_lengths": lengths} if lengths is not None else {}),
     )

@@ -60,7 +60,9 @@ class RenderResult:
     statistics : dict
         With ``Settings(statistics=True)``: list-length statistics per light frustum (mean,
         max, standard deviation, a histogram) and IZB nodes per pixel
-        (:func:`izbshadow.statistics.list_statistics`); else empty.
+        (:func:`izbshadow.statistics.list_statistics`); else empty. The raw lengths, a
+        (frusta, R, R) uint32 array (row 0 at the light frustum's bottom), are in
+        ``extra["list_lengths"]``.
     """
 
     visibility: np.ndarray

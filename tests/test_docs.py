@@ -32,3 +32,28 @@ def test_api_reference_is_current() -> None:
     """docs/api.md is generated from the docstrings: regenerate with python docs/make_api.py."""
     done = subprocess.run([sys.executable, str(DOCS / "make_api.py"), "--check"], capture_output=True)
     assert done.returncode == 0, "docs/api.md is out of date: run python docs/make_api.py"
+
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+@pytest.mark.parametrize(
+    "script, args",
+    [
+        ("pipeline_stages.py", ["--scene", "hairball", "--size", "160x90"]),
+        ("shadow_crops.py", ["--scenes", "wires", "--size", "160x120"]),
+    ],
+)
+def test_example_script_writes_its_image(script, args, tmp_path, gl_context) -> None:
+    pytest.importorskip("matplotlib")
+    if script == "shadow_crops.py":
+        pytest.importorskip("embreex")
+    out = tmp_path / "out.png"
+    done = subprocess.run(
+        [sys.executable, str(EXAMPLES / script), *args, "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert out.stat().st_size > 1000

@@ -1,0 +1,69 @@
+"""List-length statistics (Settings(statistics=True)) against the host's own bucketing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import izbshadow as izb
+from izbshadow import reference, scenes
+from izbshadow.errors import IzbValueError
+
+pytestmark = pytest.mark.gl
+
+SIZE = (128, 96)
+RES = 128
+
+
+def _host_lengths(res: izb.RenderResult, resolution: int) -> np.ndarray:
+    """(R, R) list lengths from projecting each valid pixel's ray origin into the light grid."""
+    origins = reference.ray_origins(res)[res.valid]
+    clip = np.concatenate([origins, np.ones((len(origins), 1))], 1) @ res.frusta[0].matrix.T
+    texel = np.floor((clip[:, :2] / clip[:, 3:4] * 0.5 + 0.5) * resolution).astype(int)
+    lengths = np.zeros((resolution, resolution), np.int64)
+    np.add.at(lengths, (texel[:, 1], texel[:, 0]), 1)
+    return lengths
+
+
+def test_list_lengths_match_host_bucketing_at_1spp(renderer, report_rate) -> None:
+    ps = scenes.get("wires")
+    renderer.resize(*SIZE)
+    settings = izb.Settings(cascades=1, light_resolution=RES, statistics=True)
+    res = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    lengths = res.extra["list_lengths"]
+    assert lengths.shape == (1, RES, RES) and lengths.dtype == np.uint32
+    host = _host_lengths(res, RES)
+    moved = int(np.abs(host - lengths[0]).sum()) // 2  # a node in a neighbouring texel counts twice
+    report_rate(f"wires 1 spp: {moved} of {int(res.valid.sum())} pixels listed in a neighbouring texel")
+    assert lengths.sum() == res.counters["izb_nodes"] == res.valid.sum()
+    assert moved <= 0.001 * res.valid.sum()  # float32 ties on texel borders only
+    stats = res.statistics["frusta"][0]
+    used = lengths[0][lengths[0] > 0]
+    assert stats["texels_used"] == used.size == sum(stats["histogram"]["counts"])
+    assert stats["max"] == used.max() == res.counters["max_list_length"]
+    assert stats["mean"] == pytest.approx(used.mean())
+    assert res.statistics["nodes_per_pixel"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("spp", [1, 32])
+def test_every_node_is_in_exactly_one_listed_length(renderer, spp: int) -> None:
+    ps = scenes.get("hairball")
+    renderer.resize(*SIZE)
+    settings = izb.Settings(spp=spp, cascades=4, light_resolution=RES, statistics=True)
+    res = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    lengths = res.extra["list_lengths"]
+    assert lengths.shape[0] == 4 and len(res.statistics["frusta"]) == 4
+    assert lengths.sum() == res.counters["izb_nodes"]
+    assert lengths.max() == res.counters["max_list_length"]
+    per_pixel = res.statistics["nodes_per_pixel"]
+    assert per_pixel == pytest.approx(res.counters["izb_nodes"] / res.counters["valid_pixels"])
+    assert (per_pixel == pytest.approx(1.0)) if spp == 1 else (1.0 <= per_pixel <= 8.0)
+
+
+def test_statistics_are_off_by_default_and_need_counters(renderer) -> None:
+    ps = scenes.get("wires")
+    renderer.resize(*SIZE)
+    res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(cascades=1, light_resolution=RES))
+    assert res.statistics == {} and "list_lengths" not in res.extra
+    with pytest.raises(IzbValueError, match="counters=True"):
+        izb.Settings(statistics=True, counters=False)
