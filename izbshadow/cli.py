@@ -120,7 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="render in N processes, each with its own GL context (default 1)",
     )
-    dataset.add_argument("--out", metavar="DIR", help="output folder (default: the spec's output.dir)")
+    dataset.add_argument(
+        "--out", metavar="DIR_OR_URL", help="output folder or fsspec URL (default: the spec's output.dir)"
+    )
     dataset.add_argument("--no-progress", action="store_true", help="no progress bar")
     dataset.add_argument(
         "--ray", nargs="?", const="local", default=None, metavar="ADDRESS",

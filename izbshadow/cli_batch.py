@@ -34,13 +34,11 @@ QUICK = {
 
 
 def run_dataset(args: argparse.Namespace) -> int:
-    import dataclasses
-
     from .dataset import generate, load_spec
 
     spec = load_spec(args.spec)
-    if args.out:
-        spec = dataclasses.replace(spec, out_dir=Path(args.out).resolve())
+    if args.out:  # a folder (relative to the working directory) or an fsspec URL
+        spec = spec.with_output(args.out)
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     if getattr(args, "ray", None) is not None:
@@ -58,7 +56,7 @@ def run_dataset(args: argparse.Namespace) -> int:
     else:
         report = generate(spec, workers=args.workers, progress=not args.no_progress, backend=args.backend)
     summary = {
-        "out": str(spec.out_dir),
+        "out": spec.location,
         "total": report.total,
         "rendered": report.rendered,
         "skipped": report.skipped,
@@ -68,9 +66,10 @@ def run_dataset(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
+        index = spec.storage().describe("index.jsonl")
         print(
             f"{report.rendered} frames rendered, {report.skipped} already done, of {report.total}; "
-            f"{report.frames_per_second:.2f} frames/s; index: {spec.out_dir / 'index.jsonl'}"
+            f"{report.frames_per_second:.2f} frames/s; index: {index}"
         )
     return EXIT_OK
 

@@ -1,4 +1,4 @@
-"""Dataset generation: specs, outputs, resuming after SIGKILL, parallel workers."""
+"""Dataset generation: specs, outputs, resuming after SIGKILL, parallel workers, fsspec URLs."""
 
 from __future__ import annotations
 
@@ -9,13 +9,16 @@ import subprocess
 import sys
 import textwrap
 import time
+import uuid
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from izbshadow import io
-from izbshadow.dataset import SpecError, generate, load_spec
+from izbshadow.dataset import SpecError, generate, load_index, load_spec, runner
+from izbshadow.dataset.storage import FsspecStorage, LocalStorage, storage_for
+from izbshadow.errors import IzbValueError
 
 SPEC = """\
 seed = 3
@@ -174,3 +177,182 @@ def test_mesh_entries_resolve_relative_to_the_spec(tmp_path) -> None:
     (tmp_path / "spec.toml").write_text(text.replace("tri.obj", "gone.obj"))
     with pytest.raises(SpecError, match=r"scenes\[1\].mesh"):
         load_spec(tmp_path / "spec.toml")
+
+
+# -- fsspec URLs ---------------------------------------------------------------------------------
+UNSTABLE = ("timings_ms", "clock")  # measured per run; everything else must match
+
+
+@pytest.fixture
+def memory_url():
+    """A fresh memory:// output, removed afterwards (the memory filesystem is process-global)."""
+    fsspec = pytest.importorskip("fsspec")
+    name = f"izb-test-{uuid.uuid4().hex[:8]}"
+    yield f"memory://{name}"
+    fs = fsspec.filesystem("memory")
+    if fs.exists(f"/{name}"):
+        fs.rm(f"/{name}", recursive=True)
+
+
+def _stable(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k not in UNSTABLE}
+
+
+def _read_exr_bytes(data: bytes, folder: Path) -> dict:
+    path = folder / f"{uuid.uuid4().hex}.exr"
+    path.write_bytes(data)
+    return io.read_exr(path)
+
+
+@pytest.mark.gl
+def test_memory_url_matches_the_local_path_and_resumes(tmp_path, gl_context, memory_url) -> None:
+    local = load_spec(_write_spec(tmp_path, frames=3))
+    remote = local.with_output(memory_url)
+    assert remote.out_dir is None and remote.location == memory_url
+    assert isinstance(storage_for(remote.location), FsspecStorage)
+    generate(local, progress=False)
+    report = generate(remote, progress=False)
+    assert report.rendered == 3
+    fs = storage_for(memory_url).fs
+    root = memory_url.removeprefix("memory://")
+    by_frame = {r["frame"]: r for r in _index(tmp_path)}
+    remote_records = load_index(remote)
+    assert sorted(remote_records) == [(i, "izb") for i in range(3)]
+    for (i, _), rec in remote_records.items():
+        assert _stable(rec) == _stable(by_frame[i])  # same files (relative), inputs, counters
+        png = fs.cat_file(f"/{root}/{rec['files']['png']}")
+        assert png == (tmp_path / "out" / rec["files"]["png"]).read_bytes()
+        a = io.read_exr(tmp_path / "out" / rec["files"]["exr"])
+        b = _read_exr_bytes(fs.cat_file(f"/{root}/{rec['files']['exr']}"), tmp_path)
+        for channel in ("visibility", "R", "G", "B", "lit", "Z", "N.X"):
+            assert a[channel].tobytes() == b[channel].tobytes(), channel
+        assert a["metadata"]["dataset"] == b["metadata"]["dataset"]
+    assert not [p for p in fs.find(f"/{root}") if "/." in p], "no temporaries left"
+    again = generate(remote, progress=False)
+    assert again.rendered == 0 and again.skipped == 3
+
+
+@pytest.mark.gl
+def test_unflushed_index_records_are_redone_on_resume(tmp_path, gl_context, memory_url, monkeypatch) -> None:
+    spec = load_spec(_write_spec(tmp_path, frames=5)).with_output(memory_url)
+    storage = storage_for(memory_url)
+    assert not storage.supports_append
+    real = runner.render_frame
+    seen: list[int] = []
+
+    def interrupted(renderer, spec_, index, cache, storage_=None):
+        if index == 3:  # nothing flushed yet: the index is rewritten only every hour here
+            assert storage.read_text("index.jsonl") == ""
+            raise KeyboardInterrupt
+        return real(renderer, spec_, index, cache, storage_)
+
+    monkeypatch.setattr(runner, "render_frame", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        generate(spec, progress=False, index_flush_s=3600)
+    assert sorted(load_index(spec)) == [(i, "izb") for i in range(3)], "flushed on the interrupt"
+
+    # A kill (no chance to flush) loses the records of frames 1 and 2; their files stay.
+    text = storage.read_text("index.jsonl")
+    storage.write_bytes("index.jsonl", text.splitlines(keepends=True)[0].encode())
+    assert storage.files("frames") >= {"frames/000001_izb.png", "frames/000002_izb.exr"}
+
+    def counted(renderer, spec_, index, cache, storage_=None):
+        # index_flush_s = 0: every frame before this one is already in the index.
+        lines = storage.read_text("index.jsonl").splitlines()
+        assert len(lines) == 1 + len(seen)
+        seen.append(index)
+        return real(renderer, spec_, index, cache, storage_)
+
+    monkeypatch.setattr(runner, "render_frame", counted)
+    report = generate(spec, progress=False, index_flush_s=0)
+    assert seen == [1, 2, 3, 4] and report.rendered == 4 and report.skipped == 1
+    lines = storage.read_text("index.jsonl").splitlines()
+    assert sorted(json.loads(line)["frame"] for line in lines) == list(range(5)), "each exactly once"
+
+
+def test_url_outputs_fail_before_rendering(tmp_path, memory_url, monkeypatch) -> None:
+    pytest.importorskip("fsspec")
+
+    def no_render(*args, **kwargs):
+        raise AssertionError("rendering started")
+
+    monkeypatch.setattr(runner, "_init_worker", no_render)
+    spec = load_spec(_write_spec(tmp_path, frames=2))
+    with pytest.raises(IzbValueError, match="'nosuchproto'"):
+        generate(spec.with_output("nosuchproto://bucket/run"), progress=False)
+    with pytest.raises(IzbValueError, match="inside this process"):
+        generate(spec.with_output(memory_url), workers=2, progress=False)
+    monkeypatch.setitem(sys.modules, "fsspec", None)  # as if fsspec were not installed
+    with pytest.raises(IzbValueError, match="pip install fsspec"):
+        generate(spec.with_output("s3://bucket/run"), progress=False)
+    monkeypatch.undo()
+    assert not (tmp_path / "out").exists()
+    (tmp_path / "spec.toml").write_text(
+        SPEC.format(frames=1, methods='["izb"]').replace('"out"', '"bad://x"')
+    )
+    assert load_spec(tmp_path / "spec.toml").out_url == "bad://x"  # URLs are not resolved
+    result = _run_cli("dataset", str(tmp_path / "spec.toml"), "--no-progress")
+    assert result.returncode == 2 and "'bad'" in result.stderr, result.stderr
+
+
+@pytest.mark.parametrize("kind", ["local", "memory"])
+def test_a_failed_write_leaves_no_file(tmp_path, memory_url, kind) -> None:
+    storage = LocalStorage(tmp_path) if kind == "local" else storage_for(memory_url)
+    storage.makedirs("frames")
+
+    def broken(path: Path) -> None:
+        path.write_bytes(b"half a fi")
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        storage.write("frames/a.png", broken)
+    assert storage.files("frames") == set()
+    storage.write_bytes("frames/a.png", b"whole")
+    storage.write_bytes("frames/a.png", b"replaced")
+    assert storage.files("frames") == {"frames/a.png"} and storage.read_text("frames/a.png") == "replaced"
+    assert storage.read_text("frames/missing.png") is None
+
+
+@pytest.mark.gl
+def test_cli_out_accepts_a_file_url(tmp_path, gl_context) -> None:
+    pytest.importorskip("fsspec")
+    spec = _write_spec(tmp_path, frames=2)
+    url = f"file://{tmp_path}/url-out"
+    result = _run_cli("dataset", str(spec), "--out", url, "--no-progress", "--json")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary["out"] == url and summary["rendered"] == 2
+    records = [json.loads(line) for line in (tmp_path / "url-out" / "index.jsonl").read_text().splitlines()]
+    assert [r["files"]["exr"] for r in records] == ["frames/000000_izb.exr", "frames/000001_izb.exr"]
+    assert sorted(p.name for p in (tmp_path / "url-out" / "frames").iterdir()) == [
+        f"{i:06d}_izb.{ext}" for i in range(2) for ext in ("exr", "png")
+    ]
+
+
+def test_storage_options_reach_the_filesystem(tmp_path, memory_url, monkeypatch) -> None:
+    pytest.importorskip("fsspec")
+    import fsspec.core
+
+    seen: list[dict] = []
+    real = fsspec.core.url_to_fs
+
+    def spy(url, **options):
+        seen.append(options)
+        return real(url)
+
+    monkeypatch.setattr(fsspec.core, "url_to_fs", spy)
+    text = SPEC.format(frames=1, methods='["izb"]').replace('"out"', f'"{memory_url}"')
+    (tmp_path / "spec.toml").write_text(
+        text.replace("[output]", "[output]\nstorage_options = { anon = true }")
+    )
+    spec = load_spec(tmp_path / "spec.toml")
+    assert spec.storage_options == {"anon": True}
+    assert isinstance(spec.storage(), FsspecStorage) and seen[-1] == {"anon": True}
+    assert spec.with_output(tmp_path / "local").storage_options == {}  # options belong to URLs
+    (tmp_path / "bad.toml").write_text(
+        text.replace(f'"{memory_url}"', '"out"').replace(
+            "[output]", "[output]\nstorage_options = { anon = true }"
+        )
+    )
+    with pytest.raises(SpecError, match="storage_options"):
+        load_spec(tmp_path / "bad.toml")

@@ -1,5 +1,5 @@
-"""The dataset runner on a local Ray cluster: the same files as the local path, and every frame
-exactly once even when an actor's process is killed mid-run."""
+"""The dataset runner on a local Ray cluster: the same files as the local path (to a folder or an
+fsspec URL), and every frame exactly once even when an actor's process is killed mid-run."""
 
 from __future__ import annotations
 
@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 from izbshadow import io
-from izbshadow.dataset import generate, generate_on_ray, load_spec
+from izbshadow.dataset import generate, generate_on_ray, load_index, load_spec
+from izbshadow.dataset.storage import FsspecStorage, storage_for
+from izbshadow.errors import IzbValueError
 
 ray = pytest.importorskip("ray")
 pytestmark = pytest.mark.gl
@@ -54,9 +56,9 @@ def local_cluster():
     ray.shutdown()
 
 
-def _spec(folder, name):
+def _spec(folder, name, frames: int = 16):
     path = folder / f"{name}.toml"
-    path.write_text(SPEC.format(out=name))
+    path.write_text(SPEC.format(out=name).replace("frames = 16", f"frames = {frames}"))
     return load_spec(path)
 
 
@@ -103,3 +105,22 @@ def test_a_killed_actor_is_restarted_and_every_frame_lands_once(tmp_path, local_
     assert report.rendered + report.skipped == 16
     for i in range(16):
         assert io.read_exr(spec.out_dir / "frames" / f"{i:06d}_izb.exr")["visibility"].shape == (32, 48)
+
+
+def test_ray_to_an_fsspec_url_matches_the_local_path(tmp_path, local_cluster, gl_context) -> None:
+    pytest.importorskip("fsspec")
+    local = _spec(tmp_path, "local", frames=6)
+    # A file:// URL goes through FsspecStorage (upload to a temporary name, move) in every actor.
+    remote = local.with_output(f"file://{tmp_path}/url")
+    assert isinstance(storage_for(remote.location), FsspecStorage) and remote.out_dir is None
+    generate(local, progress=False)
+    report = generate_on_ray(remote, actors=2, chunk_size=2, progress=False)
+    assert report.rendered == 6
+    assert sorted(load_index(remote)) == [(i, "izb") for i in range(6)]
+    for i in range(6):
+        a = io.read_exr(local.out_dir / "frames" / f"{i:06d}_izb.exr")
+        b = io.read_exr(tmp_path / "url" / "frames" / f"{i:06d}_izb.exr")
+        assert a["visibility"].tobytes() == b["visibility"].tobytes()
+    assert not [p for p in (tmp_path / "url" / "frames").iterdir() if p.name.startswith(".")]
+    with pytest.raises(IzbValueError, match="inside this process"):  # actors cannot see memory://
+        generate_on_ray(local.with_output("memory://izb-ray-test"), progress=False)

@@ -4,7 +4,7 @@ a Ray cluster) calls, so their outputs cannot drift apart."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -13,6 +13,7 @@ from ..camera import Camera
 from ..lights import DirectionalLight, Light
 from ..scene import Scene
 from .spec import DatasetSpec, SceneEntry
+from .storage import Storage
 
 
 class SceneCache:
@@ -103,21 +104,25 @@ def describe_light(light: Light) -> dict[str, Any]:
     return out
 
 
-def frame_files(spec: DatasetSpec, index: int, method: str) -> dict[str, Path]:
-    stem = spec.out_dir / "frames" / f"{index:06d}_{method}"
+def frame_files(spec: DatasetSpec, index: int, method: str) -> dict[str, str]:
+    """The files of one (frame, method), by kind, relative to the output location."""
+    stem = f"frames/{index:06d}_{method}"
     files = {}
     if spec.png:
-        files["png"] = stem.with_suffix(".png")
+        files["png"] = f"{stem}.png"
     if spec.exr:
-        files["exr"] = stem.with_suffix(".exr")
+        files["exr"] = f"{stem}.exr"
     return files
 
 
-def render_frame(renderer: Any, spec: DatasetSpec, index: int, cache: SceneCache) -> list[dict[str, Any]]:
-    """Render every method of frame ``index``, write its files (each atomically) and return one
-    JSON-ready index record per method."""
+def render_frame(
+    renderer: Any, spec: DatasetSpec, index: int, cache: SceneCache, storage: Storage | None = None
+) -> list[dict[str, Any]]:
+    """Render every method of frame ``index``, write its files (each atomically, to ``storage``,
+    default the spec's output location) and return one JSON-ready index record per method."""
     from .. import io
 
+    storage = storage or spec.storage()
     ps, camera, light = frame_view(spec, index, cache)
     records = []
     for method in spec.methods:
@@ -132,15 +137,15 @@ def render_frame(renderer: Any, spec: DatasetSpec, index: int, cache: SceneCache
             "light": describe_light(light),
         }
         if "png" in files:
-            io.write_png(files["png"], res.color)
+            storage.write(files["png"], partial(io.write_png, rgb_linear=res.color))
         if "exr" in files:
-            io.write_exr(files["exr"], res, metadata={"dataset": inputs})
+            storage.write(files["exr"], partial(io.write_exr, result=res, metadata={"dataset": inputs}))
         records.append(
             {
                 **inputs,
                 "size": list(spec.size),
                 "settings": _plain(settings.as_dict()),
-                "files": {k: str(v.relative_to(spec.out_dir)) for k, v in files.items()},
+                "files": files,
                 "counters": res.counters,
                 "timings_ms": res.timings_ms,
                 "clock": res.clock,

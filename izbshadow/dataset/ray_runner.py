@@ -2,8 +2,9 @@
 
 Each Ray actor owns one :class:`~izbshadow.ShadowRenderer` (and its GL context) for its whole
 life and renders chunks of frames with :func:`~izbshadow.dataset.render_frame`, the very
-function the local runner uses. Workers write their frames to the output folder, which must
-be storage every node sees (a shared filesystem path); the driver appends each finished
+function the local runner uses. Workers write their frames to the output, which must be
+storage every node sees: a shared filesystem path, or an fsspec URL such as
+``s3://bucket/run1`` (see :mod:`izbshadow.dataset.storage`); the driver adds each finished
 chunk's records to ``index.jsonl``, so every frame is listed exactly once. Ray restarts an
 actor whose process dies and retries its chunk; a later run resumes like the local one.
 
@@ -21,7 +22,7 @@ from collections import defaultdict
 from typing import Any
 
 from .frames import SceneCache, render_frame
-from .runner import INDEX, GenerateReport, append_records, clean_stale_temporaries, load_index, pending_frames
+from .runner import GenerateReport, IndexWriter, prepare_output
 from .spec import DatasetSpec, load_spec
 
 
@@ -34,6 +35,7 @@ def _actor_class(ray: Any, gpus: float, max_restarts: int, max_task_retries: int
             from ..renderer import ShadowRenderer
 
             self.spec = spec
+            self.storage = spec.storage()
             self.renderer = ShadowRenderer(*spec.size, backend=backend)
             self.cache = SceneCache()
 
@@ -41,7 +43,9 @@ def _actor_class(ray: Any, gpus: float, max_restarts: int, max_task_retries: int
             return os.getpid()
 
         def render_chunk(self, frames: list[int]) -> tuple[int, list[dict[str, Any]]]:
-            records = [rec for i in frames for rec in render_frame(self.renderer, self.spec, i, self.cache)]
+            records = []
+            for i in frames:
+                records += render_frame(self.renderer, self.spec, i, self.cache, self.storage)
             return os.getpid(), records
 
     return FrameActor
@@ -58,6 +62,7 @@ def generate_on_ray(
     backend: str | None = None,
     max_restarts: int = 3,
     on_actors: Any = None,
+    index_flush_s: float = 30.0,
 ) -> GenerateReport:
     """Render every pending frame of ``spec`` on Ray (see the module docstring).
 
@@ -72,6 +77,9 @@ def generate_on_ray(
         ``"auto"`` = 1 when the cluster has GPUs, else 0 (CPU rendering through Mesa).
     on_actors
         Called with the list of actor handles once they exist (tests use it to kill one).
+    index_flush_s
+        On storage that cannot append (object stores), the longest time between rewrites of
+        ``index.jsonl``; see :mod:`izbshadow.dataset.storage`.
     """
     try:
         import ray
@@ -81,16 +89,13 @@ def generate_on_ray(
 
     if not isinstance(spec, DatasetSpec):
         spec = load_spec(spec)
+    storage, done, todo = prepare_output(spec, shared=True)  # a bad output fails before Ray starts
     if not ray.is_initialized():
         ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
     resources = ray.cluster_resources()
     cluster_gpus = float(resources.get("GPU", 0))
     gpus = (1.0 if cluster_gpus >= 1 else 0.0) if gpus_per_actor == "auto" else float(gpus_per_actor)
 
-    (spec.out_dir / "frames").mkdir(parents=True, exist_ok=True)
-    clean_stale_temporaries(spec)
-    done = load_index(spec)
-    todo = pending_frames(spec, done)
     chunks = [todo[i : i + chunk_size] for i in range(0, len(todo), chunk_size)]
     start = time.perf_counter()
     if not chunks:
@@ -101,13 +106,12 @@ def generate_on_ray(
     pool = [FrameActor.remote(spec, backend) for _ in range(count)]
     if on_actors is not None:
         on_actors(pool)
-    index_path = spec.out_dir / INDEX
     bar = tqdm(
         total=spec.frames,
         initial=spec.frames - len(todo),
         unit="frame",
         disable=not progress,
-        desc=f"{spec.out_dir.name} (ray, {count} actors)",
+        desc=f"{storage.name} (ray, {count} actors)",
     )
     per_worker: dict[int, int] = defaultdict(int)
     rendered = 0
@@ -117,23 +121,21 @@ def generate_on_ray(
         if queue:
             in_flight[actor.render_chunk.remote(queue.pop(0))] = actor
     try:
-        while in_flight:
-            ready, _ = ray.wait(list(in_flight), num_returns=1)
-            ref = ready[0]
-            actor = in_flight.pop(ref)
-            pid, records = ray.get(ref)
-            fresh = [r for r in records if (r["frame"], r["method"]) not in done]
-            append_records(index_path, fresh)
-            for r in fresh:
-                done[(r["frame"], r["method"])] = r
-            frames = len({r["frame"] for r in records})
-            rendered += frames
-            per_worker[pid] += frames
-            elapsed = time.perf_counter() - start
-            bar.update(frames)
-            bar.set_postfix({f"w{i}": f"{n / elapsed:.2f}/s" for i, n in enumerate(per_worker.values())})
-            if queue:
-                in_flight[actor.render_chunk.remote(queue.pop(0))] = actor
+        with IndexWriter(storage, done, index_flush_s) as index:
+            while in_flight:
+                ready, _ = ray.wait(list(in_flight), num_returns=1)
+                ref = ready[0]
+                actor = in_flight.pop(ref)
+                pid, records = ray.get(ref)
+                index.add(records)
+                frames = len({r["frame"] for r in records})
+                rendered += frames
+                per_worker[pid] += frames
+                elapsed = time.perf_counter() - start
+                bar.update(frames)
+                bar.set_postfix({f"w{i}": f"{n / elapsed:.2f}/s" for i, n in enumerate(per_worker.values())})
+                if queue:
+                    in_flight[actor.render_chunk.remote(queue.pop(0))] = actor
     finally:
         bar.close()
         for actor in pool:

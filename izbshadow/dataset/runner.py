@@ -1,25 +1,31 @@
 """Generate a dataset on this machine: resumable, atomic, optionally in several processes.
 
 Every file is written to a temporary name and renamed, and a frame's index records are
-appended only after its files are in place, so a killed run leaves no truncated image and a
+added only after its files are in place, so a killed run leaves no truncated image and a
 re-run skips exactly the frames that are complete. ``index.jsonl`` holds one JSON record per
 (frame, method): its inputs, settings, files, counters and timings.
+
+The output is a local folder or an fsspec URL (see :mod:`izbshadow.dataset.storage`): the
+index is appended and synced frame by frame where the storage can append, and otherwise
+rewritten whole at most every ``index_flush_s`` seconds and at the end.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ..errors import IzbValueError
 from .frames import SceneCache, frame_files, render_frame
 from .spec import DatasetSpec, load_spec
+from .storage import Storage
 
 INDEX = "index.jsonl"
+Records = dict[tuple[int, str], dict[str, Any]]
 
 
 @dataclass(frozen=True)
@@ -34,63 +40,101 @@ class GenerateReport:
         return self.rendered / self.seconds if self.seconds > 0 else 0.0
 
 
-def load_index(spec: DatasetSpec) -> dict[tuple[int, str], dict[str, Any]]:
+def load_index(spec: DatasetSpec) -> Records:
     """Complete records of an earlier run, by (frame, method): unreadable lines (a run killed
     mid-write) and records whose files are gone are dropped; the index is rewritten clean."""
-    path = spec.out_dir / INDEX
-    records: dict[tuple[int, str], dict[str, Any]] = {}
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                rec = json.loads(line)
-                key = (int(rec["frame"]), str(rec["method"]))
-            except (ValueError, KeyError, TypeError):
-                continue
-            if all((spec.out_dir / f).exists() for f in rec.get("files", {}).values()):
-                records[key] = rec
-    _rewrite_index(path, records.values())
+    storage = spec.storage()
+    return _load_records(storage, storage.files("frames"))
+
+
+def _load_records(storage: Storage, present: set[str]) -> Records:
+    records: Records = {}
+    for line in (storage.read_text(INDEX) or "").splitlines():
+        try:
+            rec = json.loads(line)
+            key = (int(rec["frame"]), str(rec["method"]))
+            complete = all(f in present for f in rec.get("files", {}).values())
+        except (ValueError, KeyError, TypeError, AttributeError):  # cut short or not ours
+            continue
+        if complete:
+            records[key] = rec
+    write_index(storage, records.values())
     return records
 
 
-def _rewrite_index(path: Path, records: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "w") as f:
-        for rec in sorted(records, key=lambda r: (r["frame"], r["method"])):
-            f.write(json.dumps(rec) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+def write_index(storage: Storage, records: Any) -> None:
+    """Rewrite the whole index atomically, sorted by (frame, method)."""
+    ordered = sorted(records, key=lambda r: (r["frame"], r["method"]))
+    storage.write_bytes(INDEX, "".join(json.dumps(rec) + "\n" for rec in ordered).encode())
 
 
-def append_records(path: Path, records: list[dict[str, Any]]) -> None:
-    """Append whole lines and sync them: a kill leaves at most one partial last line."""
-    with open(path, "a") as f:
-        for rec in records:
-            f.write(json.dumps(rec) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
+class IndexWriter:
+    """Adds finished frames' records to the index: appended and synced at once where the
+    storage can append, else kept in memory and rewritten whole when ``flush_s`` seconds have
+    passed since the last rewrite, and on leaving the ``with`` block, error or not."""
+
+    def __init__(self, storage: Storage, done: Records, flush_s: float) -> None:
+        self.storage, self.done, self.flush_s = storage, done, flush_s
+        self._dirty = False
+        self._flushed = time.monotonic()
+
+    def add(self, records: list[dict[str, Any]]) -> None:
+        # A retried chunk (Ray) can bring a frame twice: the first record stays.
+        fresh = [r for r in records if (r["frame"], r["method"]) not in self.done]
+        if fresh and self.storage.supports_append:
+            self.storage.append_lines(INDEX, [json.dumps(r) for r in fresh])
+        for r in fresh:
+            self.done[(r["frame"], r["method"])] = r
+        self._dirty = self._dirty or (bool(fresh) and not self.storage.supports_append)
+        if time.monotonic() - self._flushed >= self.flush_s:
+            self.flush()
+
+    def flush(self) -> None:
+        if self._dirty:
+            write_index(self.storage, self.done.values())
+            self._dirty = False
+        self._flushed = time.monotonic()
+
+    def __enter__(self) -> IndexWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.flush()
 
 
 def clean_stale_temporaries(spec: DatasetSpec) -> int:
     """Remove temporary files a killed run left behind; returns how many."""
-    removed = 0
-    for folder in (spec.out_dir, spec.out_dir / "frames"):
-        if folder.is_dir():
-            for path in folder.glob(".*.tmp-*"):
-                path.unlink(missing_ok=True)
-                removed += 1
-    return removed
+    return spec.storage().remove_temporaries(("", "frames"))
 
 
-def pending_frames(spec: DatasetSpec, done: dict[tuple[int, str], dict[str, Any]]) -> list[int]:
+def pending_frames(spec: DatasetSpec, done: Records, present: set[str]) -> list[int]:
+    """Frames with a method that has no record or is missing a file (``present``: the files
+    in the output's frames/ folder)."""
     return [
         i
         for i in range(spec.frames)
         if not all(
-            (i, m) in done and all(p.exists() for p in frame_files(spec, i, m).values()) for m in spec.methods
+            (i, m) in done and all(f in present for f in frame_files(spec, i, m).values())
+            for m in spec.methods
         )
     ]
+
+
+def prepare_output(spec: DatasetSpec, *, shared: bool) -> tuple[Storage, Records, list[int]]:
+    """Open the output (a bad URL fails here, before anything renders), clear a killed run's
+    temporaries and read its index: (storage, complete records, frames to render).
+    ``shared``: other processes will write the frames, so the storage must be visible to them."""
+    storage = spec.storage()
+    if shared and not storage.shared:
+        raise IzbValueError(
+            f"output {spec.location!r} lives inside this process only, so worker processes and Ray "
+            "actors cannot write to it: use one local worker, a folder, or a shared URL (s3://, gs://)"
+        )
+    storage.makedirs("frames")
+    storage.remove_temporaries(("", "frames"))
+    present = storage.files("frames")
+    done = _load_records(storage, present)
+    return storage, done, pending_frames(spec, done, present)
 
 
 # -- worker processes ---------------------------------------------------------------------------
@@ -100,13 +144,14 @@ _WORKER: dict[str, Any] = {}
 def _init_worker(spec: DatasetSpec, backend: str | None) -> None:
     from ..renderer import ShadowRenderer
 
+    _WORKER["storage"] = spec.storage()
     _WORKER["renderer"] = ShadowRenderer(*spec.size, backend=backend)
     _WORKER["spec"] = spec
     _WORKER["cache"] = SceneCache()
 
 
 def _work(index: int) -> list[dict[str, Any]]:
-    return render_frame(_WORKER["renderer"], _WORKER["spec"], index, _WORKER["cache"])
+    return render_frame(_WORKER["renderer"], _WORKER["spec"], index, _WORKER["cache"], _WORKER["storage"])
 
 
 def generate(
@@ -115,10 +160,13 @@ def generate(
     workers: int = 1,
     progress: bool = True,
     backend: str | None = None,
+    index_flush_s: float = 30.0,
 ) -> GenerateReport:
     """Render every frame of ``spec`` that is not complete yet; see the module docstring.
 
     ``workers`` > 1 renders in that many processes, each with its own GL context.
+    ``index_flush_s``: on storage that cannot append (object stores), the longest time
+    between rewrites of ``index.jsonl``; see :mod:`izbshadow.dataset.storage`.
     """
     import multiprocessing
 
@@ -127,49 +175,42 @@ def generate(
     if not isinstance(spec, DatasetSpec):
         spec = load_spec(spec)
     if workers < 1:
-        from ..errors import IzbValueError
-
         raise IzbValueError(f"workers must be >= 1, got {workers}")
-    (spec.out_dir / "frames").mkdir(parents=True, exist_ok=True)
-    clean_stale_temporaries(spec)
-    done = load_index(spec)
-    todo = pending_frames(spec, done)
-    index_path = spec.out_dir / INDEX
+    storage, done, todo = prepare_output(spec, shared=workers > 1)
     start = time.perf_counter()
     bar = tqdm(
         total=spec.frames,
         initial=spec.frames - len(todo),
         unit="frame",
         disable=not progress,
-        desc=spec.out_dir.name,
+        desc=storage.name,
     )
     rendered = 0
 
-    def record(records: list[dict[str, Any]]) -> None:
+    def record(index: IndexWriter, records: list[dict[str, Any]]) -> None:
         nonlocal rendered
-        fresh = [r for r in records if (r["frame"], r["method"]) not in done]
-        append_records(index_path, fresh)
-        for r in fresh:
-            done[(r["frame"], r["method"])] = r
+        index.add(records)
         rendered += 1
         bar.update(1)
         bar.set_postfix(fps=f"{rendered / (time.perf_counter() - start):.2f}")
 
     try:
-        if workers == 1 or len(todo) <= 1:
-            _init_worker(spec, backend)
-            try:
-                for i in todo:
-                    record(_work(i))
-            finally:
-                _WORKER.pop("renderer").release()
-        else:
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(
-                workers, mp_context=context, initializer=_init_worker, initargs=(spec, backend)
-            ) as pool:
-                for future in as_completed([pool.submit(_work, i) for i in todo]):
-                    record(future.result())
+        with IndexWriter(storage, done, index_flush_s) as index:
+            if workers == 1 or len(todo) <= 1:
+                _init_worker(spec, backend)
+                try:
+                    for i in todo:
+                        record(index, _work(i))
+                finally:
+                    _WORKER.pop("renderer").release()
+                    _WORKER.clear()
+            else:
+                context = multiprocessing.get_context("spawn")
+                with ProcessPoolExecutor(
+                    workers, mp_context=context, initializer=_init_worker, initargs=(spec, backend)
+                ) as pool:
+                    for future in as_completed([pool.submit(_work, i) for i in todo]):
+                        record(index, future.result())
     finally:
         bar.close()
     return GenerateReport(

@@ -6,7 +6,8 @@ Example::
     frames = 12
 
     [output]
-    dir = "out/dataset"          # relative to the spec file
+    dir = "out/dataset"          # relative to the spec file, or an fsspec URL: "s3://bucket/run1"
+    # storage_options = { endpoint_url = "http://minio:9000" }   # fsspec options, URLs only
     png = true
     exr = true
 
@@ -39,6 +40,7 @@ A ``keyframes`` list (``{time, eye, target, sun = [azimuth, elevation]}`` tables
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -47,6 +49,7 @@ import tomllib
 
 from ..errors import IzbValueError
 from ..settings import Settings
+from .storage import Storage, is_url, storage_for
 
 METHODS = ("izb", "shadow_map")
 
@@ -69,11 +72,15 @@ class SceneEntry:
 
 @dataclass(frozen=True)
 class DatasetSpec:
-    """A validated dataset spec (see the module docstring for the TOML layout)."""
+    """A validated dataset spec (see the module docstring for the TOML layout).
+
+    The output is either a local folder, ``out_dir``, or an fsspec URL, ``out_url`` (then
+    ``out_dir`` is None); :attr:`location` is whichever is set.
+    """
 
     frames: int
     seed: int
-    out_dir: Path
+    out_dir: Path | None
     png: bool
     exr: bool
     size: tuple[int, int]
@@ -83,9 +90,40 @@ class DatasetSpec:
     camera: dict[str, Any]
     light: dict[str, Any]
     source: dict[str, Any]
+    out_url: str | None = None
+    storage_options: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if (self.out_dir is None) == (self.out_url is None):
+            raise SpecError("a spec needs exactly one of out_dir (a folder) and out_url (an fsspec URL)")
+
+    @property
+    def location(self) -> str:
+        """The output: the fsspec URL, or the local folder as a string."""
+        return self.out_url if self.out_url is not None else str(self.out_dir)
+
+    def storage(self) -> Storage:
+        """The output's storage (each process opens its own)."""
+        return storage_for(self.location, self.storage_options)
+
+    def with_output(self, location: str | Path, base: Path | None = None) -> DatasetSpec:
+        """This spec writing to ``location``: a URL, or a path (relative to ``base``, default the
+        working directory)."""
+        out_dir, out_url = resolve_output(location, base or Path.cwd())
+        options = self.storage_options if out_url is not None else {}
+        return dataclasses.replace(self, out_dir=out_dir, out_url=out_url, storage_options=options)
 
     def settings_for(self, method: str) -> Settings:
         return self.settings.replace(method=method) if method != self.settings.method else self.settings
+
+
+def resolve_output(location: str | Path, base: Path) -> tuple[Path | None, str | None]:
+    """(out_dir, out_url) for an output location: URLs are kept as they are, relative paths
+    are taken relative to ``base``."""
+    if isinstance(location, str) and is_url(location):
+        return None, location
+    path = Path(location)
+    return (path if path.is_absolute() else base / path), None
 
 
 def _table(data: dict[str, Any], key: str) -> dict[str, Any]:
@@ -134,8 +172,15 @@ def load_spec(source: str | Path | dict[str, Any], base_dir: Path | None = None)
         raise SpecError(f"seed must be a non-negative integer, got {seed!r}")
 
     output = _table(data, "output")
-    out_dir = Path(output.get("dir", "dataset"))
-    out_dir = out_dir if out_dir.is_absolute() else base / out_dir
+    location = output.get("dir", "dataset")
+    if not isinstance(location, str) or not location:
+        raise SpecError(f"output.dir must be a folder path or an fsspec URL string, got {location!r}")
+    out_dir, out_url = resolve_output(location, base)
+    storage_options = output.get("storage_options", {})
+    if not isinstance(storage_options, dict):
+        raise SpecError("output.storage_options must be a table of fsspec filesystem options")
+    if storage_options and out_url is None:
+        raise SpecError("output.storage_options are for fsspec URLs; output.dir is a local path")
     png, exr = bool(output.get("png", True)), bool(output.get("exr", True))
     if not (png or exr):
         raise SpecError("output.png and output.exr are both false: nothing would be written")
@@ -218,6 +263,8 @@ def load_spec(source: str | Path | dict[str, Any], base_dir: Path | None = None)
         frames=frames,
         seed=seed,
         out_dir=out_dir,
+        out_url=out_url,
+        storage_options=dict(storage_options),
         png=png,
         exr=exr,
         size=(int(size[0]), int(size[1])),
