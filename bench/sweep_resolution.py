@@ -40,6 +40,16 @@ SIZES = "1280x720,1920x1080,2560x1440,3840x2160"
 PARSER = {"size": None}  # bench_parser options
 
 
+def cell(row: dict | None) -> str:
+    """A table cell: milliseconds (and how many screen bands, if more than one), or why not."""
+    if row is None:
+        return "—"
+    if not row["ms"]:
+        return row["skipped"]
+    bands = row.get("bands", 1)
+    return f"{row['ms']:,.0f}" + (f" ({bands} bands)" if bands > 1 else "")
+
+
 def write_docs(payload: dict) -> None:
     rows = payload["rows"]
     sizes = payload["sizes"]
@@ -47,12 +57,7 @@ def write_docs(payload: dict) -> None:
     for name in payload["scenes"]:
         for spp in (1, 32):
             sel = {tuple(r["size"]): r for r in rows if r["scene"] == name and r["spp"] == spp}
-            cells = [
-                f"{sel[tuple(s)]['ms']:,.0f}"
-                if tuple(s) in sel and sel[tuple(s)]["ms"]
-                else (sel[tuple(s)]["skipped"] if tuple(s) in sel else "—")
-                for s in sizes
-            ]
+            cells = [cell(sel.get(tuple(s))) for s in sizes]
             a, b = sel.get((1920, 1080)), sel.get((3840, 2160))
             ratio = f"{b['ms'] / a['ms']:.2f}" if a and b and a["ms"] and b["ms"] else "—"
             table_rows.append([name, spp, *cells, ratio])
@@ -60,8 +65,9 @@ def write_docs(payload: dict) -> None:
     body = (
         f"## Screen resolution sweep (Figure 8, left)\n\n{device_line(payload['device'])}\n"
         f"Command: `{payload['command']}`. Median of {payload['repeats']} frames, default settings "
-        "(4 cascades of 2048²). A cell that names a limit is a size this device's storage blocks "
-        "cannot hold (llvmpipe: 128 MiB).\n\n"
+        "(4 cascades of 2048²). A frame whose per-pixel buffers pass this device's storage-block "
+        "limit (llvmpipe: 128 MiB) renders in bands of rows (izbshadow.bands); the cell says how "
+        "many.\n\n"
         f"{table}\n\n![resolution sweep](../bench/results/sweep_resolution.png)\n"
     )
     update_docs_section("sweep_resolution", body)
@@ -104,13 +110,14 @@ def main(argv: list[str] | None = None) -> int:
                 for size in sizes:
                     r.resize(*size)
                     try:
-                        times, _ = measure(r, ps, izb.Settings(spp=spp), args.repeats)
+                        times, last = measure(r, ps, izb.Settings(spp=spp), args.repeats)
                         row = {
                             "scene": name,
                             "spp": spp,
                             "size": list(size),
                             "ms": times["total"],
                             "passes": times,
+                            "bands": len(last.extra.get("bands", [None])),
                         }
                     except IzbLimitError as exc:
                         row = {

@@ -123,8 +123,11 @@ def pixel_ray_steps(
     view: np.ndarray, proj: np.ndarray, width: int, height: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eye-ray directions in image coordinates (u right, v down, pixels): D(u, v) = base +
-    u * dx + v * dy, unnormalised, world orientation. ``base`` is the top-left image corner."""
+    u * dx + v * dy, unnormalised, world orientation. ``base`` is the top-left image corner.
+
+    ``proj`` may be off-centre (a band of a larger image): at unit view depth the image spans
+    x in [(proj[0, 2] - 1) / proj[0, 0], (proj[0, 2] + 1) / proj[0, 0]], and likewise y."""
     right, up, forward = view[0, :3], view[1, :3], -view[2, :3]
     tan_x, tan_y = 1.0 / proj[0, 0], 1.0 / proj[1, 1]
-    base = forward - tan_x * right + tan_y * up
+    base = forward + (proj[0, 2] - 1.0) * tan_x * right + (proj[1, 2] + 1.0) * tan_y * up
     return base, (2.0 / width) * tan_x * right, -(2.0 / height) * tan_y * up

@@ -150,6 +150,9 @@ class Frame:
     plan: FrustumPlan | None = None
     frusta: tuple[LightFrustum | None, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
+    # The G-buffer raster's viewport (x, y, width, height), GL rows bottom-up: a band renders
+    # its rows of the whole image's viewport, so rasterisation is the unbanded one's.
+    gbuffer_viewport: tuple[int, int, int, int] | None = None
 
     @property
     def lit_at_all(self) -> bool:
@@ -162,17 +165,27 @@ class Frame:
 
 
 def camera_light_uniforms(
-    scene: Scene, camera: Camera, light: Light, settings: Settings, width: int, height: int
+    scene: Scene,
+    camera: Camera,
+    light: Light,
+    settings: Settings,
+    width: int,
+    height: int,
+    band: tuple[int, int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
     """The eye and light uniforms every pass shares, in the scene's local frame (vertices are
     stored relative to ``scene.origin`` so float32 keeps its precision far from the origin).
 
+    ``band`` = (first row, rows) renders only those rows of the ``width`` x ``height`` image
+    (see :mod:`izbshadow.bands`): the passes then see a ``width`` x rows screen, whose eye
+    rays are the whole image's rays through those rows.
+
     Returns
     -------
     proj : (4, 4) float64
-        Projection with near/far fitted to the scene's bounds.
+        The whole image's projection, near/far fitted to the scene's bounds.
     view_proj_local : (4, 4) float64
-        Local-frame position to clip space.
+        Local-frame position to the whole image's clip space.
     uniforms : dict
         ``u_*`` values by name.
     """
@@ -180,10 +193,13 @@ def camera_light_uniforms(
     bounds = scene.bounds if scene.triangle_count else np.stack([camera.target] * 2)
     near, far = camera.fitted_range(bounds[0], bounds[1])
     proj = camera.projection(width / height, near, far)
+    screen_proj, rows = proj, height
+    if band is not None:
+        screen_proj, rows = band_projection(proj, band[0], band[1], height), band[1]
     to_world = np.eye(4)
     to_world[:3, 3] = origin
     forward = (camera.target - camera.eye) / np.linalg.norm(camera.target - camera.eye)
-    ray_base, ray_dx, ray_dy = pixel_ray_steps(camera.view, proj, width, height)
+    ray_base, ray_dx, ray_dy = pixel_ray_steps(camera.view, screen_proj, width, rows)
     positional = isinstance(light, (SpotLight, PointLight))
     spot = isinstance(light, SpotLight)
     uniforms: dict[str, Any] = {
@@ -198,10 +214,22 @@ def camera_light_uniforms(
         "u_ray_base": ray_base,
         "u_ray_dx": ray_dx,
         "u_ray_dy": ray_dy,
-        "u_screen": (width, height),
+        "u_screen": (width, rows),
         "u_screen_width": width,
     }
     return proj, proj @ camera.view @ to_world, uniforms
+
+
+def band_projection(proj: np.ndarray, first_row: int, rows: int, height: int) -> np.ndarray:
+    """The projection of rows [first_row, first_row + rows) of a ``height``-row image: the same
+    eye rays through the same pixels, as an off-centre (4, 4) projection (for the rays; the
+    G-buffer raster keeps the whole image's projection and offsets its viewport instead, which
+    leaves GL's sub-pixel snapping, and so every covered pixel, as in an unbanded frame)."""
+    centre = 1.0 - (2.0 * first_row + rows) / height  # the band's centre in the image's NDC y
+    scale = rows / height
+    out = np.array(proj, dtype=np.float64)
+    out[1] = (proj[1] - centre * proj[3]) / scale
+    return out
 
 
 def light_defines(light: Light, cube: bool) -> dict[str, int]:

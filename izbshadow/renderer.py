@@ -10,6 +10,7 @@ import moderngl
 import numpy as np
 
 from .animation import Keyframe, frame_times, interpolate
+from .bands import Band, band_rows, band_windows, stitch
 from .camera import Camera
 from .context import GLContext, adopt_context, create_context, is_software, timers_meaningful
 from .errors import IzbError, IzbLimitError, IzbValueError, RendererReleasedError
@@ -191,27 +192,36 @@ class ShadowRenderer:
             from .interop.pyrender import render_with_pyrender
 
             return render_with_pyrender(self, scene, camera, light, settings)
-        check_limits(self._limits, self.width, self.height, settings, light)
+        rows = band_rows(self._limits, self.width, self.height, settings, light)
         with self.ctx:
             caller_fbo, caller_viewport = self.ctx.fbo, self.ctx.viewport
             try:
-                return self._render_split(scene, camera, light, settings)
+                if rows >= self.height:
+                    return self._render_split(scene, camera, light, settings)
+                # Too many pixels for one storage block: render bands of rows (izbshadow.bands).
+                windows = band_windows(self.height, rows)
+                bands = [self._render_split(scene, camera, light, settings, w) for w in windows]
+                result = stitch(bands, self.height)
+                result.extra["bands"] = windows
+                return result
             finally:
                 # Leave a caller's context as we found it: its framebuffer and viewport.
                 (caller_fbo or self._parking_fbo).use()
                 self.ctx.viewport = caller_viewport
 
-    def _render_split(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> RenderResult:
+    def _render_split(
+        self, scene: Scene, camera: Camera, light: Light, settings: Settings, band: Band | None = None
+    ) -> RenderResult:
         """Render; if a list is too long to walk on this driver, split the work over a finer
         light grid (the same mask: the grid changes speed only) and render again."""
         attempt = settings
         while True:
             try:
-                result = self._render(scene, camera, light, attempt)
+                result = self._render(scene, camera, light, attempt, band)
             except _ListTooLong as exc:
                 finer = attempt.replace(light_resolution=attempt.light_resolution * 2)
                 try:
-                    check_limits(self._limits, self.width, self.height, finer, light)
+                    check_limits(self._limits, self.width, band[1] if band else self.height, finer, light)
                 except IzbLimitError:
                     raise IzbLimitError(
                         f"{exc}; splitting over a finer grid would pass this GL's limits: raise "
@@ -226,8 +236,10 @@ class ShadowRenderer:
                 }
             return result
 
-    def _render(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> RenderResult:
-        frame = self._frame(scene, camera, light, settings)
+    def _render(
+        self, scene: Scene, camera: Camera, light: Light, settings: Settings, band: Band | None = None
+    ) -> RenderResult:
+        frame = self._frame(scene, camera, light, settings, band)
         self._last_settings = settings
         clock = settings.clock
         if clock == "auto":
@@ -275,6 +287,11 @@ class ShadowRenderer:
         settings = settings if settings is not None else self.settings
         if settings.method != "izb":
             raise IzbValueError("speed_of_light measures the IZB; use method='izb'")
+        if band_rows(self._limits, self.width, self.height, settings, light) < self.height:
+            raise IzbLimitError(
+                f"speed_of_light records one whole {self.width}x{self.height} frame, which passes this "
+                "GL's storage-block limit (render() would split it into bands); lower width/height"
+            )
         frames = [self.render(scene, camera, light, settings) for _ in range(max(1, repeats) + 1)][1:]
         raster_ms = float(np.median([f.timings_ms.get("light_raster", 0.0) for f in frames]))
         walk_tests = frames[-1].counters["visibility_tests"]
@@ -342,8 +359,11 @@ class ShadowRenderer:
                 "samples spread over more texels"
             )
 
-    def _frame(self, scene: Scene, camera: Camera, light: Light, settings: Settings) -> Frame:
-        width, height = self.width, self.height
+    def _frame(
+        self, scene: Scene, camera: Camera, light: Light, settings: Settings, band: Band | None = None
+    ) -> Frame:
+        """Targets and uniforms for one frame (of the rows of ``band``, if given)."""
+        width, height = self.width, (band[1] if band else self.height)
         self._parking_fbo.use()
         multisample = settings.spp > 1
         if (
@@ -363,7 +383,9 @@ class ShadowRenderer:
             if self._lights is not None:
                 self._lights.release()
             self._lights = LightTargets(self.ctx, settings.light_resolution, frusta)
-        proj, view_proj_local, uniforms = camera_light_uniforms(scene, camera, light, settings, width, height)
+        proj, view_proj_local, uniforms = camera_light_uniforms(
+            scene, camera, light, settings, width, self.height, band
+        )
         return Frame(
             width=width,
             height=height,
@@ -377,6 +399,7 @@ class ShadowRenderer:
             uniforms=uniforms,
             light_defines=light_defines(light, cube),
             extra={"view": camera.view, "proj": proj, "walk_limit": self.walk_limit},
+            gbuffer_viewport=None if band is None else (0, sum(band) - self.height, width, self.height),
         )
 
     def _scene_buffers(self, scene: Scene) -> SceneBuffers:

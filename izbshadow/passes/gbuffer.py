@@ -30,7 +30,7 @@ class GBufferPass:
         set_uniforms(program, {"u_view_proj": frame.view_proj_local, **frame.uniforms})
         fbo = frame.screen.gbuffer
         fbo.use()
-        self.ctx.viewport = (0, 0, frame.width, frame.height)
+        self.ctx.viewport = frame.gbuffer_viewport or (0, 0, frame.width, frame.height)
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.disable(moderngl.CULL_FACE)
