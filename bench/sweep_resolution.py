@@ -59,15 +59,21 @@ def write_docs(payload: dict) -> None:
             sel = {tuple(r["size"]): r for r in rows if r["scene"] == name and r["spp"] == spp}
             cells = [cell(sel.get(tuple(s))) for s in sizes]
             a, b = sel.get((1920, 1080)), sel.get((3840, 2160))
-            ratio = f"{b['ms'] / a['ms']:.2f}" if a and b and a["ms"] and b["ms"] else "—"
-            table_rows.append([name, spp, *cells, ratio])
-    table = markdown_table(["scene", "spp", *[f"{w}×{h} ms" for w, h in sizes], "2160p ÷ 1080p"], table_rows)
+            both = a and b and a["ms"] and b["ms"]
+            ratio = f"{b['ms'] / a['ms']:.2f}" if both else "—"
+            raster = f"{b['passes']['light_raster'] / a['passes']['light_raster']:.2f}" if both else "—"
+            table_rows.append([name, spp, *cells, ratio, raster])
+    table = markdown_table(
+        ["scene", "spp", *[f"{w}×{h} ms" for w, h in sizes], "2160p ÷ 1080p", "light raster 2160p ÷ 1080p"],
+        table_rows,
+    )
     body = (
         f"## Screen resolution sweep (Figure 8, left)\n\n{device_line(payload['device'])}\n"
         f"Command: `{payload['command']}`. Median of {payload['repeats']} frames, default settings "
         "(4 cascades of 2048²). A frame whose per-pixel buffers pass this device's storage-block "
         "limit (llvmpipe: 128 MiB) renders in bands of rows (izbshadow.bands); the cell says how "
-        "many.\n\n"
+        "many. The per-pixel passes (G-buffer, bounds, IZB build, shading) grow with the pixels; the "
+        "light-space raster, the paper's subject, grows far less (last column).\n\n"
         f"{table}\n\n![resolution sweep](../bench/results/sweep_resolution.png)\n"
     )
     update_docs_section("sweep_resolution", body)
