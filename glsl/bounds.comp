@@ -1,7 +1,7 @@
 #version 430
 // Pass 2, scene bounds -> light frusta (paper 5.2, 6.4): reductions over the visible samples.
-// BOUNDS_MODE 0: scene-local AABB and eye-depth range of the valid samples (to split cascades
-//                and aim a single point-light frustum), into slot 0.
+// BOUNDS_MODE 0: scene-local AABB and eye-depth range of the valid pixels' raised points (to
+//                split cascades and aim a single point-light frustum), into slot 0.
 // BOUNDS_MODE 1: per light frustum, the samples' extents in that frustum's view space:
 //                (x, y, depth) for directional lights, (x/depth, y/depth, depth) for
 //                positional ones, and how many lie behind the light's plane.
@@ -96,24 +96,21 @@ void main() {
             vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
             if (gp.w == 0.0 || !faces_light(gp.xyz, n)) continue;
             vec3 raised = ray_origin(gp.xyz, n);
-#if SPP > 1
+#if BOUNDS_MODE == 0
+            // The cascade splits need only where the pixels are: a footprint's corners can
+            // reach 20x further (surfaces seen edge-on) and would stretch every split.
+            uint mask = 1u;
+            add_point(raised, mask);
+#elif SPP > 1
             vec3 d0 = pixel_ray(pix, u_screen.y);
             vec4 frame = vec4(dot(n, d0), dot(n, u_ray_dx), dot(n, u_ray_dy), dot(n, raised - u_eye_local));
             const vec2 offsets[4] = vec2[4](vec2(-0.5, -0.5), vec2(0.5, -0.5), vec2(0.5, 0.5), vec2(-0.5, 0.5));
             vec3 corners[4];
             for (int k = 0; k < 4; ++k) corners[k] = footprint_point(u_eye_local, d0, frame, offsets[k]);
-#if BOUNDS_MODE == 0
-            uint mask = 1u;
-#else
             uint mask = frusta_of_footprint(corners);
-#endif
             for (int k = 0; k < 4; ++k) add_point(corners[k], mask);
 #else
-#if BOUNDS_MODE == 0
-            uint mask = 1u;
-#else
             uint mask = 1u << uint(frustum_of(raised));
-#endif
             add_point(raised, mask);
 #endif
             count_in(mask);
