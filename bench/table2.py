@@ -2,7 +2,10 @@
 
 For each scene at 1920x1080 (default settings): the light raster's visibility tests and time,
 then exactly those tests run one per thread by a compute pass (`ShadowRenderer.speed_of_light`),
-and our throughput as a fraction of it. 32 spp and 1 spp. Writes bench/results/table2.json,
+and our throughput as a fraction of it. 32 spp and 1 spp. In the same run, the light raster
+again with its fragments walking no list and with every fragment discarded (profiling stages
+of `LightRasterPass`): what the walk costs, what the raster costs around it, and so the highest
+fraction a free walk could reach on this device (the "ceiling"). Writes bench/results/table2.json,
 bench/results/table2.png and the "table2" section of docs/benchmarks.md.
 
     python bench/table2.py
@@ -23,6 +26,7 @@ from _common import (
     device_line,
     device_summary,
     markdown_table,
+    measure,
     parse_size,
     publish,
     pyplot,
@@ -53,6 +57,9 @@ def write_docs(payload: dict) -> None:
             "our raster ms",
             "our tests/ms",
             "fraction",
+            "raster, no walk ms",
+            "geometry + raster only ms",
+            "ceiling",
         ],
         [
             [
@@ -64,6 +71,9 @@ def write_docs(payload: dict) -> None:
                 r["raster_ms"],
                 r["raster_tests_per_ms"],
                 f"{r['fraction'] * 100:.1f} %",
+                r.get("no_walk_ms", "—"),
+                r.get("no_fragments_ms", "—"),
+                f"{r['speed_of_light_ms'] / r['no_walk_ms'] * 100:.0f} %" if "no_walk_ms" in r else "—",
             ]
             for r in rows
         ],
@@ -78,7 +88,10 @@ def write_docs(payload: dict) -> None:
         "pass (rasterisation, early-z, list walk and tests), as in the paper. Median of "
         f"{payload['repeats']} runs each. Mean fraction over the game-like scenes at 32 spp: "
         f"{np.mean(game) * 100 if game else float('nan'):.1f} % (the paper: 33 % on average, 75 % "
-        f"at best).\n\n{table}\n\n![table 2](../bench/results/table2.png)\n"
+        f"at best). *Raster, no walk*: the same pass with fragments that walk no list; *geometry + "
+        "raster only*: every fragment discarded at once; *ceiling*: speed-of-light ms ÷ no-walk "
+        "ms, the fraction a list walk costing nothing would reach here.\n\n"
+        f"{table}\n\n![table 2](../bench/results/table2.png)\n"
     )
     update_docs_section("table2", body)
 
@@ -101,6 +114,19 @@ def plot(payload: dict) -> Path:
     return save_figure(plt, fig, "table2")
 
 
+def raster_without_walk(renderer: izb.ShadowRenderer, ps, settings: izb.Settings, repeats: int) -> dict:
+    """The light raster's median ms with no list walk, and with no fragment shading at all."""
+    out = {}
+    try:
+        for stage in ("no_walk", "no_fragments"):
+            renderer.light_raster.profile_stage = stage
+            times, _ = measure(renderer, ps, settings, repeats)
+            out[f"{stage}_ms"] = times["light_raster"]
+    finally:
+        renderer.light_raster.profile_stage = "full"
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = bench_parser(__doc__, **PARSER)
     args = parser.parse_args(argv)
@@ -116,12 +142,14 @@ def main(argv: list[str] | None = None) -> int:
                 out = r.speed_of_light(
                     ps.scene, ps.camera, ps.light, izb.Settings(spp=spp), repeats=args.repeats
                 )
+                out.update(raster_without_walk(r, ps, izb.Settings(spp=spp), args.repeats))
                 rows.append({"scene": name, "spp": spp, **out})
                 print(
                     f"{name:13s} {spp:2d} spp  tests {out['tests']:>11,}  "
                     f"SoL {out['speed_of_light_ms']:7.1f} ms "
                     f"({out['speed_of_light_tests_per_ms']:,.0f}/ms)  ours {out['raster_ms']:7.1f} ms "
-                    f"({out['raster_tests_per_ms']:,.0f}/ms)  {out['fraction'] * 100:.1f} %",
+                    f"({out['raster_tests_per_ms']:,.0f}/ms)  {out['fraction'] * 100:.1f} %  "
+                    f"no walk {out['no_walk_ms']:7.1f} ms  no fragments {out['no_fragments_ms']:7.1f} ms",
                     flush=True,
                 )
     payload = {

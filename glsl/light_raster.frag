@@ -26,6 +26,9 @@ layout(early_fragment_tests) in;
 #ifndef RECORD_TESTS
 #error "RECORD_TESTS must be defined (1: also list every test for the speed-of-light pass)"
 #endif
+#ifndef PROFILE_STAGE
+#error "PROFILE_STAGE must be defined (0 full; profiling only: 1 walk no list, 2 discard all)"
+#endif
 
 flat in vec4 g_edge0;
 flat in vec4 g_edge1;
@@ -48,13 +51,20 @@ uniform uint u_record_capacity;
 #include "common/visibility_test.glsl"
 
 void main() {
+#if PROFILE_STAGE == 2
+    discard;    // profiling: the geometry stage and rasterisation alone
+#endif
     // Offset-edge triangles overshoot at their corners: keep the dilated bounding box only.
     vec2 ndc = gl_FragCoord.xy * (2.0 / float(u_light_res)) - 1.0;
     if (any(lessThan(ndc, g_bounds.xy)) || any(greaterThan(ndc, g_bounds.zw))) discard;
     ivec2 t = ivec2(gl_FragCoord.xy);
     uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
     Occluder occluder = make_occluder(g_edge0, g_edge1, g_edge2, g_plane);
+#if PROFILE_STAGE == 1
+    uint node = IZB_NULL;   // profiling: the fragments run, no list is walked
+#else
     uint node = izb_heads[texel];
+#endif
     uint prev = IZB_NULL;
     uint tests = 0u, updates = 0u, removed = 0u;
 #if PIPELINED

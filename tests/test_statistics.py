@@ -67,3 +67,22 @@ def test_statistics_are_off_by_default_and_need_counters(renderer) -> None:
     assert res.statistics == {} and "list_lengths" not in res.extra
     with pytest.raises(IzbValueError, match="counters=True"):
         izb.Settings(statistics=True, counters=False)
+
+
+def test_light_raster_profiling_stages_skip_the_walk_and_reset(renderer) -> None:
+    """bench/table2.py's stages: no list walked means no tests and nothing shadowed."""
+    ps = scenes.get("ground_sphere")
+    renderer.resize(*SIZE)
+    settings = izb.Settings(light_resolution=RES)
+    full = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    assert full.counters["visibility_tests"] > 0 and (full.visibility[full.valid] == 0).any()
+    try:
+        for stage, fragments in (("no_walk", True), ("no_fragments", False)):
+            renderer.light_raster.profile_stage = stage
+            res = renderer.render(ps.scene, ps.camera, ps.light, settings)
+            assert res.counters["visibility_tests"] == 0 and (res.visibility[res.valid] == 1).all()
+            assert (res.counters["light_fragments"] > 0) == fragments
+    finally:
+        renderer.light_raster.profile_stage = "full"
+    again = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    assert np.array_equal(again.visibility, full.visibility)

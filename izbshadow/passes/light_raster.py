@@ -51,10 +51,14 @@ class LightRasterPass:
     """
 
     name = "light_raster"
+    # Profiling only (bench/raster_breakdown.py), masks are wrong unless "full": "no_walk" runs
+    # the fragments but walks no list, "no_fragments" discards every fragment at once.
+    PROFILE_STAGES = ("full", "no_walk", "no_fragments")
 
     def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary) -> None:
         self.ctx = ctx
         self.shaders = shaders
+        self.profile_stage = "full"
         # One query, reused every frame: moderngl queries cannot be released individually.
         self.fragment_query = ctx.query(samples=True)
         self._tables: dict[tuple, moderngl.Buffer] = {}
@@ -74,6 +78,7 @@ class LightRasterPass:
             "COUNTERS": int(settings.counters),
             "SPP": settings.spp,
             "RECORD_TESTS": int(record is not None),
+            "PROFILE_STAGE": self.PROFILE_STAGES.index(self.profile_stage),
         }
         if settings.spp > 1:
             defines["MASK_TEST_EXACT"] = int(settings.mask_test == "exact")
