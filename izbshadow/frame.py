@@ -223,8 +223,9 @@ def camera_light_uniforms(
 def band_projection(proj: np.ndarray, first_row: int, rows: int, height: int) -> np.ndarray:
     """The projection of rows [first_row, first_row + rows) of a ``height``-row image: the same
     eye rays through the same pixels, as an off-centre (4, 4) projection (for the rays; the
-    G-buffer raster keeps the whole image's projection and offsets its viewport instead, which
-    leaves GL's sub-pixel snapping, and so every covered pixel, as in an unbanded frame)."""
+    G-buffer raster keeps the whole image's projection and offsets its viewport instead, so its
+    pixel grid is the unbanded one; GL's float viewport transform may still round a sub-pixel
+    edge the other way, see docs/platform-notes.md)."""
     centre = 1.0 - (2.0 * first_row + rows) / height  # the band's centre in the image's NDC y
     scale = rows / height
     out = np.array(proj, dtype=np.float64)
