@@ -44,6 +44,19 @@ shared uint s_lo[SLOTS * 4], s_hi[SLOTS * 4], s_count[SLOTS], s_behind[SLOTS];
 vec4 lo[SLOTS], hi[SLOTS];
 uint count[SLOTS], behind[SLOTS];
 
+// A point's extents value in frustum f's view space: (x, y, depth) for directional lights,
+// (x/depth, y/depth, depth) for positional ones; w = 1 when it is at or behind the light.
+vec4 light_view_value(int f, vec3 p) {
+    vec3 lv = (u_light_views[f] * vec4(p, 1.0)).xyz;
+    float depth = -lv.z;
+#if LIGHT_POSITIONAL
+    if (!(depth > 0.0)) return vec4(0.0, 0.0, 0.0, 1.0);
+    return vec4(lv.xy / depth, depth, 0.0);
+#else
+    return vec4(lv.xy, depth, 0.0);
+#endif
+}
+
 // One point of a sample (or footprint) that belongs to the frusta in `mask`.
 void add_point(vec3 p, uint mask) {
 #if BOUNDS_MODE == 0
@@ -51,18 +64,21 @@ void add_point(vec3 p, uint mask) {
     lo[0] = min(lo[0], value);
     hi[0] = max(hi[0], value);
 #else
+#if FRUSTUM_LAYOUT == 0
+    // Cascades share one light view: transform the point once, not once per cascade.
+    vec4 shared_value = light_view_value(0, p);
+#endif
     for (int f = 0; f < SLOTS; ++f) {
         if ((mask & (1u << uint(f))) == 0u) continue;
-        vec3 lv = (u_light_views[f] * vec4(p, 1.0)).xyz;
-        float depth = -lv.z;
-        vec4 value = vec4(lv.xy, depth, 0.0);
-#if LIGHT_POSITIONAL
-        if (!(depth > 0.0)) {
+#if FRUSTUM_LAYOUT == 0
+        vec4 value = shared_value;
+#else
+        vec4 value = light_view_value(f, p);
+#endif
+        if (value.w != 0.0) {
             ++behind[f];
             continue;
         }
-        value.xy /= depth;
-#endif
         lo[f] = min(lo[f], value);
         hi[f] = max(hi[f], value);
     }
