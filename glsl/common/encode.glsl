@@ -33,4 +33,3 @@ const int CTR_MASK_UPDATES = 5;
 const int CTR_MAX_LIST_LENGTH = 6;
 const int CTR_OVERFLOW = 7;
 const int CTR_VALID_PIXELS = 8;
-const int CTR_TRIANGLES_RASTERIZED = 9;

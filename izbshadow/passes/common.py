@@ -19,7 +19,6 @@ COUNTER_SLOTS = (
     "max_list_length",
     "overflow",
     "valid_pixels",
-    "triangles_rasterized",
 )
 COUNTER_COUNT = 16
 
