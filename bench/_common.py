@@ -139,7 +139,12 @@ def pyplot():
 
 
 def command_line(script: str, argv: list[str] | None) -> str:
-    return f"python bench/{script} " + " ".join(argv if argv is not None else sys.argv[1:])
+    return (f"python bench/{script} " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
+
+
+def make_payload(name: str, argv: list[str] | None, device: dict[str, Any], **fields: Any) -> dict[str, Any]:
+    """A benchmark's JSON payload: its name, the command that made it, the device, and ``fields``."""
+    return {"benchmark": name, "command": command_line(f"{name}.py", argv), **fields, "device": device}
 
 
 def device_line(device: dict[str, Any]) -> str:

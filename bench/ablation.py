@@ -20,9 +20,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np
 from _common import (
     bench_parser,
-    command_line,
     device_line,
     device_summary,
+    make_payload,
     markdown_table,
     measure,
     parse_size,
@@ -162,15 +162,15 @@ def main(argv: list[str] | None = None) -> int:
                         f"mask {'same' if row['mask_unchanged'] else 'CHANGED'}",
                         flush=True,
                     )
-    payload = {
-        "benchmark": "ablation",
-        "command": command_line("ablation.py", argv),
-        "size": [width, height],
-        "repeats": args.repeats,
-        "scenes": names,
-        "device": device,
-        "rows": rows,
-    }
+    payload = make_payload(
+        "ablation",
+        argv,
+        device,
+        size=[width, height],
+        repeats=args.repeats,
+        scenes=names,
+        rows=rows,
+    )
     return publish("ablation", payload, args.no_docs, plot, write_docs)
 
 

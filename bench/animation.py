@@ -19,9 +19,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np
 from _common import (
     bench_parser,
-    command_line,
     device_line,
     device_summary,
+    make_payload,
     markdown_table,
     parse_size,
     publish,
@@ -112,17 +112,17 @@ def main(argv: list[str] | None = None) -> int:
         "max": float(arr.max()),
         "max_over_min": float(arr.max() / arr.min()),
     }
-    payload = {
-        "benchmark": "animation",
-        "command": command_line("animation.py", argv),
-        "size": [width, height],
-        "frames": args.frames,
-        "scene": args.scene,
-        "spp": args.spp,
-        "device": device,
-        "frame_ms": frame_ms,
-        "summary": summary,
-    }
+    payload = make_payload(
+        "animation",
+        argv,
+        device,
+        size=[width, height],
+        frames=args.frames,
+        scene=args.scene,
+        spp=args.spp,
+        frame_ms=frame_ms,
+        summary=summary,
+    )
     print(summary)
     return publish("animation", payload, args.no_docs, plot, write_docs)
 

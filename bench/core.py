@@ -22,6 +22,7 @@ from _common import (
     PASSES,
     bench_parser,
     device_summary,
+    make_payload,
     markdown_table,
     median,
     publish,
@@ -228,17 +229,16 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
 
-    command = "python bench/core.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    payload = {
-        "benchmark": "core",
-        "command": command.strip(),
-        "size": [width, height],
-        "light_resolution": args.light_resolution,
-        "cascades": args.cascades,
-        "repeats": args.repeats,
-        "device": device,
-        "rows": rows,
-    }
+    payload = make_payload(
+        "core",
+        argv,
+        device,
+        size=[width, height],
+        light_resolution=args.light_resolution,
+        cascades=args.cascades,
+        repeats=args.repeats,
+        rows=rows,
+    )
     return publish("core", payload, args.no_docs, None, write_docs)
 
 

@@ -17,9 +17,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import (
     bench_parser,
-    command_line,
     device_line,
     device_summary,
+    make_payload,
     markdown_table,
     publish,
     update_docs_section,
@@ -105,14 +105,14 @@ def main(argv: list[str] | None = None) -> int:
             )
     with izb.ShadowRenderer(16, 16) as r:
         device = device_summary(r.device_info)
-    payload = {
-        "benchmark": "dataset_throughput",
-        "command": command_line("dataset_throughput.py", argv),
-        "size": [width, height],
-        "spp": args.spp,
-        "device": device,
-        "rows": rows,
-    }
+    payload = make_payload(
+        "dataset_throughput",
+        argv,
+        device,
+        size=[width, height],
+        spp=args.spp,
+        rows=rows,
+    )
     return publish("dataset_throughput", payload, args.no_docs, None, write_docs)
 
 

@@ -19,9 +19,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np
 from _common import (
     bench_parser,
-    command_line,
     device_line,
     device_summary,
+    make_payload,
     markdown_table,
     measure,
     parse_size,
@@ -75,14 +75,14 @@ def main(argv: list[str] | None = None) -> int:
                         f"longest list {res.counters['max_list_length']}",
                         flush=True,
                     )
-    payload = {
-        "benchmark": "pathological",
-        "command": command_line("pathological.py", argv),
-        "size": [width, height],
-        "repeats": args.repeats,
-        "device": device,
-        "rows": rows,
-    }
+    payload = make_payload(
+        "pathological",
+        argv,
+        device,
+        size=[width, height],
+        repeats=args.repeats,
+        rows=rows,
+    )
     print(f"wrote {write_json('pathological', payload)}")
     if not args.no_docs:
         table = markdown_table(

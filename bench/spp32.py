@@ -23,6 +23,7 @@ import numpy as np
 from _common import (
     bench_parser,
     device_summary,
+    make_payload,
     markdown_table,
     median,
     publish,
@@ -199,17 +200,16 @@ def main(argv: list[str] | None = None) -> int:
                 f"({row['embree_over_izb32']:.1f}x)",
                 flush=True,
             )
-    command = "python bench/spp32.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    payload = {
-        "benchmark": "spp32",
-        "command": command.strip(),
-        "size": [width, height],
-        "light_resolution": args.light_resolution,
-        "cascades": args.cascades,
-        "repeats": args.repeats,
-        "device": device,
-        "rows": rows,
-    }
+    payload = make_payload(
+        "spp32",
+        argv,
+        device,
+        size=[width, height],
+        light_resolution=args.light_resolution,
+        cascades=args.cascades,
+        repeats=args.repeats,
+        rows=rows,
+    )
     return publish("spp32", payload, args.no_docs, None, write_docs)
 
 

@@ -18,9 +18,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import (
     bench_parser,
-    command_line,
     device_line,
     device_summary,
+    make_payload,
     markdown_table,
     measure,
     parse_size,
@@ -138,16 +138,16 @@ def main(argv: list[str] | None = None) -> int:
                         f"{name:13s} {spp:2d} spp {res:5d}²: raster {rows[-1]['raster_ms']:8.1f} ms",
                         flush=True,
                     )
-    payload = {
-        "benchmark": "sweep_light_resolution",
-        "command": command_line("sweep_light_resolution.py", argv),
-        "size": [width, height],
-        "resolutions": resolutions,
-        "scenes": names,
-        "repeats": args.repeats,
-        "device": device,
-        "rows": rows,
-    }
+    payload = make_payload(
+        "sweep_light_resolution",
+        argv,
+        device,
+        size=[width, height],
+        resolutions=resolutions,
+        scenes=names,
+        repeats=args.repeats,
+        rows=rows,
+    )
     return publish("sweep_light_resolution", payload, args.no_docs, plot, write_docs)
 
 

@@ -17,9 +17,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import (
     bench_parser,
-    command_line,
     device_line,
     device_summary,
+    make_payload,
     markdown_table,
     measure,
     parse_size,
@@ -140,15 +140,15 @@ def main(argv: list[str] | None = None) -> int:
                         f"{row['ms'] if row['ms'] is None else round(row['ms'])} ms",
                         flush=True,
                     )
-    payload = {
-        "benchmark": "sweep_resolution",
-        "command": command_line("sweep_resolution.py", argv),
-        "sizes": [list(s) for s in sizes],
-        "scenes": names,
-        "repeats": args.repeats,
-        "device": device,
-        "rows": rows,
-    }
+    payload = make_payload(
+        "sweep_resolution",
+        argv,
+        device,
+        sizes=[list(s) for s in sizes],
+        scenes=names,
+        repeats=args.repeats,
+        rows=rows,
+    )
     return publish("sweep_resolution", payload, args.no_docs, plot, write_docs)
 
 

@@ -19,9 +19,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import (
     PASSES,
     bench_parser,
-    command_line,
     device_line,
     device_summary,
+    make_payload,
     markdown_table,
     measure,
     parse_size,
@@ -132,14 +132,14 @@ def main(argv: list[str] | None = None) -> int:
                 f"tests {both(row, lambda d: d['table1']['visibility_tests'])}",
                 flush=True,
             )
-    payload = {
-        "benchmark": "table1",
-        "command": command_line("table1.py", argv),
-        "size": [width, height],
-        "repeats": args.repeats,
-        "device": device,
-        "rows": rows,
-    }
+    payload = make_payload(
+        "table1",
+        argv,
+        device,
+        size=[width, height],
+        repeats=args.repeats,
+        rows=rows,
+    )
     return publish("table1", payload, args.no_docs, plot, write_docs)
 
 

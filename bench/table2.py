@@ -22,9 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np
 from _common import (
     bench_parser,
-    command_line,
     device_line,
     device_summary,
+    make_payload,
     markdown_table,
     measure,
     parse_size,
@@ -152,14 +152,14 @@ def main(argv: list[str] | None = None) -> int:
                     f"no walk {out['no_walk_ms']:7.1f} ms  no fragments {out['no_fragments_ms']:7.1f} ms",
                     flush=True,
                 )
-    payload = {
-        "benchmark": "table2",
-        "command": command_line("table2.py", argv),
-        "size": [width, height],
-        "repeats": args.repeats,
-        "device": device,
-        "rows": rows,
-    }
+    payload = make_payload(
+        "table2",
+        argv,
+        device,
+        size=[width, height],
+        repeats=args.repeats,
+        rows=rows,
+    )
     return publish("table2", payload, args.no_docs, plot, write_docs)
 
 
