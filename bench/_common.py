@@ -12,14 +12,17 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
-# IZBSHADOW_BENCH_RESULTS redirects results (smoke runs must not overwrite the measured ones).
-RESULTS = Path(os.environ.get("IZBSHADOW_BENCH_RESULTS", REPO / "bench" / "results"))
+# IZBSHADOW_BENCH_RESULTS redirects results (smoke runs must not overwrite the measured ones);
+# without it a --no-docs run writes to a temporary folder (see publish).
+RESULTS_ENV = "IZBSHADOW_BENCH_RESULTS"
+RESULTS = Path(os.environ.get(RESULTS_ENV, REPO / "bench" / "results"))
 DOCS = REPO / "docs" / "benchmarks.md"
 
 
@@ -167,7 +170,12 @@ def bench_parser(
         parser.add_argument("--scenes", default=",".join(scenes), help="comma-separated scene names")
     if repeats is not None:
         parser.add_argument("--repeats", type=int, default=repeats, help="frames per measurement (median)")
-    parser.add_argument("--no-docs", action="store_true", help="do not rewrite docs/benchmarks.md")
+    parser.add_argument(
+        "--no-docs",
+        action="store_true",
+        help=f"leave docs/benchmarks.md and bench/results alone: write the JSON and plot to a "
+        f"temporary folder (or ${RESULTS_ENV})",
+    )
     parser.add_argument(
         "--docs-only",
         action="store_true",
@@ -192,7 +200,15 @@ def publish(
     plot: Callable[[dict], Path] | None = None,
     docs: Callable[[dict], None] | None = None,
 ) -> int:
-    """Write the JSON, the plot and (unless ``no_docs``) the docs section; print where."""
+    """Write the JSON, the plot and (unless ``no_docs``) the docs section; print where.
+
+    A ``no_docs`` run is a look, not a measurement to publish: unless $IZBSHADOW_BENCH_RESULTS
+    names a folder, its JSON and plot go to a temporary one, so bench/results keeps the numbers
+    docs/benchmarks.md quotes.
+    """
+    global RESULTS
+    if no_docs and RESULTS_ENV not in os.environ:
+        RESULTS = Path(tempfile.mkdtemp(prefix="izbshadow-bench-"))
     print(f"wrote {write_json(name, payload)}")
     if plot is not None:
         print(f"wrote {plot(payload)}")

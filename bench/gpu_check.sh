@@ -49,10 +49,10 @@ run() {
     # Correctness first, at the test sizes: the GPU's masks against Embree.
     python3 -m pytest -q -p no:cacheprovider tests/test_correctness.py tests/test_multisample.py \
         tests/test_renderer.py 2>&1 | tee "$out/gpu_tests.log" | tail -n 40
+    # --no-docs with IZBSHADOW_BENCH_RESULTS: the JSON and plots land in $out/gpu/.
+    export IZBSHADOW_BENCH_RESULTS="$out/gpu"
     python3 bench/table1.py --no-docs 2>&1 | tee "$out/gpu_table1.log"
     python3 bench/table2.py --no-docs 2>&1 | tee "$out/gpu_table2.log"
-    cp bench/results/table1.json "$out/gpu_table1.json"
-    cp bench/results/table2.json "$out/gpu_table2.json"
 }
 
 case "${1:-run}" in
