@@ -8,9 +8,15 @@
 // Multi-sample pixels contribute their footprint's four corners, each footprint to every
 // frustum it touches (so each frustum holds its footprints whole: the cascades' overlap).
 // Each invocation reduces a 4x4 pixel block in registers first: atomics are slow on llvmpipe.
+// Mode 0 may read every STRIDE-th pixel of each row and column: the splits need the depth
+// range only roughly (the outer splits are open), and mode 1 then fits every frustum to all
+// of its samples.
 layout(local_size_x = 8, local_size_y = 8) in;
+#ifndef STRIDE
+#error "STRIDE must be defined (1 reads every pixel; mode 0 may sample every STRIDE-th)"
+#endif
 const int PIXELS_PER_SIDE = 4;
-const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE;   // pixels per group side (see passes/bounds.py)
+const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE * STRIDE;   // pixels per group side (passes/bounds.py)
 #include "common/encode.glsl"
 #include "common/light.glsl"
 #include "common/sample.glsl"
@@ -103,10 +109,10 @@ void main() {
     }
     barrier();
     ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * GROUP_PIXELS
-        + ivec2(gl_LocalInvocationID.xy) * PIXELS_PER_SIDE;
+        + ivec2(gl_LocalInvocationID.xy) * (PIXELS_PER_SIDE * STRIDE);
     for (int j = 0; j < PIXELS_PER_SIDE; ++j) {
         for (int i = 0; i < PIXELS_PER_SIDE; ++i) {
-            ivec2 pix = base + ivec2(i, j);
+            ivec2 pix = base + ivec2(i, j) * STRIDE;
             if (any(greaterThanEqual(pix, u_screen))) continue;
             vec4 gp = texelFetch(u_gposition, pix, 0);
             vec3 n = texelFetch(u_gnormal, pix, 0).xyz;

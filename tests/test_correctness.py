@@ -146,6 +146,22 @@ def test_switches_change_speed_not_mask(renderer, name) -> None:
         assert np.array_equal(res.valid, base.valid), change
 
 
+def test_split_grid_that_misses_every_lit_pixel_falls_back(renderer, monkeypatch) -> None:
+    """The cascade splits come from a sparse grid of pixels; when it sees no lit pixel the
+    bounds pass must ask every pixel, not conclude that nothing is lit."""
+    from izbshadow.passes import bounds
+
+    renderer.resize(64, 64)
+    ps = scenes.get("terrain")
+    settings = izb.Settings(light_resolution=256, cascades=4)
+    base = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    assert not base.valid[-1, 0]  # GL pixel (0, 0), the only one a huge stride reads, is sky
+    monkeypatch.setattr(bounds, "SPLIT_STRIDE", 1024)
+    sparse = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    assert np.array_equal(sparse.visibility, base.visibility)
+    assert ((sparse.visibility & 1) == 0)[sparse.valid].sum() > 0
+
+
 def test_counters_are_consistent(renderer) -> None:
     renderer.resize(SIZE, SIZE)
     ps = scenes.get("sunset_city", triangles=10_000)
