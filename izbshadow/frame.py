@@ -98,6 +98,38 @@ class LightTargets:
             obj.release()
 
 
+class TargetCache:
+    """The screen and light-grid targets, kept from frame to frame and remade only when a frame
+    needs another size (its owner: release them with :meth:`release`)."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self.screen: ScreenTargets | None = None
+        self.lights: LightTargets | None = None
+
+    def screen_for(self, width: int, height: int, multisample: bool) -> ScreenTargets:
+        current = self.screen
+        if current is None or current.size != (width, height) or current.multisample != multisample:
+            if current is not None:
+                current.release()
+            self.screen = ScreenTargets(self.ctx, width, height, multisample)
+        return self.screen
+
+    def lights_for(self, resolution: int, frusta: int) -> LightTargets:
+        current = self.lights
+        if current is None or (current.resolution, current.frusta) != (resolution, frusta):
+            if current is not None:
+                current.release()
+            self.lights = LightTargets(self.ctx, resolution, frusta)
+        return self.lights
+
+    def release(self) -> None:
+        for owned in (self.screen, self.lights):
+            if owned is not None:
+                owned.release()
+        self.screen = self.lights = None
+
+
 class ShadowMapTargets:
     """The shadow-map baseline's depth map."""
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import moderngl
 import numpy as np
 
@@ -69,3 +71,37 @@ class SceneBuffers:
         self._vaos.clear()
         for buf in (self.vertices, self.indices, self.face_colors, self.face_normals):
             buf.release()
+
+
+class SceneCache:
+    """GPU copies of the last ``size`` scenes rendered, the least recently used released first.
+
+    A scene is known by identity: a new :class:`Scene` object is uploaded again.
+    """
+
+    def __init__(self, ctx: moderngl.Context, size: int = 4) -> None:
+        self.ctx = ctx
+        self.size = size
+        self._entries: OrderedDict[int, tuple[Scene, SceneBuffers]] = OrderedDict()
+
+    def get(self, scene: Scene) -> SceneBuffers:
+        key = id(scene)
+        # The scene is kept beside its buffers, so its id cannot be reused while cached.
+        if key in self._entries and self._entries[key][0] is scene:
+            self._entries.move_to_end(key)
+            return self._entries[key][1]
+        buffers = SceneBuffers(self.ctx, scene)
+        self._entries[key] = (scene, buffers)
+        while len(self._entries) > self.size:
+            _, (_, old) = self._entries.popitem(last=False)
+            old.release()
+        return buffers
+
+    @property
+    def nbytes(self) -> int:
+        return sum(b.nbytes for _, b in self._entries.values())
+
+    def release(self) -> None:
+        for _, buffers in self._entries.values():
+            buffers.release()
+        self._entries.clear()

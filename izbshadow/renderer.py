@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Iterator, Sequence
 from typing import Any
 
@@ -14,8 +13,8 @@ from .bands import Band, band_rows, band_windows, stitch
 from .camera import Camera
 from .context import GLContext, adopt_context, create_context, is_software, timers_meaningful
 from .errors import IzbError, IzbLimitError, IzbValueError, RendererReleasedError
-from .frame import Frame, FrameBuffers, LightTargets, ScreenTargets, camera_light_uniforms, light_defines
-from .gpu_scene import SceneBuffers
+from .frame import Frame, FrameBuffers, TargetCache, camera_light_uniforms, light_defines
+from .gpu_scene import SceneCache
 from .lights import Light, PointLight
 from .passes import (
     BoundsPass,
@@ -96,9 +95,8 @@ class ShadowRenderer:
             self._parking_fbo = self.ctx.detect_framebuffer(0)
         # The longest list one fragment may walk: software rasterisers stop loops early.
         self.walk_limit: int | None = SOFTWARE_WALK_LIMIT if is_software(self.ctx) else None
-        self._screen: ScreenTargets | None = None
-        self._lights: LightTargets | None = None
-        self._scenes: OrderedDict[int, tuple[Scene, SceneBuffers]] = OrderedDict()
+        self._targets = TargetCache(self.ctx)
+        self._scenes = SceneCache(self.ctx, SCENE_CACHE_SIZE)
         self._staging = Staging()
         self._last_settings: Settings | None = None
         self._timer_queries: dict[str, moderngl.Query] = {}
@@ -117,13 +115,9 @@ class ShadowRenderer:
         self._released = True
         with self.ctx:
             self._parking_fbo.use()
-            for _, buffers in self._scenes.values():
-                buffers.release()
-            self._scenes.clear()
-            for owned in (self._screen, self._lights):
-                if owned is not None:
-                    owned.release()
             for part in (
+                self._scenes,
+                self._targets,
                 self.gbuffer,
                 self.bounds,
                 self.build_izb,
@@ -166,10 +160,10 @@ class ShadowRenderer:
         """GPU memory held by the renderer's buffers and textures, by owner."""
         self._alive()
         out = {
-            "screen": self._screen.nbytes if self._screen else 0,
-            "light_grid": self._lights.nbytes if self._lights else 0,
+            "screen": self._targets.screen.nbytes if self._targets.screen else 0,
+            "light_grid": self._targets.lights.nbytes if self._targets.lights else 0,
             "shadow_map": self.shadow_map.targets.nbytes if self.shadow_map.targets else 0,
-            "scenes": sum(b.nbytes for _, b in self._scenes.values()),
+            "scenes": self._scenes.nbytes,
         }
         out["total"] = sum(out.values())
         return out
@@ -365,24 +359,7 @@ class ShadowRenderer:
         """Targets and uniforms for one frame (of the rows of ``band``, if given)."""
         width, height = self.width, (band[1] if band else self.height)
         self._parking_fbo.use()
-        multisample = settings.spp > 1
-        if (
-            self._screen is None
-            or self._screen.size != (width, height)
-            or self._screen.multisample != multisample
-        ):
-            if self._screen is not None:
-                self._screen.release()
-            self._screen = ScreenTargets(self.ctx, width, height, multisample)
         cube = isinstance(light, PointLight) and settings.method == "izb"
-        frusta = frusta_for(light, settings)
-        if self._lights is None or (self._lights.resolution, self._lights.frusta) != (
-            settings.light_resolution,
-            frusta,
-        ):
-            if self._lights is not None:
-                self._lights.release()
-            self._lights = LightTargets(self.ctx, settings.light_resolution, frusta)
         proj, view_proj_local, uniforms = camera_light_uniforms(
             scene, camera, light, settings, width, self.height, band
         )
@@ -390,10 +367,10 @@ class ShadowRenderer:
             width=width,
             height=height,
             settings=settings,
-            scene=self._scene_buffers(scene),
+            scene=self._scenes.get(scene),
             light=light,
-            screen=self._screen,
-            lights=self._lights,
+            screen=self._targets.screen_for(width, height, settings.spp > 1),
+            lights=self._targets.lights_for(settings.light_resolution, frusta_for(light, settings)),
             buffers=self.buffers,
             view_proj_local=view_proj_local,
             uniforms=uniforms,
@@ -401,15 +378,3 @@ class ShadowRenderer:
             extra={"view": camera.view, "proj": proj, "walk_limit": self.walk_limit},
             gbuffer_viewport=None if band is None else (0, sum(band) - self.height, width, self.height),
         )
-
-    def _scene_buffers(self, scene: Scene) -> SceneBuffers:
-        key = id(scene)
-        if key in self._scenes and self._scenes[key][0] is scene:
-            self._scenes.move_to_end(key)
-            return self._scenes[key][1]
-        buffers = SceneBuffers(self.ctx, scene)
-        self._scenes[key] = (scene, buffers)
-        while len(self._scenes) > SCENE_CACHE_SIZE:
-            _, (_, old) = self._scenes.popitem(last=False)
-            old.release()
-        return buffers
