@@ -1,9 +1,9 @@
 """Procedural and file-based shadow-test scenes, each with a camera and a default light.
 
 They stand in for the workloads of Wyman et al. (I3D 2015): a sphere over a plane,
-sub-pixel wires, a hairball, grass, a city under a grazing sun and a mountain
-terrain. ``get(name, **params)`` builds one by name; every builder is seeded and
-deterministic, and honours its ``triangles`` budget to within a few percent.
+sub-pixel wires, a hairball, grass, a city under a grazing sun, a mountain terrain and
+a bed of curling tentacles. ``get(name, **params)`` builds one by name; every builder is
+seeded and deterministic, and honours its ``triangles`` budget to within a few percent.
 """
 
 from __future__ import annotations
@@ -15,9 +15,17 @@ from ..errors import IzbValueError
 from ._base import ProceduralScene
 from .meshes import from_mesh_file, on_ground_plane, shared_scenes_dir
 from .outdoor import grass, sunset_city, terrain
-from .procedural import ground_sphere, hairball, wires
+from .procedural import ground_sphere, hairball, tentacles, wires
 
-NAMES: tuple[str, ...] = ("ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain")
+NAMES: tuple[str, ...] = (
+    "ground_sphere",
+    "wires",
+    "hairball",
+    "grass",
+    "sunset_city",
+    "terrain",
+    "tentacles",
+)
 
 _BUILDERS: dict[str, Callable[..., ProceduralScene]] = {
     "ground_sphere": ground_sphere,
@@ -26,6 +34,7 @@ _BUILDERS: dict[str, Callable[..., ProceduralScene]] = {
     "grass": grass,
     "sunset_city": sunset_city,
     "terrain": terrain,
+    "tentacles": tentacles,
 }
 
 
@@ -52,6 +61,7 @@ __all__ = [
     "on_ground_plane",
     "shared_scenes_dir",
     "sunset_city",
+    "tentacles",
     "terrain",
     "wires",
 ]

@@ -1,4 +1,5 @@
-"""Procedural shadow-test scenes: a sphere, sub-pixel wires and a hairball over a ground plane.
+"""Procedural shadow-test scenes: a sphere, sub-pixel wires, a hairball and a bed of tentacles
+over a ground plane.
 
 Each builder takes a triangle budget, which it meets to within a few percent by
 sizing the objects first and letting the ground grid take the remainder. The
@@ -149,4 +150,59 @@ def hairball(triangles: int = 100_000, seed: int = 0) -> ProceduralScene:
     camera = orbit_camera((1.6, 4.2, 1.0), 24.0, 130.0, 24.0, fov_y=50.0)
     return ProceduralScene(
         b.build("hairball"), camera, light, "hairball", {"triangles": triangles, "seed": seed}
+    )
+
+
+def _tentacle_paths(rng: np.random.Generator, n: int, points: int, spread: float) -> np.ndarray:
+    """``n`` arms (n, points, 3) rooted on a disc of radius ``spread``, rising and curling over
+    at the tip: each bends at a rate that grows along it, so its end rolls up into a spiral."""
+    # Golden-angle layout, jittered: roots spread evenly without a grid's regular rows.
+    k = np.arange(n) + 0.5
+    root_r = spread * np.sqrt(k / n) * rng.uniform(0.92, 1.0, n)
+    root_a = k * np.pi * (3.0 - np.sqrt(5.0)) + rng.uniform(-0.3, 0.3, n)
+    root = np.stack([root_r * np.cos(root_a), np.zeros(n), root_r * np.sin(root_a)], -1)
+    length = rng.uniform(0.5, 0.95, n) * spread
+    heading = rng.uniform(0.0, 2 * np.pi, n)
+    curl = rng.uniform(2.6, 5.6, n)
+    sway = rng.uniform(0.0, 2 * np.pi, (n, 1))
+    t = np.linspace(0.0, 1.0, points)[None, :]
+    bend = curl[:, None] * t**3.0  # angle from the vertical
+    turn = heading[:, None] + 0.6 * np.sin(3.0 * t + sway)  # the plane it bends in drifts
+    step = np.stack([np.sin(bend) * np.cos(turn), np.cos(bend), np.sin(bend) * np.sin(turn)], -1) * (
+        length[:, None, None] / (points - 1)
+    )
+    paths = root[:, None, :] + np.concatenate([np.zeros((n, 1, 3)), np.cumsum(step[:, :-1], 1)], 1)
+    paths[..., 1] = np.maximum(paths[..., 1], 0.0)  # a curl never dips under the ground
+    return paths
+
+
+def tentacles(triangles: int = 200_000, seed: int = 0) -> ProceduralScene:
+    """A bed of smooth, tapering tubes that rise from the ground and curl over at their tips:
+    long curved occluders that shadow each other and the ground, scalable to millions of
+    triangles (the paper's tentacle-like scene)."""
+    triangles = check_triangles(triangles, "tentacles")
+    seed = check_seed(seed, "tentacles")
+    rng = np.random.default_rng(seed)
+    spread, sides = 7.0, 8
+    segs = max(8, int(0.92 * triangles) // (2 * sides))
+    k = int(np.clip(round(3.0 * segs ** (1 / 3)), 8, 256))
+    n = max(1, round(segs / k))
+    paths = _tentacle_paths(rng, n, k + 1, spread)
+    thick = 0.35 * spread * np.sqrt(np.pi / n) * rng.uniform(0.7, 1.2, n)
+    taper = 1.0 - 0.9 * np.linspace(0.0, 1.0, k + 1) ** 0.8
+    t_verts, t_faces = tubes(paths, thick[:, None] * taper[None, :], sides)
+    # Per arm a hue between coral and violet, paler towards the tip.
+    mix = rng.uniform(0.0, 1.0, (n, 1))
+    arm = (1 - mix) * np.array([0.80, 0.30, 0.22]) + mix * np.array([0.45, 0.22, 0.55])
+    along = np.repeat(np.linspace(0.0, 1.0, k), 2 * sides)
+    cols = arm[:, None, :] * (0.75 + 0.25 * along[None, :, None]) + 0.25 * along[None, :, None] ** 2
+    b = MeshBuilder()
+    b.add(t_verts, t_faces, cols.reshape(-1, 3))
+    checker_ground(
+        b, rng, (0.0, 0.0, 0.0), 1.9 * spread, triangles - b.triangle_count, cell=2.0, base=(0.48, 0.44, 0.36)
+    )
+    light = sun(38.0, 215.0)
+    camera = orbit_camera((0.0, 2.0, 0.0), 16.5, 120.0, 28.0, fov_y=50.0)
+    return ProceduralScene(
+        b.build("tentacles"), camera, light, "tentacles", {"triangles": triangles, "seed": seed}
     )
