@@ -25,11 +25,13 @@ BENCHES = (
     "sweep_resolution",
     "sweep_light_resolution",
     "animation",
+    "scale",
 )
 QUICK = {
     "sweep_resolution": ["--sizes", "160x90,320x180", "--scenes", "wires"],
     "sweep_light_resolution": ["--size", "320x180", "--resolutions", "256,512", "--scenes", "wires"],
     "animation": ["--size", "160x90", "--frames", "8"],
+    "scale": ["--size", "160x90", "--cases", "tentacles:5000", "--repeats", "1"],
 }
 
 

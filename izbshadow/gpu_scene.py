@@ -9,6 +9,12 @@ import numpy as np
 
 from .scene import Scene
 
+# A chunk of faces drawn with its own storage-block ranges starts at a multiple of this many
+# faces, so its byte offsets (4 and 12 bytes per face) are multiples of 4 KiB: far more than
+# any GL_SHADER_STORAGE_BUFFER_OFFSET_ALIGNMENT.
+FACE_CHUNK_ALIGN = 1024
+FACE_NORMAL_BYTES = 12  # three float32: the largest per-face record a storage block holds
+
 
 def pack_rgba8(colors: np.ndarray) -> np.ndarray:
     """(M, 3) float colours in [0, 1] to (M,) uint32 RGBA8 (GLSL ``unpackUnorm4x8``)."""
@@ -64,6 +70,31 @@ class SceneBuffers:
         """Draw every triangle with ``program``."""
         if self.triangle_count:
             self.vertex_array(program).render(moderngl.TRIANGLES, vertices=3 * self.triangle_count)
+
+    def draw_with_faces(
+        self, program: moderngl.Program, colors_binding: int, normals_binding: int, max_block_bytes: int
+    ) -> None:
+        """Draw every triangle with its per-face colour and normal bound as storage blocks.
+
+        One block may hold at most ``max_block_bytes`` (GL_MAX_SHADER_STORAGE_BLOCK_SIZE, 128 MiB
+        on llvmpipe: 11 M faces of normals), so a larger scene is drawn in chunks, each with
+        its own ranges of the two buffers; ``gl_PrimitiveID`` restarts at every draw, so the
+        shader indexes its chunk as it would the whole scene.
+        """
+        count = self.triangle_count
+        if not count:
+            return
+        step = max(
+            FACE_CHUNK_ALIGN, max_block_bytes // FACE_NORMAL_BYTES // FACE_CHUNK_ALIGN * FACE_CHUNK_ALIGN
+        )
+        vao = self.vertex_array(program)
+        for first in range(0, count, step):
+            faces = min(step, count - first)
+            self.face_colors.bind_to_storage_buffer(colors_binding, offset=4 * first, size=4 * faces)
+            self.face_normals.bind_to_storage_buffer(
+                normals_binding, offset=FACE_NORMAL_BYTES * first, size=FACE_NORMAL_BYTES * faces
+            )
+            vao.render(moderngl.TRIANGLES, vertices=3 * faces, first=3 * first)
 
     def release(self) -> None:
         for vao in self._vaos.values():

@@ -27,7 +27,7 @@ from .passes import (
 )
 from .passes.bounds import frustum_uniforms
 from .passes.common import COUNTER_SLOTS, read_counters
-from .passes.speed_of_light import SpeedOfLightPass, speed_of_light_summary
+from .passes.speed_of_light import SpeedOfLightPass, check_scene_fits, speed_of_light_summary
 from .readback import Staging, assemble_result
 from .result import RenderResult
 from .scene import Scene
@@ -286,6 +286,7 @@ class ShadowRenderer:
                 f"speed_of_light records one whole {self.width}x{self.height} frame, which passes this "
                 "GL's storage-block limit (render() would split it into bands); lower width/height"
             )
+        check_scene_fits(scene, int(self._limits["max_ssbo_block_size"]))
         frames = [self.render(scene, camera, light, settings) for _ in range(max(1, repeats) + 1)][1:]
         raster_ms = float(np.median([f.timings_ms.get("light_raster", 0.0) for f in frames]))
         walk_tests = frames[-1].counters["visibility_tests"]

@@ -223,3 +223,29 @@ def test_limits_are_checked_before_allocating(renderer) -> None:
     with pytest.raises(izb.IzbLimitError, match="lower light_resolution or cascades"):
         renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=side))
     renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256))  # still fine
+
+
+def test_scenes_larger_than_a_storage_block_draw_in_chunks(renderer, monkeypatch) -> None:
+    """Per-face colours and normals are storage blocks; a scene with more faces than one block
+    holds (11 M on llvmpipe) is drawn in chunks with their own buffer ranges. Shrinking the
+    block to 2,048 faces must give the very same frame."""
+    renderer.resize(96, 64)
+    ps = scenes.get("hairball", triangles=9000)
+    settings = izb.Settings(light_resolution=256)
+    whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    monkeypatch.setattr(renderer.gbuffer, "max_block_bytes", 2048 * 12)  # 5 chunks
+    chunked = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    for name in ("visibility", "valid"):
+        assert np.array_equal(getattr(chunked, name), getattr(whole, name)), name
+    for name in ("normal", "color", "position_local"):  # NaN where no surface is
+        assert np.array_equal(getattr(chunked, name), getattr(whole, name), equal_nan=True), name
+    assert ((whole.visibility & 1) == 0)[whole.valid].sum() > 0
+
+
+def test_speed_of_light_refuses_a_scene_its_plane_block_cannot_hold() -> None:
+    from izbshadow.passes.speed_of_light import PLANE_BYTES, check_scene_fits
+
+    scene = scenes.get("ground_sphere", triangles=2000).scene
+    check_scene_fits(scene, PLANE_BYTES * scene.triangle_count)
+    with pytest.raises(izb.IzbLimitError, match="smaller scene"):
+        check_scene_fits(scene, PLANE_BYTES * scene.triangle_count - 1)

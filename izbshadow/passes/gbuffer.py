@@ -24,6 +24,9 @@ class GBufferPass:
     def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary) -> None:
         self.ctx = ctx
         self.shaders = shaders
+        # Per-face colours and normals are storage blocks: a scene larger than one block holds
+        # is drawn in chunks (SceneBuffers.draw_with_faces).
+        self.max_block_bytes = int(ctx.info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"])
 
     def execute(self, frame: Frame) -> None:
         program = self.shaders.program("gbuffer.vert", "gbuffer.frag", label="izb.gbuffer")
@@ -36,9 +39,7 @@ class GBufferPass:
         self.ctx.disable(moderngl.CULL_FACE)
         self.ctx.depth_func = "<"
         fbo.depth_mask = True
-        frame.scene.face_colors.bind_to_storage_buffer(0)
-        frame.scene.face_normals.bind_to_storage_buffer(1)
-        frame.scene.draw(program)
+        frame.scene.draw_with_faces(program, 0, 1, self.max_block_bytes)
 
     def release(self) -> None:
         """Nothing of its own: programs belong to the shader library, targets to the renderer."""

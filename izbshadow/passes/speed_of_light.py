@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING, Any
 import moderngl
 import numpy as np
 
+from ..errors import IzbLimitError
+from ..scene import Scene
 from ..shaders import ShaderLibrary
 from .common import (
     BINDING_EDGE_MASKS,
@@ -29,6 +31,24 @@ from .common import (
 if TYPE_CHECKING:
     from ..frame import Frame
     from .light_raster import LightRasterPass
+
+
+PLANE_BYTES = 64  # four vec4 planes per triangle (glsl/sol_planes.comp)
+
+
+def check_scene_fits(scene: Scene, max_block_bytes: int) -> None:
+    """The plane pass reads the scene's indices and vertices, and writes four planes per
+    triangle, each as one storage block: refuse a scene too large for them, clearly."""
+    for what, size in (
+        ("occluder planes", PLANE_BYTES * scene.triangle_count),
+        ("vertex positions", 12 * len(scene.vertices_local)),
+    ):
+        if size > max_block_bytes:
+            raise IzbLimitError(
+                f"speed_of_light needs the scene's {what} in one storage block: {size:,} bytes, over "
+                f"this GL's {max_block_bytes:,}-byte limit (GL_MAX_SHADER_STORAGE_BLOCK_SIZE; "
+                f"{max_block_bytes // PLANE_BYTES:,} triangles); measure it on a smaller scene"
+            )
 
 
 class SpeedOfLightPass:
@@ -61,7 +81,7 @@ class SpeedOfLightPass:
         assert self.records is not None
         settings = frame.settings
         scene = frame.scene
-        plane_bytes = max(scene.triangle_count, 1) * 64
+        plane_bytes = max(scene.triangle_count, 1) * PLANE_BYTES
         if self.planes is None or self.planes.size != plane_bytes:
             if self.planes is not None:
                 self.planes.release()
