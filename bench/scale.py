@@ -1,6 +1,7 @@
 """Scale: 100 k to 3 M+ triangles at 1920x1080, checked against Embree, with the memory it takes.
 
-The hairball at 100 k, the terrain at 1 M and the tentacles at 100 k, 1 M and 3.2 M triangles,
+The hairball at 100 k, the terrain at 1 M and the tentacles at 100 k, 1 M, 3.2 M and 12.5 M
+triangles (past one storage block of face normals on llvmpipe, so the G-buffer draws in chunks),
 each at 1 spp and 32 spp with the default settings (4 cascades of 2048²). For every case: the
 time to build the scene (numpy) and to upload it, the frame time and the light raster's share,
 the agreement with Embree shadow rays from the very sample points, the GPU memory by owner
@@ -40,7 +41,9 @@ import izbshadow as izb
 from izbshadow import reference, scenes
 from izbshadow.errors import IzbOverflowWarning
 
-CASES = "hairball:100000,terrain:1000000,tentacles:100000,tentacles:1000000,tentacles:3200000"
+CASES = (
+    "hairball:100000,terrain:1000000,tentacles:100000,tentacles:1000000,tentacles:3200000,tentacles:12500000"
+)
 MIB = 1024 * 1024
 
 
@@ -49,7 +52,13 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def run_case(r: izb.ShadowRenderer, name: str, triangles: int, repeats: int) -> dict:
+def run_case(size: tuple[int, int], name: str, triangles: int, repeats: int) -> dict:
+    """One scene in a renderer of its own, so its memory figures are its own."""
+    with izb.ShadowRenderer(*size) as r:
+        return measure_case(r, name, triangles, repeats)
+
+
+def measure_case(r: izb.ShadowRenderer, name: str, triangles: int, repeats: int) -> dict:
     start = time.perf_counter()
     ps = scenes.get(name, triangles=triangles)
     build_s = time.perf_counter() - start
@@ -123,9 +132,9 @@ def write_docs(payload: dict) -> None:
         "making the procedural scene in numpy. Agreement: the fraction of valid (pixel, sample) "
         "pairs whose bit matches an Embree shadow ray from the very same sample point (at 32 spp "
         "approximate insertion, whose few leaks `bench/spp32.py` measures). GPU memory is "
-        "`ShadowRenderer.memory_bytes()` at 32 spp: the scene's buffers, then everything the "
-        "renderer holds (screen targets, light grids, scenes). Peak RSS is the whole process so "
-        "far, Embree's BVH included.\n\n"
+        "`ShadowRenderer.memory_bytes()` at 32 spp, each scene in a renderer of its own: the "
+        "scene's buffers, then everything the renderer holds (screen targets, light grids, the "
+        "scene). Peak RSS is the whole process so far, Embree's BVH included.\n\n"
         f"{table}\n\n![scale](../bench/results/scale.png)\n"
     )
     update_docs_section("scale", body)
@@ -134,12 +143,19 @@ def write_docs(payload: dict) -> None:
 def plot(payload: dict) -> Path:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
-    for spp, marker in ((1, "o"), (32, "s")):
-        for name in dict.fromkeys(r["scene"] for r in payload["rows"]):
+    names = list(dict.fromkeys(r["scene"] for r in payload["rows"]))
+    for spp, marker, line in ((1, "o", "-"), (32, "s", "--")):
+        for i, name in enumerate(names):
             pts = sorted(
                 (r["triangles"] / 1e6, r[f"spp{spp}"]["ms"]) for r in payload["rows"] if r["scene"] == name
             )
-            ax.plot(*zip(*pts, strict=True), marker=marker, label=f"{name}, {spp} spp")
+            ax.plot(
+                *zip(*pts, strict=True),
+                marker=marker,
+                linestyle=line,
+                color=f"C{i}",
+                label=f"{name}, {spp} spp",
+            )
     ax.set_xscale("log")
     ax.set_xlabel("million triangles")
     ax.set_ylabel("ms per frame")
@@ -166,17 +182,17 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     with izb.ShadowRenderer(*size) as r:
         device = device_summary(r.device_info)
-        for name, triangles in parse_cases(args.cases):
-            row = run_case(r, name, triangles, args.repeats)
-            rows.append(row)
-            one, many = row["spp1"], row["spp32"]
-            print(
-                f"{name:10s} {row['triangles']:>10,} tris  build {row['build_s']:5.1f} s  "
-                f"1 spp {one['ms']:7.0f} ms ({one['agreement'] * 100:.3f} %)  "
-                f"32 spp {many['ms']:7.0f} ms ({many['agreement'] * 100:.3f} %)  "
-                f"GPU {many['memory_bytes']['total'] / MIB:,.0f} MiB  RSS {row['peak_rss_mib']:,.0f} MiB",
-                flush=True,
-            )
+    for name, triangles in parse_cases(args.cases):
+        row = run_case(size, name, triangles, args.repeats)
+        rows.append(row)
+        one, many = row["spp1"], row["spp32"]
+        print(
+            f"{name:10s} {row['triangles']:>10,} tris  build {row['build_s']:5.1f} s  "
+            f"1 spp {one['ms']:7.0f} ms ({one['agreement'] * 100:.3f} %)  "
+            f"32 spp {many['ms']:7.0f} ms ({many['agreement'] * 100:.3f} %)  "
+            f"GPU {many['memory_bytes']['total'] / MIB:,.0f} MiB  RSS {row['peak_rss_mib']:,.0f} MiB",
+            flush=True,
+        )
     payload = make_payload("scale", argv, device, size=list(size), repeats=args.repeats, rows=rows)
     return publish("scale", payload, args.no_docs, plot, write_docs)
 
