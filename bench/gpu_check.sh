@@ -8,9 +8,12 @@
 #                                 # land in $OUT (or bench/results/ without one)
 #
 # The device machine has Python 3.12, numpy, matplotlib and pytest; it lacks moderngl,
-# glcontext and embreex (carried as wheels) and the GL loader libraries (carried as .debs,
+# glcontext, embreex and trimesh (carried as wheels) and the GL loader libraries (carried as .debs,
 # as the device tool's README describes). docs/benchmarks.md says which device made which
 # numbers: add the printed tables there with the device named.
+# Dry run of `run`'s Python side on llvmpipe: a venv with only numpy, matplotlib, pytest and the
+# carried wheels passes the three test files and runs table1/table2 (without ../shared/scenes
+# the shared-mesh tests skip, as they will there).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -20,7 +23,7 @@ prepare() {
     done
     rm -rf .whl && mkdir -p .whl
     python3 -m pip wheel -q --no-deps -w .whl .
-    for spec in moderngl glcontext embreex; do
+    for spec in moderngl glcontext embreex trimesh; do
         python3 -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 \
             --implementation cp --platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 \
             --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 -d .whl "$spec"
