@@ -25,8 +25,9 @@ from _common import (
     markdown_table,
     measure,
     parse_size,
+    publish,
+    republish,
     update_docs_section,
-    write_json,
 )
 
 import izbshadow as izb
@@ -48,9 +49,41 @@ def cases() -> list[tuple[str, scenes.ProceduralScene]]:
     return [("sunset_city at 0.5°", city), ("hairball edge-on", edge_on)]
 
 
+def write_docs(payload: dict) -> None:
+    rows = payload["rows"]
+    width, height = payload["size"]
+    table = markdown_table(
+        ["case", "spp", "cascades", "frame ms", "light raster ms", "longest list", "visibility tests"],
+        [
+            [
+                x["case"],
+                x["spp"],
+                x["cascades"],
+                x["ms"],
+                x["raster_ms"],
+                x["max_list_length"],
+                x["visibility_tests"],
+            ]
+            for x in rows
+        ],
+    )
+    update_docs_section(
+        "pathological",
+        (
+            f"## Pathological work, {width}×{height}\n\n{device_line(payload['device'])}\nCommand: "
+            f"`{payload['command']}`. Every frame finished; the list walk is bounded by the longest "
+            "list (a list holds each pixel at most once per frustum, nodes are never relinked "
+            "backwards, so a walk ends). Median of "
+            f"{payload['repeats']} frames.\n\n{table}\n"
+        ),
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = bench_parser(__doc__, repeats=2)
     args = parser.parse_args(argv)
+    if args.docs_only:
+        return republish("pathological", None, write_docs)
     width, height = parse_size(args.size)
     rows = []
     with izb.ShadowRenderer(width, height) as r:
@@ -83,34 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         repeats=args.repeats,
         rows=rows,
     )
-    print(f"wrote {write_json('pathological', payload)}")
-    if not args.no_docs:
-        table = markdown_table(
-            ["case", "spp", "cascades", "frame ms", "light raster ms", "longest list", "visibility tests"],
-            [
-                [
-                    x["case"],
-                    x["spp"],
-                    x["cascades"],
-                    x["ms"],
-                    x["raster_ms"],
-                    x["max_list_length"],
-                    x["visibility_tests"],
-                ]
-                for x in rows
-            ],
-        )
-        update_docs_section(
-            "pathological",
-            (
-                f"## Pathological work, {width}×{height}\n\n{device_line(device)}\nCommand: "
-                f"`{payload['command']}`. Every frame finished; the list walk is bounded by the longest "
-                "list (a list holds each pixel at most once per frustum, nodes are never relinked "
-                "backwards, so a walk ends). Median of "
-                f"{args.repeats} frames.\n\n{table}\n"
-            ),
-        )
-    return 0
+    return publish("pathological", payload, args.no_docs, None, write_docs)
 
 
 if __name__ == "__main__":

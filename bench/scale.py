@@ -128,7 +128,7 @@ def write_docs(payload: dict) -> None:
     body = (
         f"## Scale: 100 k to 3 M+ triangles, {width}×{height}\n\n{device_line(payload['device'])}\n"
         f"Command: `{payload['command']}`. Default settings (4 cascades of 2048²), median of "
-        f"{payload['repeats']} frames after one untimed frame that uploads the scene. *build s*: "
+        f"{payload['repeats']} frames after one untimed frame (scene upload, shader compiles). *build s*: "
         "making the procedural scene in numpy. Agreement: the fraction of valid (pixel, sample) "
         "pairs whose bit matches an Embree shadow ray from the very same sample point (at 32 spp "
         "approximate insertion, whose few leaks `bench/spp32.py` measures). GPU memory is "

@@ -111,6 +111,7 @@ class TargetCache:
         current = self.screen
         if current is None or current.size != (width, height) or current.multisample != multisample:
             if current is not None:
+                self.screen = None  # never hand out released targets, even if the next line raises
                 current.release()
             self.screen = ScreenTargets(self.ctx, width, height, multisample)
         return self.screen
@@ -119,6 +120,7 @@ class TargetCache:
         current = self.lights
         if current is None or (current.resolution, current.frusta) != (resolution, frusta):
             if current is not None:
+                self.lights = None
                 current.release()
             self.lights = LightTargets(self.ctx, resolution, frusta)
         return self.lights

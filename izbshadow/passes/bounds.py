@@ -104,8 +104,10 @@ class BoundsPass:
         cascades = settings.cascades if settings.method == "izb" else 1
         depth_range, center = (1.0, 1.0), None
         if not cube and (cascades > 1 or isinstance(light, PointLight)):
-            lo, hi, count, _ = self._reduce(frame, 0, None, SPLIT_STRIDE)[0]
-            if count == 0:
+            # A point light's single frustum is aimed at the samples' centre: aim it from all.
+            stride = 1 if isinstance(light, PointLight) else SPLIT_STRIDE
+            lo, hi, count, _ = self._reduce(frame, 0, None, stride)[0]
+            if count == 0 and stride > 1:
                 # The sparse grid can miss a small lit region: only every pixel says none.
                 lo, hi, count, _ = self._reduce(frame, 0, None)[0]
             if count == 0:

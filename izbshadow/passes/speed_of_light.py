@@ -39,15 +39,19 @@ PLANE_BYTES = 64  # four vec4 planes per triangle (glsl/sol_planes.comp)
 def check_scene_fits(scene: Scene, max_block_bytes: int) -> None:
     """The plane pass reads the scene's indices and vertices, and writes four planes per
     triangle, each as one storage block: refuse a scene too large for them, clearly."""
-    for what, size in (
-        ("occluder planes", PLANE_BYTES * scene.triangle_count),
-        ("vertex positions", 12 * len(scene.vertices_local)),
+    for what, size, most in (
+        (
+            "occluder planes",
+            PLANE_BYTES * scene.triangle_count,
+            f"{max_block_bytes // PLANE_BYTES:,} triangles",
+        ),
+        ("vertex positions", 12 * len(scene.vertices_local), f"{max_block_bytes // 12:,} vertices"),
     ):
         if size > max_block_bytes:
             raise IzbLimitError(
                 f"speed_of_light needs the scene's {what} in one storage block: {size:,} bytes, over "
-                f"this GL's {max_block_bytes:,}-byte limit (GL_MAX_SHADER_STORAGE_BLOCK_SIZE; "
-                f"{max_block_bytes // PLANE_BYTES:,} triangles); measure it on a smaller scene"
+                f"this GL's {max_block_bytes:,}-byte limit (GL_MAX_SHADER_STORAGE_BLOCK_SIZE: at most "
+                f"{most}); measure it on a smaller scene"
             )
 
 

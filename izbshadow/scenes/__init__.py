@@ -3,7 +3,8 @@
 They stand in for the workloads of Wyman et al. (I3D 2015): a sphere over a plane,
 sub-pixel wires, a hairball, grass, a city under a grazing sun, a mountain terrain and
 a bed of curling tentacles. ``get(name, **params)`` builds one by name; every builder is
-seeded and deterministic, and honours its ``triangles`` budget to within a few percent.
+seeded and deterministic, and honours its ``triangles`` budget to within a few percent from a
+few hundred triangles up (below that, each builds its smallest version of the scene).
 """
 
 from __future__ import annotations

@@ -188,7 +188,8 @@ def tentacles(triangles: int = 200_000, seed: int = 0) -> ProceduralScene:
     k = int(np.clip(round(3.0 * segs ** (1 / 3)), 8, 256))
     n = max(1, round(segs / k))
     paths = _tentacle_paths(rng, n, k + 1, spread)
-    thick = 0.35 * spread * np.sqrt(np.pi / n) * rng.uniform(0.7, 1.2, n)
+    # Spaced by the arms' density, and never so fat that a curled tip folds through itself.
+    thick = np.minimum(0.35 * spread * np.sqrt(np.pi / n), 0.07 * spread) * rng.uniform(0.7, 1.2, n)
     taper = 1.0 - 0.9 * np.linspace(0.0, 1.0, k + 1) ** 0.8
     t_verts, t_faces = tubes(paths, thick[:, None] * taper[None, :], sides)
     # Per arm a hue between coral and violet, paler towards the tip.
