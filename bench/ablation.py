@@ -46,6 +46,7 @@ SWITCHES = [
     ("software pipelining (6.8)", {"pipelining": False}, "5-15 %"),
     # Approximate 32-spp insertion covers a little differently on another grid (its leak).
     ("4 cascades -> 1 (6.4)", {"cascades": 1}, "(scene-dependent)"),
+    ("turned cascade grids (1 spp)", {"rotate_cascades": False}, "(not in the paper)"),
     ("GPU counters", {"counters": False}, "-"),
 ]
 

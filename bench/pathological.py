@@ -2,8 +2,9 @@
 
 At 1920x1080: the sunset city at a 0.5-degree sun (lists stretch along the light: every pixel
 of a street lands in a few texels) and the hairball seen edge-on against the light, 1 spp and
-32 spp, one and four cascades. Reports the frame time and the longest list. Writes
-bench/results/pathological.json and the "pathological" section of docs/benchmarks.md.
+32 spp, one and four cascades (at 1 spp also four with unturned grids). Reports the frame time
+and the longest list. Writes bench/results/pathological.json and the "pathological" section
+of docs/benchmarks.md.
 
     python bench/pathological.py
     python bench/pathological.py --size 320x180 --no-docs
@@ -90,13 +91,17 @@ def main(argv: list[str] | None = None) -> int:
         device = device_summary(r.device_info)
         for label, ps in cases():
             for spp in (1, 32):
-                for cascades in (1, 4):
-                    times, res = measure(r, ps, izb.Settings(spp=spp, cascades=cascades), args.repeats)
+                # At 1 spp the cascades' grids are turned to their samples (rotate_cascades);
+                # the unturned row shows what that adds.
+                variants = [(1, True), (4, False), (4, True)] if spp == 1 else [(1, True), (4, True)]
+                for cascades, turned in variants:
+                    settings = izb.Settings(spp=spp, cascades=cascades, rotate_cascades=turned)
+                    times, res = measure(r, ps, settings, args.repeats)
                     rows.append(
                         {
                             "case": label,
                             "spp": spp,
-                            "cascades": cascades,
+                            "cascades": cascades if turned or cascades == 1 else f"{cascades}, not turned",
                             "ms": times["total"],
                             "raster_ms": times.get("light_raster", 0.0),
                             "max_list_length": res.counters["max_list_length"],
@@ -104,8 +109,8 @@ def main(argv: list[str] | None = None) -> int:
                         }
                     )
                     print(
-                        f"{label:22s} {spp:2d} spp {cascades} cascades: {times['total']:8.1f} ms, "
-                        f"longest list {res.counters['max_list_length']}",
+                        f"{label:22s} {spp:2d} spp {rows[-1]['cascades']} cascades: "
+                        f"{times['total']:8.1f} ms, longest list {res.counters['max_list_length']}",
                         flush=True,
                     )
     payload = make_payload(

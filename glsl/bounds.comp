@@ -7,6 +7,9 @@
 //                positional ones, and how many lie behind the light's plane.
 // Multi-sample pixels contribute their footprint's four corners, each footprint to every
 // frustum it touches (so each frustum holds its footprints whole: the cascades' overlap).
+// ROTATED_FIT 1 (cascades): also each frustum's extents along six more directions in the
+// light's image plane, at multiples of 22.5 degrees, so the host can turn each cascade's grid
+// to its samples' smallest bounding rectangle (light_fit.rotated_extents).
 // Each invocation reduces a 4x4 pixel block in registers first: atomics are slow on llvmpipe.
 // Mode 0 may read every STRIDE-th pixel of each row and column: the splits need the depth
 // range only roughly (the outer splits are open), and mode 1 then fits every frustum to all
@@ -28,6 +31,9 @@ const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE * STRIDE;   // pixels per group sid
 #ifndef SPP
 #error "SPP must be defined (samples per pixel)"
 #endif
+#ifndef ROTATED_FIT
+#error "ROTATED_FIT must be defined (1: also the extents along six rotated directions)"
+#endif
 
 layout(binding = 0) uniform sampler2D u_gposition;
 layout(binding = 1) uniform sampler2D u_gnormal;
@@ -35,19 +41,28 @@ uniform ivec2 u_screen;
 uniform mat4 u_light_views[MAX_FRUSTA];
 uniform ivec2 u_group_offset;
 
-struct Slot { uint lo[4]; uint hi[4]; uint count; uint behind; uint pad0; uint pad1; };
+// Per value: x, y, depth, (unused), then the directions at 22.5, 45, 67.5, 112.5, 135 and
+// 157.5 degrees (and two unused): see SLOT_UINTS in passes/bounds.py.
+struct Slot { uint lo[12]; uint hi[12]; uint count; uint behind; uint pad0; uint pad1; };
 layout(std430, binding = 0) buffer Bounds { Slot slots[MAX_FRUSTA]; };
 
 #ifndef FRUSTA
 #error "FRUSTA must be defined (the frame's number of light frusta)"
 #endif
 const int SLOTS = BOUNDS_MODE == 0 ? 1 : FRUSTA;
-shared uint s_lo[SLOTS * 4], s_hi[SLOTS * 4], s_count[SLOTS], s_behind[SLOTS];
+const int VECS = ROTATED_FIT == 1 && BOUNDS_MODE == 1 ? 3 : 1;  // vec4s of values per slot
+shared uint s_lo[SLOTS * VECS * 4], s_hi[SLOTS * VECS * 4], s_count[SLOTS], s_behind[SLOTS];
+
+// Unit directions in the light's image plane at 22.5-degree steps, less x and y themselves.
+const vec4 ROT_X = vec4(0.92387953, 0.70710678, 0.38268343, -0.38268343);
+const vec4 ROT_Y = vec4(0.38268343, 0.70710678, 0.92387953, 0.92387953);
+const vec4 ROT_X2 = vec4(-0.70710678, -0.92387953, 0.0, 0.0);
+const vec4 ROT_Y2 = vec4(0.70710678, 0.38268343, 0.0, 0.0);
 
 // Per-invocation partial results. Every loop over slots runs to the constant SLOTS so the
 // compiler unrolls it and keeps these in registers (dynamic indexing spills them to memory,
 // which tripled this pass's time on llvmpipe).
-vec4 lo[SLOTS], hi[SLOTS];
+vec4 lo[SLOTS * VECS], hi[SLOTS * VECS];
 uint count[SLOTS], behind[SLOTS];
 
 // A point's extents value in frustum f's view space: (x, y, depth) for directional lights,
@@ -85,8 +100,16 @@ void add_point(vec3 p, uint mask) {
             ++behind[f];
             continue;
         }
-        lo[f] = min(lo[f], value);
-        hi[f] = max(hi[f], value);
+        lo[f * VECS] = min(lo[f * VECS], value);
+        hi[f * VECS] = max(hi[f * VECS], value);
+#if ROTATED_FIT
+        vec4 turned = ROT_X * value.x + ROT_Y * value.y;
+        vec4 turned2 = ROT_X2 * value.x + ROT_Y2 * value.y;
+        lo[f * VECS + 1] = min(lo[f * VECS + 1], turned);
+        hi[f * VECS + 1] = max(hi[f * VECS + 1], turned);
+        lo[f * VECS + 2] = min(lo[f * VECS + 2], turned2);
+        hi[f * VECS + 2] = max(hi[f * VECS + 2], turned2);
+#endif
     }
 #endif
 }
@@ -100,13 +123,15 @@ void count_in(uint mask) {
 void main() {
     if (gl_LocalInvocationIndex < uint(SLOTS)) {
         uint s = gl_LocalInvocationIndex;
-        for (int c = 0; c < 4; ++c) { s_lo[s * 4u + uint(c)] = 0xffffffffu; s_hi[s * 4u + uint(c)] = 0u; }
+        for (int c = 0; c < VECS * 4; ++c) {
+            s_lo[s * uint(VECS * 4) + uint(c)] = 0xffffffffu;
+            s_hi[s * uint(VECS * 4) + uint(c)] = 0u;
+        }
         s_count[s] = 0u;
         s_behind[s] = 0u;
     }
-    for (int s = 0; s < SLOTS; ++s) {
-        lo[s] = vec4(3.0e38); hi[s] = vec4(-3.0e38); count[s] = 0u; behind[s] = 0u;
-    }
+    for (int s = 0; s < SLOTS * VECS; ++s) { lo[s] = vec4(3.0e38); hi[s] = vec4(-3.0e38); }
+    for (int s = 0; s < SLOTS; ++s) { count[s] = 0u; behind[s] = 0u; }
     barrier();
     ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * GROUP_PIXELS
         + ivec2(gl_LocalInvocationID.xy) * (PIXELS_PER_SIDE * STRIDE);
@@ -140,9 +165,11 @@ void main() {
     }
     for (int s = 0; s < SLOTS; ++s) {
         if (count[s] == 0u && behind[s] == 0u) continue;
-        for (int c = 0; c < 4; ++c) {
-            atomicMin(s_lo[s * 4 + c], float_to_ordered(lo[s][c]));
-            atomicMax(s_hi[s * 4 + c], float_to_ordered(hi[s][c]));
+        for (int v = 0; v < VECS; ++v) {
+            for (int c = 0; c < 4; ++c) {
+                atomicMin(s_lo[(s * VECS + v) * 4 + c], float_to_ordered(lo[s * VECS + v][c]));
+                atomicMax(s_hi[(s * VECS + v) * 4 + c], float_to_ordered(hi[s * VECS + v][c]));
+            }
         }
         atomicAdd(s_count[s], count[s]);
         atomicAdd(s_behind[s], behind[s]);
@@ -151,9 +178,9 @@ void main() {
     if (gl_LocalInvocationIndex < uint(SLOTS)) {
         uint s = gl_LocalInvocationIndex;
         if (s_count[s] > 0u || s_behind[s] > 0u) {
-            for (int c = 0; c < 4; ++c) {
-                atomicMin(slots[s].lo[c], s_lo[s * 4u + uint(c)]);
-                atomicMax(slots[s].hi[c], s_hi[s * 4u + uint(c)]);
+            for (int c = 0; c < VECS * 4; ++c) {
+                atomicMin(slots[s].lo[c], s_lo[s * uint(VECS * 4) + uint(c)]);
+                atomicMax(slots[s].hi[c], s_hi[s * uint(VECS * 4) + uint(c)]);
             }
             atomicAdd(slots[s].count, s_count[s]);
             atomicAdd(slots[s].behind, s_behind[s]);

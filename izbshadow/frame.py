@@ -12,7 +12,7 @@ from .camera import Camera, pixel_ray_steps
 from .gpu_scene import SceneBuffers
 from .light_fit import LAYOUT_CASCADES, LAYOUT_CUBE, MAX_FRUSTA, FrustumPlan, LightFrustum
 from .lights import Light, PointLight, SpotLight
-from .passes.common import COUNTER_COUNT, NODES_PER_PIXEL
+from .passes.common import COUNTER_COUNT, NODES_PER_PIXEL, SLOT_UINTS
 from .scene import Scene
 from .settings import Settings
 
@@ -156,7 +156,7 @@ class FrameBuffers:
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.counters = ctx.buffer(reserve=COUNTER_COUNT * 4)
-        self.bounds = ctx.buffer(reserve=MAX_FRUSTA * 12 * 4)  # glsl/bounds.comp slots
+        self.bounds = ctx.buffer(reserve=MAX_FRUSTA * SLOT_UINTS * 4)  # glsl/bounds.comp slots
 
     def clear_counters(self) -> None:
         self.counters.write(np.zeros(COUNTER_COUNT, np.uint32).tobytes())

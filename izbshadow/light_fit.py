@@ -137,6 +137,46 @@ def plan_frusta(
     )
 
 
+# Directions in the light's image plane along which the bounds pass measures each cascade's
+# samples (glsl/bounds.comp, ROT_*): k * 22.5 degrees, k = 0..7; 0 is x and 4 is y.
+FIT_ANGLES = np.arange(8) * (np.pi / 8)
+# A turned grid must save at least this fraction of the area to be used: equal fits keep the
+# light's own axes, so frusta do not flip between near-equal rotations.
+MIN_ROTATION_GAIN = 0.05
+
+
+def rotated_extents(lo: np.ndarray, hi: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """The smallest of four bounding rectangles of a cascade's samples in the light's image plane.
+
+    Parameters
+    ----------
+    lo, hi : (8,) float64
+        The samples' least and greatest coordinate along each direction of ``FIT_ANGLES``.
+
+    Returns
+    -------
+    angle
+        Radians to turn the light's x axis by (0 when turning saves too little).
+    rect_lo, rect_hi : (2,) float64
+        The rectangle's extents along the turned x and y axes.
+    """
+    width = np.asarray(hi, np.float64) - np.asarray(lo, np.float64)
+    area = width[:4] * width[4:]
+    k = int(np.argmin(area))
+    if not area[k] < (1.0 - MIN_ROTATION_GAIN) * area[0]:
+        k = 0
+    return float(FIT_ANGLES[k]), np.array([lo[k], lo[k + 4]]), np.array([hi[k], hi[k + 4]])
+
+
+def turned_view(view: np.ndarray, angle: float) -> np.ndarray:
+    """``view`` (4, 4) turned by ``angle`` about its own z axis (the light's axis): the new x is
+    the direction at ``angle`` from the old x, the new y is 90 degrees further."""
+    c, s = np.cos(angle), np.sin(angle)
+    out = np.array(view, np.float64)
+    out[0], out[1] = c * view[0] + s * view[1], -s * view[0] + c * view[1]
+    return out
+
+
 def _padded(lo: float, hi: float, resolution: int, floor: float) -> tuple[float, float]:
     """Centre and half size of [lo, hi], padded by a texel so rounding stays inside."""
     half = 0.5 * (hi - lo)

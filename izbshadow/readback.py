@@ -143,6 +143,10 @@ def assemble_result(
         settings=settings,
         frusta=frame.frusta,
         statistics=statistics,
-        extra={"camera": camera, "plan": frame.plan}
+        extra={
+            "camera": camera,
+            "plan": frame.plan,
+            **{k: frame.extra[k] for k in ("frustum_turns_deg",) if k in frame.extra},
+        }
         | ({"list_lengths": lengths} if lengths is not None else {}),
     )

@@ -52,6 +52,10 @@ class Settings:
         Light frusta that split the visible eye depths logarithmically (paper 6.4), 1 to 4, each
         with its own IZB; point lights use the six faces of a cube instead. Changes speed, never
         the mask. The shadow-map baseline always uses one frustum.
+    rotate_cascades
+        At 1 spp, turn each cascade's light grid about the light's axis (in 22.5-degree steps)
+        to its samples' smallest bounding rectangle, so its texels are smaller: shorter lists
+        (``RenderResult.extra["frustum_turns_deg"]``). Changes speed, never the mask.
     light_resolution
         Side of each light-space grid of IZB list heads, in texels (paper 6.3: 1400-2500
         is the sweet spot at 1080p). Changes speed, never the mask.
@@ -107,6 +111,7 @@ class Settings:
     mask_test: MaskTest = "table"
     method: Method = "izb"
     cascades: int = 4
+    rotate_cascades: bool = True
     light_resolution: int = 2048
     shadow_map_resolution: int | None = None
     shadow_map_bias: tuple[float, float] = (1.0, 2.0)

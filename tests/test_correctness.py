@@ -122,6 +122,7 @@ def test_shadow_map_point_light_too_wide_is_refused(renderer) -> None:
 SWITCHES = [
     {"cascades": 1},
     {"cascades": 2},
+    {"rotate_cascades": False},
     {"zcull": False},
     {"node_removal": False},
     {"skip_unchanged_masks": False},

@@ -6,7 +6,16 @@ import numpy as np
 import pytest
 
 import izbshadow as izb
-from izbshadow.light_fit import cascade_splits, fit_light_frustum, light_axis, light_view, plan_frusta
+from izbshadow.light_fit import (
+    FIT_ANGLES,
+    cascade_splits,
+    fit_light_frustum,
+    light_axis,
+    light_view,
+    plan_frusta,
+    rotated_extents,
+    turned_view,
+)
 from izbshadow.passes.bounds import ordered_to_float
 
 
@@ -124,6 +133,41 @@ def test_directional_fit_contains_samples_and_occluders() -> None:
     corners = np.array(np.meshgrid(*bounds.T)).reshape(3, -1).T
     _, corner_depth = _project(f, corners)
     assert corner_depth.min() >= 0.0 - 1e-9  # every occluder is at depth >= 0
+
+
+def test_turned_fit_holds_a_diagonal_band_in_a_smaller_grid() -> None:
+    """A cascade whose samples lie along a diagonal in the light's image plane gets its grid
+    turned by 45 degrees; the turned frustum still holds every sample, in a quarter the area."""
+    rng = np.random.default_rng(3)
+    t = rng.uniform(-10, 10, 2000)
+    light = izb.DirectionalLight((0.2, -1, 0.1))
+    view = light_view(light, np.zeros(3), light_axis(light, np.zeros(3), None))
+    # Points on a band along (1, 1) in light-view x, y, at assorted depths.
+    local = np.c_[t + rng.uniform(-0.5, 0.5, t.size), t, -rng.uniform(2, 8, t.size)]
+    samples = (np.linalg.inv(view) @ np.c_[local, np.ones(t.size)].T).T[:, :3]
+    lv = (view @ np.c_[samples, np.ones(t.size)].T).T
+    directions = np.c_[np.cos(FIT_ANGLES), np.sin(FIT_ANGLES)]
+    along = lv[:, :2] @ directions.T
+    angle, rect_lo, rect_hi = rotated_extents(along.min(0), along.max(0))
+    assert np.isclose(np.degrees(angle), 45.0)
+    turned = turned_view(view, angle)
+    assert np.allclose(turned[:3, :3] @ turned[:3, :3].T, np.eye(3))  # still a rotation
+    tv = (turned @ np.c_[samples, np.ones(t.size)].T).T
+    assert np.allclose(tv[:, :2].min(0), rect_lo) and np.allclose(tv[:, :2].max(0), rect_hi)
+    area_aligned = np.prod(lv[:, :2].max(0) - lv[:, :2].min(0))
+    assert np.prod(rect_hi - rect_lo) < 0.25 * area_aligned
+    bounds = np.array([[-20.0, -20, -20], [20, 20, 20]])
+    f = fit_light_frustum(light, turned, np.append(rect_lo, 2.0), np.append(rect_hi, 8.0), 0, bounds, 512)
+    ndc, depth = _project(f, samples)
+    assert np.abs(ndc).max() < 1.0 and depth.min() > 0 and depth.max() < 1.0
+
+
+def test_turned_fit_keeps_the_light_axes_when_turning_saves_little() -> None:
+    # The square [-1, 1]^2 reaches |cos a| + |sin a| along the direction at angle a: its own
+    # axes give the smallest rectangle, so the grid is not turned.
+    reach = np.abs(np.cos(FIT_ANGLES)) + np.abs(np.sin(FIT_ANGLES))
+    angle, lo, hi = rotated_extents(-reach, reach)
+    assert angle == 0.0 and np.allclose(lo, [-1, -1]) and np.allclose(hi, [1, 1])
 
 
 def test_point_light_fit_and_too_wide() -> None:

@@ -86,3 +86,31 @@ def test_light_raster_profiling_stages_skip_the_walk_and_reset(renderer) -> None
         renderer.light_raster.profile_stage = "full"
     again = renderer.render(ps.scene, ps.camera, ps.light, settings)
     assert np.array_equal(again.visibility, full.visibility)
+
+
+def test_turned_cascades_list_each_pixel_where_its_grid_says(renderer, report_rate) -> None:
+    """At 1 spp every cascade's grid is turned to its samples' smallest bounding rectangle; the
+    GPU's lists must match the host projecting each pixel through its cascade's turned matrix."""
+    ps = scenes.get("sunset_city", triangles=10_000)
+    renderer.resize(256, 144)
+    settings = izb.Settings(cascades=4, light_resolution=256, statistics=True)
+    res = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    turns = res.extra["frustum_turns_deg"]
+    assert len(turns) == 4 and any(t != 0.0 for t in turns)
+    origins = reference.ray_origins(res)[res.valid]
+    eye = np.asarray(ps.camera.eye) - res.origin
+    forward = np.asarray(ps.camera.target) - np.asarray(ps.camera.eye)
+    depth = (origins - eye) @ (forward / np.linalg.norm(forward))
+    cascade = np.searchsorted(res.extra["plan"].splits[1:-1], depth, side="right")
+    lengths = res.extra["list_lengths"]
+    moved = 0
+    for f, fitted in enumerate(res.frusta):
+        mine = origins[cascade == f]
+        clip = np.c_[mine, np.ones(len(mine))] @ fitted.matrix.T
+        texel = np.floor((clip[:, :2] / clip[:, 3:4] * 0.5 + 0.5) * 256).astype(int)
+        host = np.zeros((256, 256), np.int64)
+        np.add.at(host, (texel[:, 1], texel[:, 0]), 1)
+        moved += int(np.abs(host - lengths[f]).sum()) // 2
+    report_rate(f"sunset turned cascades {turns}: {moved} of {len(origins)} pixels in a neighbouring texel")
+    assert lengths.sum() == res.counters["izb_nodes"] == len(origins)
+    assert moved <= 0.002 * len(origins)

@@ -7,20 +7,29 @@ from typing import TYPE_CHECKING
 import moderngl
 import numpy as np
 
-from ..light_fit import MAX_FRUSTA, FrustumPlan, fit_light_frustum, plan_frusta
+from ..light_fit import (
+    MAX_FRUSTA,
+    FrustumPlan,
+    fit_light_frustum,
+    plan_frusta,
+    rotated_extents,
+    turned_view,
+)
 from ..lights import PointLight
 from ..shaders import ShaderLibrary
-from .common import dispatch_2d, groups_for, set_uniforms
+from .common import SLOT_UINTS, SLOT_VALUES, dispatch_2d, groups_for, set_uniforms
 
 if TYPE_CHECKING:
     from ..frame import Frame
 
-SLOT_UINTS = 12  # struct Slot in glsl/bounds.comp: lo[4], hi[4], count, behind, 2 pad
+# Where each direction of light_fit.FIT_ANGLES sits among a slot's 12 values: x, y, then the
+# six turned ones (values 2 and 3 are depth and an unused one).
+_DIRECTION_VALUES = [0, 4, 5, 6, 1, 7, 8, 9]
 # Mode 0 (where to split cascades, where to aim one point-light frustum) reads every 4th pixel
 # of every 4th row: 16x fewer reads, and splits need only the rough depth range. At 3840x2160
 # that took the mode-0 reduction from about 100 ms to 10 ms on llvmpipe.
 SPLIT_STRIDE = 4
-_EMPTY_SLOT = np.array([0xFFFFFFFF] * 4 + [0] * 4 + [0, 0, 0, 0], dtype=np.uint32)
+_EMPTY_SLOT = np.array([0xFFFFFFFF] * SLOT_VALUES + [0] * SLOT_VALUES + [0, 0, 0, 0], dtype=np.uint32)
 
 
 def ordered_to_float(keys: np.ndarray) -> np.ndarray:
@@ -68,8 +77,11 @@ class BoundsPass:
         self.ctx = ctx
         self.shaders = shaders
 
-    def _reduce(self, frame: Frame, mode: int, plan: FrustumPlan | None, stride: int = 1) -> list[tuple]:
-        """Per slot: (min (4,), max (4,), count, behind), over every ``stride``-th pixel."""
+    def _reduce(
+        self, frame: Frame, mode: int, plan: FrustumPlan | None, stride: int = 1, rotated: bool = False
+    ) -> list[tuple]:
+        """Per slot: (min (12,), max (12,), count, behind), over every ``stride``-th pixel; with
+        ``rotated``, values 4-9 are the extents along six turned directions."""
         shader = self.shaders.compute(
             "bounds.comp",
             {
@@ -77,6 +89,7 @@ class BoundsPass:
                 "SPP": frame.settings.spp,
                 "FRUSTA": plan.count if plan is not None else 1,
                 "STRIDE": stride,
+                "ROTATED_FIT": int(rotated),
                 **frame.light_defines,
             },
             label="izb.bounds",
@@ -93,7 +106,11 @@ class BoundsPass:
         dispatch_2d(shader, groups_for(frame.width, side), groups_for(frame.height, side))
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
         raw = np.frombuffer(buffers.bounds.read(), dtype=np.uint32).reshape(MAX_FRUSTA, SLOT_UINTS)
-        return [(ordered_to_float(s[0:4]), ordered_to_float(s[4:8]), int(s[8]), int(s[9])) for s in raw]
+        v = SLOT_VALUES
+        return [
+            (ordered_to_float(s[0:v]), ordered_to_float(s[v : 2 * v]), int(s[2 * v]), int(s[2 * v + 1]))
+            for s in raw
+        ]
 
     def execute(self, frame: Frame) -> None:
         scene = frame.scene.scene
@@ -116,7 +133,12 @@ class BoundsPass:
                 return
             depth_range, center = (lo[3], hi[3]), 0.5 * (lo[:3] + hi[:3])
         plan = plan_frusta(light, origin, cascades, depth_range, center, cube)
-        slots = self._reduce(frame, 1, plan)[: plan.count]
+        # Cascades are slices of the view frustum, often diagonal in the light's image plane:
+        # each gets its grid turned to its samples' smallest bounding rectangle. Only at 1 spp:
+        # 8-32 spp footprints span several texels, so finer texels add nodes (measured: +2 to
+        # +35 %) without shortening the longest lists.
+        rotated = settings.rotate_cascades and settings.spp == 1 and not cube and plan.count > 1
+        slots = self._reduce(frame, 1, plan, rotated=rotated)[: plan.count]
         # Footprints that straddle a split count in both frusta: a sum only at 1 spp.
         single = plan.count == 1 or frame.settings.spp == 1
         frame.extra["valid_samples"] = sum(s[2] for s in slots) if single else None
@@ -124,21 +146,31 @@ class BoundsPass:
         if not any(s[2] for s in slots):
             frame.frusta = ()
             return
-        frame.frusta = tuple(
-            fit_light_frustum(
-                light,
-                plan.views[f],
-                lo[:3],
-                hi[:3],
-                behind,
-                scene.bounds - origin,
-                frame.light_resolution,
-                check_width=not cube,
+        fitted, turns = [], []
+        for f, (lo, hi, count, behind) in enumerate(slots):
+            view, sample_min, sample_max, angle = plan.views[f], lo[:3], hi[:3], 0.0
+            if rotated and count:
+                angle, rect_lo, rect_hi = rotated_extents(lo[_DIRECTION_VALUES], hi[_DIRECTION_VALUES])
+                view = turned_view(view, angle)
+                sample_min, sample_max = np.append(rect_lo, lo[2]), np.append(rect_hi, hi[2])
+            turns.append(float(np.degrees(angle)))
+            fitted.append(
+                fit_light_frustum(
+                    light,
+                    view,
+                    sample_min,
+                    sample_max,
+                    behind,
+                    scene.bounds - origin,
+                    frame.light_resolution,
+                    check_width=not cube,
+                )
+                if count
+                else None
             )
-            if count
-            else None
-            for f, (lo, hi, count, behind) in enumerate(slots)
-        )
+        frame.frusta = tuple(fitted)
+        if rotated:
+            frame.extra["frustum_turns_deg"] = turns
 
     def release(self) -> None:
         """Nothing of its own."""

@@ -9,6 +9,10 @@ import moderngl
 import numpy as np
 
 # Counter slots; the GLSL side is glsl/common/encode.glsl (CTR_*).
+# struct Slot in glsl/bounds.comp: lo[12], hi[12], count, behind, 2 pad (one per light frustum).
+SLOT_VALUES = 12
+SLOT_UINTS = 2 * SLOT_VALUES + 4
+
 COUNTER_SLOTS = (
     "pixels",
     "izb_nodes",
