@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The GPU check: one command that, on an NVIDIA machine with a bare Python and no network,
 # installs izbshadow's wheel and what it needs, sets up headless EGL, checks the masks against
-# Embree, and runs Table 1 and Table 2 at 1920x1080, printing the results.
+# Embree, and runs Table 1, Table 2 and a two-scene ablation at 1920x1080, printing the results.
 #
 #   bench/gpu_check.sh prepare    # here, with the package registries: fills .whl/ and .gl/
 #   bench/gpu_check.sh run        # there (the device tool, carry [".whl", ".gl"]); results
@@ -56,6 +56,9 @@ run() {
     export IZBSHADOW_BENCH_RESULTS="$out/gpu"
     python3 bench/table1.py --no-docs 2>&1 | tee "$out/gpu_table1.log"
     python3 bench/table2.py --no-docs 2>&1 | tee "$out/gpu_table2.log"
+    # Switches whose worth depends on divergence, which llvmpipe does not have (cascades,
+    # turned cascade grids): their gain on a GPU.
+    python3 bench/ablation.py --scenes sunset_city,terrain --no-docs 2>&1 | tee "$out/gpu_ablation.log"
 }
 
 case "${1:-run}" in

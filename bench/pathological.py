@@ -1,10 +1,10 @@
 """Pathological work: the long-list cases must finish in bounded time (the reliability issue).
 
 At 1920x1080: the sunset city at a 0.5-degree sun (lists stretch along the light: every pixel
-of a street lands in a few texels) and the hairball seen edge-on against the light, 1 spp and
-32 spp, one and four cascades (at 1 spp also four with unturned grids). Reports the frame time
-and the longest list. Writes bench/results/pathological.json and the "pathological" section
-of docs/benchmarks.md.
+of a street lands in a few texels) and at its default 4 degrees, and the hairball seen edge-on
+against the light; 1 spp and 32 spp, one and four cascades (at 1 spp also four with unturned
+grids). Reports the frame time and the longest list. Writes bench/results/pathological.json
+and the "pathological" section of docs/benchmarks.md.
 
     python bench/pathological.py
     python bench/pathological.py --size 320x180 --no-docs
@@ -47,7 +47,12 @@ def cases() -> list[tuple[str, scenes.ProceduralScene]]:
     edge_on = scenes.ProceduralScene(
         hair.scene, izb.Camera.look_at(eye, target, fov_y=45), hair.light, "hairball edge-on", hair.params
     )
-    return [("sunset_city at 0.5°", city), ("hairball edge-on", edge_on)]
+    # The default 4-degree sun too: the issue's cascade goal is stated for the sunset city.
+    return [
+        ("sunset_city at 0.5°", city),
+        ("sunset_city at 4°", scenes.sunset_city()),
+        ("hairball edge-on", edge_on),
+    ]
 
 
 def write_docs(payload: dict) -> None:
