@@ -167,6 +167,8 @@ void main() {
         if (count[s] == 0u && behind[s] == 0u) continue;
         for (int v = 0; v < VECS; ++v) {
             for (int c = 0; c < 4; ++c) {
+                // Unused values (mode 1's fourth, the last two turned ones) stay empty.
+                if (BOUNDS_MODE == 1 && ((v == 0 && c == 3) || (v == 2 && c >= 2))) continue;
                 atomicMin(s_lo[(s * VECS + v) * 4 + c], float_to_ordered(lo[s * VECS + v][c]));
                 atomicMax(s_hi[(s * VECS + v) * 4 + c], float_to_ordered(hi[s * VECS + v][c]));
             }
