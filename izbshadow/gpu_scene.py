@@ -37,16 +37,25 @@ class SceneBuffers:
     def __init__(self, ctx: moderngl.Context, scene: Scene) -> None:
         self.scene = scene
         self.triangle_count = scene.triangle_count
-        self.vertices = ctx.buffer(
-            np.ascontiguousarray(scene.vertices_local, np.float32).tobytes()
-            if len(scene.vertices_local)
-            else np.zeros(3, np.float32).tobytes()
-        )
         faces = scene.faces if len(scene.faces) else np.zeros((1, 3), np.uint32)
-        self.indices = ctx.buffer(np.ascontiguousarray(faces, np.uint32).tobytes())
-        colors = pack_rgba8(scene.face_colors) if len(scene.faces) else np.zeros(1, np.uint32)
-        self.face_colors = ctx.buffer(colors.tobytes())
-        self.face_normals = ctx.buffer(face_normals(scene).tobytes())
+        contents = [
+            np.ascontiguousarray(scene.vertices_local, np.float32)
+            if len(scene.vertices_local)
+            else np.zeros(3, np.float32),
+            np.ascontiguousarray(faces, np.uint32),
+            pack_rgba8(scene.face_colors) if len(scene.faces) else np.zeros(1, np.uint32),
+            face_normals(scene),
+        ]
+        made: list[moderngl.Buffer] = []
+        try:
+            for data in contents:
+                made.append(ctx.buffer(data.tobytes()))
+        except Exception:
+            # Out of GPU memory part-way (a huge scene): give back what was made.
+            for buffer in made:
+                buffer.release()
+            raise
+        self.vertices, self.indices, self.face_colors, self.face_normals = made
         self._vaos: dict[int, moderngl.VertexArray] = {}
         self._ctx = ctx
 

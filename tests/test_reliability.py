@@ -171,3 +171,23 @@ def test_lists_longer_than_the_drivers_loop_limit_are_split(gl_context) -> None:
         r.walk_limit = 0  # no grid is fine enough
         with pytest.raises(izb.IzbLimitError, match="raise cascades"):
             r.render(ps.scene, ps.camera, ps.light, coarse)
+
+
+def test_scene_upload_that_fails_part_way_releases_what_it_made(gl_context, monkeypatch) -> None:
+    """An upload that fails (say, out of GPU memory on a huge scene) must not leak the buffers
+    it had already made."""
+    from izbshadow.gpu_scene import SceneBuffers
+
+    ctx = gl_context.ctx
+    made, real = [], ctx.buffer
+
+    def failing_buffer(*args, **kwargs):
+        if len(made) == 2:
+            raise MemoryError("out of GPU memory (simulated)")
+        made.append(real(*args, **kwargs))
+        return made[-1]
+
+    monkeypatch.setattr(ctx, "buffer", failing_buffer)
+    with ctx, pytest.raises(MemoryError):
+        SceneBuffers(ctx, scenes.get("ground_sphere", triangles=500).scene)
+    assert len(made) == 2 and all(isinstance(b.mglo, moderngl.InvalidObject) for b in made)
