@@ -52,10 +52,11 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def run_case(size: tuple[int, int], name: str, triangles: int, repeats: int) -> dict:
-    """One scene in a renderer of its own, so its memory figures are its own."""
+def run_case(size: tuple[int, int], name: str, triangles: int, repeats: int) -> tuple[dict, dict]:
+    """One scene in a renderer of its own, so its memory figures are its own; the row and the
+    device it ran on."""
     with izb.ShadowRenderer(*size) as r:
-        return measure_case(r, name, triangles, repeats)
+        return measure_case(r, name, triangles, repeats), device_summary(r.device_info)
 
 
 def measure_case(r: izb.ShadowRenderer, name: str, triangles: int, repeats: int) -> dict:
@@ -179,11 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.docs_only:
         return republish("scale", plot, write_docs)
     size = parse_size(args.size)
-    rows = []
-    with izb.ShadowRenderer(*size) as r:
-        device = device_summary(r.device_info)
+    rows, device = [], {}
     for name, triangles in parse_cases(args.cases):
-        row = run_case(size, name, triangles, args.repeats)
+        row, device = run_case(size, name, triangles, args.repeats)
         rows.append(row)
         one, many = row["spp1"], row["spp32"]
         print(

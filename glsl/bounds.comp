@@ -63,6 +63,11 @@ const vec4 ROT_Y2 = vec4(0.70710678, 0.38268343, 0.0, 0.0);
 // compiler unrolls it and keeps these in registers (dynamic indexing spills them to memory,
 // which tripled this pass's time on llvmpipe).
 vec4 lo[SLOTS * VECS], hi[SLOTS * VECS];
+
+// Mode 1's fourth value and the last two turned ones carry nothing: their atomics are skipped.
+bool unused_value(int v, int c) {
+    return BOUNDS_MODE == 1 && ((v == 0 && c == 3) || (v == 2 && c >= 2));
+}
 uint count[SLOTS], behind[SLOTS];
 
 // A point's extents value in frustum f's view space: (x, y, depth) for directional lights,
@@ -167,8 +172,7 @@ void main() {
         if (count[s] == 0u && behind[s] == 0u) continue;
         for (int v = 0; v < VECS; ++v) {
             for (int c = 0; c < 4; ++c) {
-                // Unused values (mode 1's fourth, the last two turned ones) stay empty.
-                if (BOUNDS_MODE == 1 && ((v == 0 && c == 3) || (v == 2 && c >= 2))) continue;
+                if (unused_value(v, c)) continue;
                 atomicMin(s_lo[(s * VECS + v) * 4 + c], float_to_ordered(lo[s * VECS + v][c]));
                 atomicMax(s_hi[(s * VECS + v) * 4 + c], float_to_ordered(hi[s * VECS + v][c]));
             }
@@ -181,6 +185,7 @@ void main() {
         uint s = gl_LocalInvocationIndex;
         if (s_count[s] > 0u || s_behind[s] > 0u) {
             for (int c = 0; c < VECS * 4; ++c) {
+                if (unused_value(c / 4, c % 4)) continue;
                 atomicMin(slots[s].lo[c], s_lo[s * uint(VECS * 4) + uint(c)]);
                 atomicMax(slots[s].hi[c], s_hi[s * uint(VECS * 4) + uint(c)]);
             }
