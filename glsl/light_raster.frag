@@ -1,7 +1,7 @@
 #version 430
 // Pass 5, list traversal and visibility tests (paper 4, 5.5, 6.6-6.8).
-// Each light-space fragment walks its texel's list and tests every listed pixel against the
-// fragment's triangle:
+// Each light-space fragment walks its texel's list (common/list_walk.glsl) and tests every
+// listed pixel against the fragment's triangle:
 //  SPP == 1: the exact four-plane ray-triangle test on the pixel's shadow-ray origin;
 //  SPP > 1:  the frustum-triangle test: each of the four planes becomes a line in the pixel's
 //            sub-pixel offset space, looked up in the edge-mask table, and the masks ANDed.
@@ -49,6 +49,7 @@ uniform uint u_record_capacity;
 #endif
 
 #include "common/visibility_test.glsl"
+#include "common/list_walk.glsl"
 
 void main() {
 #if PROFILE_STAGE == 2
@@ -60,66 +61,9 @@ void main() {
     ivec2 t = ivec2(gl_FragCoord.xy);
     uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
     Occluder occluder = make_occluder(g_edge0, g_edge1, g_edge2, g_plane);
-#if PROFILE_STAGE == 1
-    uint node = IZB_NULL;   // profiling: the fragments run, no list is walked
-#else
-    uint node = izb_heads[texel];
+    WalkCounts counts = WalkCounts(0u, 0u, 0u);
+#if PROFILE_STAGE != 1     // profiling (1): the fragments run, no list is walked
+    walk_list(texel, occluder, g_triangle, counts);
 #endif
-    uint prev = IZB_NULL;
-    uint tests = 0u, updates = 0u, removed = 0u;
-#if PIPELINED
-    SampleRecord record = load_sample(node != IZB_NULL ? pixel_of(node) : 0u);
-#endif
-    while (node != IZB_NULL) {
-        uint pixel = pixel_of(node);
-        uint next = next_node[node - 1u];
-#if PIPELINED
-        // Software pipelining (6.8): start the next node's loads before this node's test.
-        SampleRecord next_record = load_sample(next != IZB_NULL ? pixel_of(next) : pixel);
-#else
-        SampleRecord record = load_sample(pixel);
-#endif
-        uint mask = occluded[pixel];
-        bool unlink = false;
-#if NODE_REMOVAL
-        unlink = mask == FULL_MASK;     // fully shadowed by earlier triangles: drop it (6.6)
-#endif
-        if (!unlink) {
-            ++tests;
-#if RECORD_TESTS
-            uint slot = atomicAdd(record_count, 1u);
-            if (slot < u_record_capacity) records[slot] = uvec2(pixel, g_triangle);
-#endif
-            uint hit = occluded_samples(occluder, record);
-#if SKIP_UNCHANGED
-            uint added = hit & ~mask;       // only write what changes (6.7)
-#else
-            uint added = hit;
-#endif
-            if (added != 0u) {
-                atomicOr(occluded[pixel], added);
-                ++updates;
-            }
-#if NODE_REMOVAL
-            unlink = (mask | hit) == FULL_MASK;
-#endif
-        }
-        if (unlink) {
-            // No atomics needed: a race only leaves a shadowed node linked (6.6).
-            if (prev == IZB_NULL) izb_heads[texel] = next;
-            else next_node[prev - 1u] = next;
-            ++removed;
-        } else {
-            prev = node;
-        }
-        node = next;
-#if PIPELINED
-        record = next_record;
-#endif
-    }
-#if COUNTERS
-    if (tests > 0u) atomicAdd(counters[CTR_VISIBILITY_TESTS], tests);
-    if (updates > 0u) atomicAdd(counters[CTR_MASK_UPDATES], updates);
-    if (removed > 0u) atomicAdd(counters[CTR_NODES_REMOVED], removed);
-#endif
+    add_walk_counts(counts);
 }

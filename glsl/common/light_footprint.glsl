@@ -1,0 +1,95 @@
+// An occluder triangle's conservative light-space footprint (paper 5.5, 6.1), shared by the
+// light raster's geometry stage and the compute walk (glsl/light_walk.comp): the triangle
+// dilated by a square of `u_dilation` texels (Hasselgren et al., GPU Gems 2, ch. 42), as a
+// bounding box cut by up to three offset edge lines. A texel is visited when its centre lies in
+// the footprint. Requires common/light.glsl, common/light_space.glsl, common/occluder_planes.glsl.
+
+uniform float u_dilation;       // texels
+uniform float u_clip_w;         // positional lights: geometry with w below this is clipped
+
+struct Footprint {
+    vec4 edge0, edge1, edge2, plane;    // the occluder's planes (common/occluder_planes.glsl)
+    vec4 bounds;        // NDC (min.xy, max.xy) of the dilated footprint
+    vec3 lines[3];      // (n.xy, c): inside where dot(n, x) <= c; n is a unit vector
+    int line_count;     // 3: offset edges (counter-clockwise); 2: a strip (collinear); 0: the box
+    float depth_min;    // the triangle's nearest linear light depth
+};
+
+float cross2(vec2 a, vec2 b) { return a.x * b.y - a.y * b.x; }
+
+// False when the triangle can shadow nothing in this frustum: beyond its furthest sample,
+// outside its grid, or edge-on to the light.
+bool light_footprint(vec3 a, vec3 b, vec3 c, out Footprint fp) {
+    vec4 lc[3] = vec4[3](light_transform(a), light_transform(b), light_transform(c));
+    fp.depth_min = min(lc[0].z, min(lc[1].z, lc[2].z));
+    if (fp.depth_min > 1.0 + 1e-5) return false;     // behind the furthest sample of the frame
+
+    float h = u_dilation * 2.0 / float(u_light_res) * (1.0 + 1e-4) + 1e-6;
+    vec2 p[3];
+    bool exact_triangle = true;
+    vec2 lo = vec2(1e30), hi = vec2(-1e30);
+#if LIGHT_POSITIONAL
+    // Clip against w >= u_clip_w first; a clipped triangle is covered by its bounding box.
+    vec3 q[3] = vec3[3](lc[0].xyw, lc[1].xyw, lc[2].xyw);
+    int kept = 0;
+    for (int i = 0; i < 3; ++i) {
+        vec3 cur = q[i], nxt = q[(i + 1) % 3];
+        bool cin = cur.z >= u_clip_w, nin = nxt.z >= u_clip_w;
+        if (cin) { vec2 s = cur.xy / cur.z; lo = min(lo, s); hi = max(hi, s); ++kept; }
+        if (cin != nin) {
+            vec3 x = mix(cur, nxt, (u_clip_w - cur.z) / (nxt.z - cur.z));
+            vec2 s = x.xy / x.z; lo = min(lo, s); hi = max(hi, s);
+        }
+    }
+    if (kept == 0) return false;
+    exact_triangle = kept == 3;
+    for (int i = 0; i < 3; ++i) p[i] = lc[i].xy / max(lc[i].w, u_clip_w);
+#else
+    for (int i = 0; i < 3; ++i) { p[i] = lc[i].xy; lo = min(lo, p[i]); hi = max(hi, p[i]); }
+#endif
+    lo -= vec2(h);
+    hi += vec2(h);
+    if (any(greaterThan(lo, vec2(1.0))) || any(lessThan(hi, vec2(-1.0)))) return false;
+    fp.bounds = vec4(max(lo, vec2(-1.0 - h)), min(hi, vec2(1.0 + h)));
+    // Planes last: most triangles of a cascade fall outside its frustum and leave above.
+    if (!occluder_planes(a, b, c, fp.edge0, fp.edge1, fp.edge2, fp.plane)) return false;
+
+    fp.line_count = 0;
+    if (!exact_triangle) return true;
+    float area2 = cross2(p[1] - p[0], p[2] - p[0]);
+    float perimeter = distance(p[0], p[1]) + distance(p[1], p[2]) + distance(p[2], p[0]);
+    if (abs(area2) > 1e-6 * perimeter * perimeter) {
+        if (area2 < 0.0) { vec2 t = p[1]; p[1] = p[2]; p[2] = t; }
+        for (int i = 0; i < 3; ++i) {
+            vec2 e = p[(i + 1) % 3] - p[i];
+            vec2 n = vec2(e.y, -e.x) / length(e);
+            fp.lines[i] = vec3(n, dot(n, p[i]) + h * (abs(n.x) + abs(n.y)));
+        }
+        fp.line_count = 3;
+    } else if (perimeter > 0.0) {
+        // Collinear in light space: a strip around the longest edge.
+        int k = 0;
+        float best = 0.0;
+        for (int i = 0; i < 3; ++i) {
+            float len = distance(p[i], p[(i + 1) % 3]);
+            if (len > best) { best = len; k = i; }
+        }
+        vec2 e = p[(k + 1) % 3] - p[k];
+        vec2 side = vec2(e.y, -e.x) / length(e);
+        float spread = abs(dot(side, p[(k + 2) % 3] - p[k]));
+        float reach = h * (abs(side.x) + abs(side.y)) + spread;
+        fp.lines[0] = vec3(side, dot(side, p[k]) + reach);
+        fp.lines[1] = vec3(-side, -dot(side, p[k]) + reach);
+        fp.line_count = 2;
+    }
+    return true;
+}
+
+// Whether an NDC point (a texel centre) lies in the footprint.
+bool in_footprint(Footprint fp, vec2 x) {
+    if (any(lessThan(x, fp.bounds.xy)) || any(greaterThan(x, fp.bounds.zw))) return false;
+    for (int i = 0; i < fp.line_count; ++i) {
+        if (dot(fp.lines[i].xy, x) > fp.lines[i].z) return false;
+    }
+    return true;
+}

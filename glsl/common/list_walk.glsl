@@ -1,0 +1,72 @@
+// One occluder triangle against one texel's list (paper 4, 5.5, 6.6-6.8), shared by the light
+// raster's fragment stage and the compute walk (glsl/light_walk.comp). Requires
+// common/visibility_test.glsl, HEADS_BUFFER, NEXT_NODES_BUFFER, OCCLUDED_BUFFER, and
+// NODE_REMOVAL, SKIP_UNCHANGED, PIPELINED, RECORD_TESTS (with TEST_RECORDS_BUFFER and
+// u_record_capacity).
+
+// What one walk did, for the counters.
+struct WalkCounts { uint tests; uint updates; uint removed; };
+
+void walk_list(uint texel, Occluder occluder, uint triangle, inout WalkCounts counts) {
+    uint node = izb_heads[texel];
+    uint prev = IZB_NULL;
+#if PIPELINED
+    SampleRecord record = load_sample(node != IZB_NULL ? pixel_of(node) : 0u);
+#endif
+    while (node != IZB_NULL) {
+        uint pixel = pixel_of(node);
+        uint next = next_node[node - 1u];
+#if PIPELINED
+        // Software pipelining (6.8): start the next node's loads before this node's test.
+        SampleRecord next_record = load_sample(next != IZB_NULL ? pixel_of(next) : pixel);
+#else
+        SampleRecord record = load_sample(pixel);
+#endif
+        uint mask = occluded[pixel];
+        bool unlink = false;
+#if NODE_REMOVAL
+        unlink = mask == FULL_MASK;     // fully shadowed by earlier triangles: drop it (6.6)
+#endif
+        if (!unlink) {
+            ++counts.tests;
+#if RECORD_TESTS
+            uint slot = atomicAdd(record_count, 1u);
+            if (slot < u_record_capacity) records[slot] = uvec2(pixel, triangle);
+#endif
+            uint hit = occluded_samples(occluder, record);
+#if SKIP_UNCHANGED
+            uint added = hit & ~mask;       // only write what changes (6.7)
+#else
+            uint added = hit;
+#endif
+            if (added != 0u) {
+                atomicOr(occluded[pixel], added);
+                ++counts.updates;
+            }
+#if NODE_REMOVAL
+            unlink = (mask | hit) == FULL_MASK;
+#endif
+        }
+        if (unlink) {
+            // No atomics needed: a race only leaves a shadowed node linked (6.6).
+            if (prev == IZB_NULL) izb_heads[texel] = next;
+            else next_node[prev - 1u] = next;
+            ++counts.removed;
+        } else {
+            prev = node;
+        }
+        node = next;
+#if PIPELINED
+        record = next_record;
+#endif
+    }
+}
+
+// Adds one invocation's walk counts to the frame's counters.
+void add_walk_counts(WalkCounts counts) {
+#if COUNTERS
+    if (counts.tests > 0u) atomicAdd(counters[CTR_VISIBILITY_TESTS], counts.tests);
+    if (counts.updates > 0u) atomicAdd(counters[CTR_MASK_UPDATES], counts.updates);
+    if (counts.removed > 0u) atomicAdd(counters[CTR_NODES_REMOVED], counts.removed);
+#endif
+}
