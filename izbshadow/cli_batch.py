@@ -26,12 +26,14 @@ BENCHES = (
     "sweep_light_resolution",
     "animation",
     "scale",
+    "cascade_splits",
 )
 QUICK = {
     "sweep_resolution": ["--sizes", "160x90,320x180", "--scenes", "wires"],
     "sweep_light_resolution": ["--size", "320x180", "--resolutions", "256,512", "--scenes", "wires"],
     "animation": ["--size", "160x90", "--frames", "8"],
     "scale": ["--size", "160x90", "--cases", "tentacles:5000", "--repeats", "1"],
+    "cascade_splits": ["--size", "160x90", "--grid", "3", "--refine", "0", "--spps", "1", "--repeats", "1"],
 }
 
 

@@ -11,6 +11,7 @@ Linear depth keeps the z-cull comparison exact for perspective lights too.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,12 +108,18 @@ def light_view(light: Light, origin: np.ndarray, axis: np.ndarray) -> np.ndarray
     return look_at_matrix(position, position + axis, _up_for(axis))
 
 
-def cascade_splits(near: float, far: float, count: int) -> np.ndarray:
+def cascade_splits(
+    near: float, far: float, count: int, fractions: Sequence[float] | None = None
+) -> np.ndarray:
     """Logarithmic split depths over [near, far] (sample-distribution shadow maps): (count + 1,),
-    with the outer boundaries opened to -inf and +inf so every sample has a cascade."""
+    with the outer boundaries opened to -inf and +inf so every sample has a cascade.
+
+    ``fractions`` (``count - 1`` increasing values in (0, 1)) places the inner splits on the
+    logarithmic scale, near * (far / near) ** t; ``None`` spaces them evenly."""
     near = max(float(near), 1e-12)
     far = max(float(far), near)
-    splits = near * (far / near) ** (np.arange(count + 1) / count)
+    t = np.arange(count + 1) / count if fractions is None else np.array([0.0, *fractions, 1.0])
+    splits = near * (far / near) ** t
     splits[0], splits[-1] = -np.inf, np.inf
     return splits
 
@@ -124,16 +131,20 @@ def plan_frusta(
     eye_depth_range: tuple[float, float],
     sample_center: np.ndarray | None,
     cube: bool,
+    split_fractions: Sequence[float] | None = None,
 ) -> FrustumPlan:
     """The frusta of one frame: a cube for point lights (when ``cube``), else ``cascades``
-    splits of the visible eye depths, all looking along the light's axis."""
+    splits of the visible eye depths (at ``split_fractions``, see :func:`cascade_splits`),
+    all looking along the light's axis."""
     if cube:
         position = np.asarray(light.position, np.float64) - origin
         views = np.stack([look_at_matrix(position, position + a, _up_for(a)) for a in CUBE_AXES])
         return FrustumPlan(LAYOUT_CUBE, views, np.array([-np.inf, np.inf]))
     view = light_view(light, origin, light_axis(light, origin, sample_center))
     return FrustumPlan(
-        LAYOUT_CASCADES, np.repeat(view[None], cascades, axis=0), cascade_splits(*eye_depth_range, cascades)
+        LAYOUT_CASCADES,
+        np.repeat(view[None], cascades, axis=0),
+        cascade_splits(*eye_depth_range, cascades, split_fractions),
     )
 
 

@@ -7,6 +7,7 @@ turning one off changes speed only, never the visibility mask.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
+from itertools import pairwise
 from typing import Any, Literal
 
 import numpy as np
@@ -52,6 +53,12 @@ class Settings:
         Light frusta that split the visible eye depths logarithmically (paper 6.4), 1 to 4, each
         with its own IZB; point lights use the six faces of a cube instead. Changes speed, never
         the mask. The shadow-map baseline always uses one frustum.
+    cascade_splits
+        Where the cascades split the visible eye depths, as ``cascades - 1`` increasing
+        fractions in (0, 1) of the way from the nearest to the furthest visible sample on a
+        logarithmic scale (a split at fraction t lies at eye depth near * (far / near) ** t);
+        ``None`` = evenly spaced, ``(0.25, 0.5, 0.75)`` for four (the paper's logarithmic
+        splits). Changes speed, never the mask; point lights' cube faces ignore it.
     rotate_cascades
         At 1 spp, turn each cascade's light grid about the light's axis (in 22.5-degree steps)
         to its samples' smallest bounding rectangle, so its texels are smaller: shorter lists
@@ -111,6 +118,7 @@ class Settings:
     mask_test: MaskTest = "table"
     method: Method = "izb"
     cascades: int = 4
+    cascade_splits: tuple[float, ...] | None = None
     rotate_cascades: bool = True
     light_resolution: int = 2048
     shadow_map_resolution: int | None = None
@@ -156,6 +164,8 @@ class Settings:
         _choice("clock", self.clock, ("auto", "wall", "gpu"))
         _int_range("light_resolution", self.light_resolution, 16, 16384)
         _int_range("cascades", self.cascades, 1, 4)
+        if self.cascade_splits is not None:
+            object.__setattr__(self, "cascade_splits", _split_fractions(self.cascade_splits, self.cascades))
         if self.shadow_map_resolution is not None:
             _int_range("shadow_map_resolution", self.shadow_map_resolution, 16, 16384)
         if self.pcf not in (1, 3, 5):
@@ -210,6 +220,28 @@ def _finite(value: object) -> bool:
     except (TypeError, ValueError):
         return False
     return v == v and v not in (float("inf"), float("-inf"))
+
+
+def _split_fractions(value: object, cascades: int) -> tuple[float, ...]:
+    try:
+        fractions = tuple(float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        fractions = ()
+        valid = False
+    else:
+        valid = all(_finite(v) for v in fractions)
+    valid = (
+        valid
+        and len(fractions) == cascades - 1
+        and all(0.0 < v < 1.0 for v in fractions)
+        and all(a < b for a, b in pairwise(fractions))
+    )
+    if not valid:
+        raise IzbValueError(
+            f"cascade_splits must be cascades - 1 = {cascades - 1} increasing fractions in (0, 1) "
+            f"(log-scale positions between the nearest and furthest visible depth), got {value!r}"
+        )
+    return fractions
 
 
 def _choice(name: str, value: object, allowed: tuple[str, ...]) -> None:

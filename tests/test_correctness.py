@@ -123,6 +123,7 @@ SWITCHES = [
     {"cascades": 1},
     {"cascades": 2},
     {"rotate_cascades": False},
+    {"cascade_splits": (0.05, 0.1, 0.9)},
     {"zcull": False},
     {"node_removal": False},
     {"skip_unchanged_masks": False},
@@ -145,6 +146,20 @@ def test_switches_change_speed_not_mask(renderer, name) -> None:
         res = renderer.render(ps.scene, ps.camera, ps.light, settings)
         assert np.array_equal(res.visibility, base.visibility), change
         assert np.array_equal(res.valid, base.valid), change
+
+
+def test_chosen_cascade_splits_are_where_the_samples_split(renderer) -> None:
+    renderer.resize(96, 64)
+    ps = scenes.get("terrain")
+    res = renderer.render(
+        ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256, cascade_splits=(0.1, 0.2, 0.3))
+    )
+    base = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256))
+    inner, default = res.extra["plan"].splits[1:-1], base.extra["plan"].splits[1:-1]
+    near = default[0] ** 2 / default[1]  # the even log splits give back the depth range
+    far = default[2] ** 2 / default[1]
+    assert np.allclose(inner, near * (far / near) ** np.array([0.1, 0.2, 0.3]), rtol=1e-6)
+    assert np.array_equal(res.visibility, base.visibility)
 
 
 def test_split_grid_that_misses_every_lit_pixel_falls_back(renderer, monkeypatch) -> None:

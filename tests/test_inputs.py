@@ -101,6 +101,17 @@ def test_settings_validation() -> None:
         izb.Settings(dilation=0.25)
     with pytest.raises(ValueError, match="ray_offset"):
         izb.Settings(ray_offset=-1)
+    for splits in [
+        (0.5,),
+        (0.5, 0.25, 0.75),
+        (0.0, 0.5, 0.9),
+        (0.2, 0.5, 1.0),
+        (0.2, float("nan"), 0.8),
+        "abc",
+    ]:
+        with pytest.raises(ValueError, match="cascade_splits"):
+            izb.Settings(cascade_splits=splits)
+    assert izb.Settings(cascades=2, cascade_splits=[0.4]).cascade_splits == (0.4,)
     s = izb.Settings().replace(zcull=False)
     assert s.zcull is False and s.as_dict()["zcull"] is False
 
@@ -194,6 +205,9 @@ def test_cascade_splits_are_logarithmic_and_cover_everything() -> None:
     assert s[0] == -np.inf and s[-1] == np.inf
     assert np.allclose(s[1:-1], [10**0.75, 10**1.5, 10**2.25])
     assert np.array_equal(cascade_splits(2.0, 2.0, 1), [-np.inf, np.inf])
+    # Chosen fractions sit on the same logarithmic scale; the even ones are the default.
+    assert np.allclose(cascade_splits(1.0, 1000.0, 3, (0.1, 0.9))[1:-1], [10**0.3, 10**2.7])
+    assert np.allclose(cascade_splits(1.0, 1000.0, 4, (0.25, 0.5, 0.75)), s)
 
 
 def test_point_lights_plan_six_cube_faces() -> None:

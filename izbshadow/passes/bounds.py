@@ -132,7 +132,8 @@ class BoundsPass:
                 frame.plan, frame.frusta = None, ()
                 return
             depth_range, center = (lo[3], hi[3]), 0.5 * (lo[:3] + hi[:3])
-        plan = plan_frusta(light, origin, cascades, depth_range, center, cube)
+        fractions = settings.cascade_splits if cascades == settings.cascades else None
+        plan = plan_frusta(light, origin, cascades, depth_range, center, cube, fractions)
         # Cascades are slices of the view frustum, often diagonal in the light's image plane:
         # each gets its grid turned to its samples' smallest bounding rectangle. Only at 1 spp:
         # 8-32 spp footprints span several texels, so finer texels add nodes (measured: +2 to
