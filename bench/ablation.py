@@ -48,6 +48,8 @@ SWITCHES = [
     ("4 cascades -> 1 (6.4)", {"cascades": 1}, "(scene-dependent)"),
     ("turned cascade grids (1 spp)", {"rotate_cascades": False}, "(not in the paper)"),
     ("GPU counters", {"counters": False}, "-"),
+    # Not an optimisation but the other way to walk: positive = the raster walk is faster.
+    ("raster walk -> compute walk (5.5)", {"light_walk": "compute"}, "(not in the paper)"),
 ]
 
 

@@ -51,13 +51,15 @@ run() {
     python3 -m izbshadow info
     # Correctness first, at the test sizes: the GPU's masks against Embree.
     python3 -m pytest -q -p no:cacheprovider tests/test_correctness.py tests/test_multisample.py \
-        tests/test_renderer.py 2>&1 | tee "$out/gpu_tests.log" | tail -n 40
+        tests/test_renderer.py tests/test_light_walk.py 2>&1 | tee "$out/gpu_tests.log" | tail -n 40
     # --no-docs with IZBSHADOW_BENCH_RESULTS: the JSON and plots land in $out/gpu/.
     export IZBSHADOW_BENCH_RESULTS="$out/gpu"
     python3 bench/table1.py --no-docs 2>&1 | tee "$out/gpu_table1.log"
     python3 bench/table2.py --no-docs 2>&1 | tee "$out/gpu_table2.log"
     # Switches whose worth depends on divergence, which llvmpipe does not have (cascades,
-    # turned cascade grids): their gain on a GPU.
+    # turned cascade grids): their gain on a GPU. Its last row times the compute walk against
+    # the raster walk: on GPUs whose graphics pipeline is a small part of the chip (the device
+    # notes saw fragment arithmetic 30x slower than compute there) the compute walk may win.
     python3 bench/ablation.py --scenes sunset_city,terrain --no-docs 2>&1 | tee "$out/gpu_ablation.log"
 }
 

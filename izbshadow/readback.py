@@ -89,7 +89,10 @@ def assemble_result(
     timings["readback"] = (time.perf_counter() - start) * 1e3
 
     all_counters = {name: int(counters.get(name, 0)) for name in COUNTER_NAMES}
-    all_counters["light_fragments"] = int(frame.extra.get("light_fragments", 0))
+    # The raster counts its fragments with a query, the compute walk on the GPU.
+    all_counters["light_fragments"] = int(counters.get("light_fragments", 0)) + int(
+        frame.extra.get("light_fragments", 0)
+    )
     all_counters.update(
         {
             "valid_pixels": int(counters.get("valid_pixels", 0)),
@@ -146,7 +149,7 @@ def assemble_result(
         extra={
             "camera": camera,
             "plan": frame.plan,
-            **{k: frame.extra[k] for k in ("frustum_turns_deg",) if k in frame.extra},
+            **{k: frame.extra[k] for k in ("frustum_turns_deg", "light_walk_tiles") if k in frame.extra},
         }
         | ({"list_lengths": lengths} if lengths is not None else {}),
     )

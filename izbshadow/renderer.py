@@ -21,6 +21,7 @@ from .passes import (
     BuildIzbPass,
     GBufferPass,
     LightRasterPass,
+    LightWalkPass,
     ShadePass,
     ShadowMapPass,
     ZCullPass,
@@ -85,6 +86,9 @@ class ShadowRenderer:
             self.build_izb = BuildIzbPass(self.ctx, self.shaders)
             self.zcull = ZCullPass(self.ctx, self.shaders)
             self.light_raster = LightRasterPass(self.ctx, self.shaders)
+            self.light_walk = LightWalkPass(
+                self.ctx, self.shaders, int(self.ctx.info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"])
+            )
             self.shade = ShadePass(self.ctx, self.shaders)
             self.shadow_map = ShadowMapPass(self.ctx, self.shaders)
             self.sol = SpeedOfLightPass(self.ctx, self.shaders)
@@ -123,6 +127,7 @@ class ShadowRenderer:
                 self.build_izb,
                 self.zcull,
                 self.light_raster,
+                self.light_walk,
                 self.shade,
                 self.shadow_map,
                 self.sol,
@@ -326,9 +331,15 @@ class ShadowRenderer:
         if izb and self.walk_limit is not None:
             self._check_walk(frame)
         if izb:
-            # One z-cull prepass and one light-space raster per frustum (cascade or cube face).
+            walk = frame.settings.light_walk
+            # One z-cull prepass and one light-space raster per frustum (cascade or cube face);
+            # the compute walk reads the furthest-node depths itself.
             for index, fitted in enumerate(frame.frusta):
                 if fitted is None:
+                    continue
+                if walk == "compute":
+                    with timer.measure("light_raster"):
+                        self.light_walk.execute(frame, index, self.light_raster, record)
                     continue
                 if frame.settings.zcull:
                     with timer.measure("zcull"):

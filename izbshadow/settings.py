@@ -21,6 +21,7 @@ Clock = Literal["auto", "wall", "gpu"]
 
 Insertion = Literal["approximate", "exact"]
 MaskTest = Literal["table", "exact"]
+LightWalk = Literal["raster", "compute"]
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,13 @@ class Settings:
         Only write a pixel's mask when a test adds occluded samples (paper 6.7).
     pipelining
         Load the next list node before testing the current one (paper 6.8).
+    light_walk
+        How the light-space pass (5) visits each triangle's conservative footprint:
+        ``"raster"`` (the paper: a conservative rasterisation whose fragments walk the lists)
+        or ``"compute"`` (a compute thread per triangle walks the same texels without the
+        raster pipeline; large footprints are shared out in 16 x 16-texel tiles). For GPUs
+        whose graphics pipeline is a small part of the chip; 3-14x slower on llvmpipe
+        (docs/benchmarks.md). Changes speed, never the mask.
     conservative
         Conservative raster: ``"geometry"`` (geometry-shader dilation, Hasselgren et al.),
         ``"nv"`` (``GL_NV_conservative_raster``) or ``"auto"`` (NV when the context has it).
@@ -130,6 +138,7 @@ class Settings:
     node_removal: bool = True
     skip_unchanged_masks: bool = True
     pipelining: bool = True
+    light_walk: LightWalk = "raster"
     conservative: Conservative = "auto"
     dilation: float | None = None
     ambient: float = 0.08
@@ -161,6 +170,9 @@ class Settings:
                 "(its filtering gives the lit fraction)"
             )
         _choice("conservative", self.conservative, ("auto", "geometry", "nv"))
+        _choice("light_walk", self.light_walk, ("raster", "compute"))
+        if self.light_walk == "compute" and self.conservative == "nv":
+            raise IzbValueError("conservative='nv' is a raster mode; use light_walk='raster' with it")
         _choice("clock", self.clock, ("auto", "wall", "gpu"))
         _int_range("light_resolution", self.light_resolution, 16, 16384)
         _int_range("cascades", self.cascades, 1, 4)

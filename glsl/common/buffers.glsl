@@ -12,6 +12,9 @@
 #define BINDING_EDGE_MASKS 9
 #define BINDING_TEST_RECORDS 10
 #define BINDING_OCCLUDER_PLANES 11
+#define BINDING_WALK_INDICES 12
+#define BINDING_WALK_POSITIONS 13
+#define BINDING_WALK_TILES 14
 
 // Multi-sample IZB: up to this many list nodes per pixel; node handle = pixel * 8 + slot + 1.
 #define NODES_PER_PIXEL 8u

@@ -4,6 +4,7 @@ from .bounds import BoundsPass
 from .build_izb import BuildIzbPass
 from .gbuffer import GBufferPass
 from .light_raster import LightRasterPass
+from .light_walk import LightWalkPass
 from .shade import ShadePass
 from .shadow_map import ShadowMapPass
 from .zcull import ZCullPass
@@ -13,6 +14,7 @@ __all__ = [
     "BuildIzbPass",
     "GBufferPass",
     "LightRasterPass",
+    "LightWalkPass",
     "ShadePass",
     "ShadowMapPass",
     "ZCullPass",

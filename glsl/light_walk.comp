@@ -1,0 +1,176 @@
+#version 430
+// Pass 5 on compute (Settings.light_walk = "compute"): the light-space raster's work without
+// the raster pipeline. Each triangle's conservative footprint (common/light_footprint.glsl)
+// is walked texel by texel, exactly the texels the raster's fragments would cover; each texel
+// that may hold a shadowed node walks its list (common/list_walk.glsl).
+//  STAGE 0, a thread per triangle: small footprints are walked at once; larger ones append
+//           the TILE x TILE texel tiles they touch to `tiles`.
+//  STAGE 1, a group per tile: each invocation walks PER_SIDE x PER_SIDE texels of it.
+// A software rasteriser's fragment pipeline (llvmpipe) costs more per fragment than the
+// tests; on a GPU the hardware raster is the better walk.
+#ifndef STAGE
+#error "STAGE must be defined (0: per triangle, 1: per tile)"
+#endif
+#ifndef ZCULL
+#error "ZCULL must be defined (1: skip texels whose nodes all lie nearer than the triangle)"
+#endif
+#ifndef INLINE_WALKS
+#error "INLINE_WALKS must be defined (0: stage 0 only appends tiles, after a tile overflow)"
+#endif
+#define PER_SIDE 2
+#define TILE (8 * PER_SIDE)
+#if STAGE == 0
+layout(local_size_x = 64) in;
+#else
+layout(local_size_x = 8, local_size_y = 8) in;
+#endif
+#include "common/encode.glsl"
+#include "common/buffers.glsl"
+#include "common/light.glsl"
+#include "common/light_space.glsl"
+#include "common/occluder_planes.glsl"
+#include "common/light_footprint.glsl"
+#include "common/visibility_test.glsl"
+HEADS_BUFFER();
+NEXT_NODES_BUFFER();
+OCCLUDED_BUFFER();
+ZMAX_BUFFER(readonly);
+COUNTERS_BUFFER;
+#if RECORD_TESTS
+TEST_RECORDS_BUFFER;
+uniform uint u_record_capacity;
+#endif
+#include "common/list_walk.glsl"
+
+layout(std430, binding = BINDING_WALK_INDICES) readonly buffer Indices { uint indices[]; };
+layout(std430, binding = BINDING_WALK_POSITIONS) readonly buffer Positions { float positions[]; };
+// (triangle, tile y << 16 | tile x) of every large footprint's tiles.
+layout(std430, binding = BINDING_WALK_TILES) buffer Tiles { uint tile_count; uint tile_pad; uvec2 tiles[]; };
+
+uniform uint u_triangles;       // triangles in this chunk (stage 0)
+uniform uint u_first_triangle;  // the chunk's first triangle in the scene (test records)
+uniform uint u_tile_capacity;
+uniform uint u_tiles;           // tiles listed (stage 1)
+uniform int u_inline_texels;    // footprints of at most this many texels are walked in stage 0
+uniform ivec2 u_group_offset;
+uniform int u_groups_x;
+
+vec3 vertex(uint i) { return vec3(positions[3u * i], positions[3u * i + 1u], positions[3u * i + 2u]); }
+
+bool triangle_footprint(uint t, out Footprint fp) {
+    return light_footprint(vertex(indices[3u * t]), vertex(indices[3u * t + 1u]),
+                           vertex(indices[3u * t + 2u]), fp);
+}
+
+// The grid texels whose centres lie in the footprint's box, (first.xy, last.xy).
+ivec4 texel_range(Footprint fp) {
+    float half_res = 0.5 * float(u_light_res);
+    ivec2 first = ivec2(ceil((fp.bounds.xy + 1.0) * half_res - 0.5));
+    ivec2 last = ivec2(floor((fp.bounds.zw + 1.0) * half_res - 0.5));
+    return ivec4(max(first, ivec2(0)), min(last, ivec2(u_light_res - 1)));
+}
+
+// What one invocation did, for the counters: fragments are the texels that passed z-cull.
+uint g_fragments = 0u;
+
+void visit(Footprint fp, Occluder occluder, uint triangle, ivec2 t, inout WalkCounts counts) {
+    vec2 x = (vec2(t) + 0.5) * (2.0 / float(u_light_res)) - 1.0;
+    if (!in_footprint(fp, x)) return;
+    uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
+#if ZCULL
+    // The z-cull prepass's test, read from the furthest-node depths directly (0 = empty).
+    uint furthest = furthest_depth[texel];
+    if (furthest == 0u || !(max(fp.depth_min - 1e-6, 0.0) < uintBitsToFloat(furthest) + 1e-6)) return;
+#endif
+    ++g_fragments;
+    walk_list(texel, occluder, triangle, counts);
+}
+
+void add_fragments() {
+#if COUNTERS
+    if (g_fragments > 0u) atomicAdd(counters[CTR_LIGHT_FRAGMENTS], g_fragments);
+#endif
+}
+
+// Whether the footprint's lines leave any of the tile's texel centres inside.
+bool touches_tile(Footprint fp, ivec2 tile) {
+    vec2 scale = vec2(2.0 / float(u_light_res));
+    vec2 lo = (vec2(tile * TILE) + 0.5) * scale - 1.0;
+    vec2 hi = lo + float(TILE - 1) * scale;
+    for (int i = 0; i < fp.line_count; ++i) {
+        vec2 n = fp.lines[i].xy;
+        vec2 nearest = vec2(n.x > 0.0 ? lo.x : hi.x, n.y > 0.0 ? lo.y : hi.y);
+        if (dot(n, nearest) > fp.lines[i].z) return false;
+    }
+    return true;
+}
+
+uint group_index() {
+    return (gl_WorkGroupID.y + uint(u_group_offset.y)) * uint(u_groups_x) + gl_WorkGroupID.x
+        + uint(u_group_offset.x);
+}
+
+#if STAGE == 0
+void main() {
+    uint t = group_index() * 64u + gl_LocalInvocationIndex;
+    if (t >= u_triangles) return;
+    Footprint fp;
+    if (!triangle_footprint(t, fp)) return;
+    ivec4 range = texel_range(fp);
+    ivec2 size = range.zw - range.xy + 1;
+    if (any(lessThanEqual(size, ivec2(0)))) return;
+    if (size.x * size.y <= u_inline_texels) {
+#if INLINE_WALKS
+        Occluder occluder = make_occluder(fp.edge0, fp.edge1, fp.edge2, fp.plane);
+        WalkCounts counts = WalkCounts(0u, 0u, 0u);
+        for (int y = range.y; y <= range.w; ++y) {
+            for (int x = range.x; x <= range.z; ++x) {
+                visit(fp, occluder, u_first_triangle + t, ivec2(x, y), counts);
+            }
+        }
+        add_walk_counts(counts);
+        add_fragments();
+#endif
+        return;
+    }
+    // A large footprint: list its tiles, counted first so one atomic reserves them all.
+    ivec4 tiles_range = ivec4(range.xy / TILE, range.zw / TILE);
+    uint touched = 0u;
+    for (int y = tiles_range.y; y <= tiles_range.w; ++y) {
+        for (int x = tiles_range.x; x <= tiles_range.z; ++x) {
+            if (touches_tile(fp, ivec2(x, y))) ++touched;
+        }
+    }
+    if (touched == 0u) return;
+    uint slot = atomicAdd(tile_count, touched);
+    for (int y = tiles_range.y; y <= tiles_range.w; ++y) {
+        for (int x = tiles_range.x; x <= tiles_range.z; ++x) {
+            if (!touches_tile(fp, ivec2(x, y))) continue;
+            if (slot < u_tile_capacity) tiles[slot] = uvec2(t, uint(y) << 16 | uint(x));
+            ++slot;
+        }
+    }
+}
+#else
+void main() {
+    uint item = group_index();
+    if (item >= u_tiles) return;
+    uvec2 listed = tiles[item];
+    Footprint fp;
+    if (!triangle_footprint(listed.x, fp)) return;
+    ivec4 range = texel_range(fp);
+    ivec2 first = ivec2(listed.y & 0xffffu, listed.y >> 16) * TILE
+        + ivec2(gl_LocalInvocationID.xy) * PER_SIDE;
+    Occluder occluder = make_occluder(fp.edge0, fp.edge1, fp.edge2, fp.plane);
+    WalkCounts counts = WalkCounts(0u, 0u, 0u);
+    for (int j = 0; j < PER_SIDE; ++j) {
+        for (int i = 0; i < PER_SIDE; ++i) {
+            ivec2 t = first + ivec2(i, j);
+            if (any(lessThan(t, range.xy)) || any(greaterThan(t, range.zw))) continue;
+            visit(fp, occluder, u_first_triangle + listed.x, t, counts);
+        }
+    }
+    add_walk_counts(counts);
+    add_fragments();
+}
+#endif

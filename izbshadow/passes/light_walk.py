@@ -1,0 +1,196 @@
+"""Pass 5 on compute: the light-space raster's footprints and list walks without the raster
+pipeline (``Settings.light_walk``).
+
+A thread per triangle finds its conservative light-space footprint, the same texels the
+raster's geometry stage would cover, and walks the lists of small footprints itself; large
+footprints are cut into 16 x 16-texel tiles that a second dispatch walks with a group each.
+On a CPU rasteriser (llvmpipe) the fragment pipeline costs more per light-space fragment than
+the visibility tests (docs/platform-notes.md); a compute walk skips it, and reads the z-cull
+depths from the furthest-node buffer instead of a depth buffer, so it needs no z-cull prepass.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import moderngl
+import numpy as np
+
+from ..errors import IzbLimitError
+from ..shaders import ShaderLibrary
+from .common import (
+    BINDING_COUNTERS,
+    BINDING_EDGE_MASKS,
+    BINDING_FRAMES,
+    BINDING_HEADS,
+    BINDING_NEXT_NODES,
+    BINDING_OCCLUDED,
+    BINDING_SAMPLES,
+    BINDING_TEST_RECORDS,
+    BINDING_WALK_INDICES,
+    BINDING_WALK_POSITIONS,
+    BINDING_WALK_TILES,
+    BINDING_ZMAX,
+    dispatch_linear,
+    set_uniforms,
+)
+
+if TYPE_CHECKING:
+    from ..frame import Frame
+    from .light_raster import LightRasterPass
+
+# Footprints of at most this many texels are walked by their triangle's own thread.
+INLINE_TEXELS = 64
+TILE_BYTES = 8  # (triangle, tile) per listed tile
+FIRST_TILE_CAPACITY = 1 << 16
+INDEX_BYTES = 12  # three uint32 per triangle
+CHUNK_ALIGN = 1024  # triangles: chunk offsets stay far above any storage-offset alignment
+
+
+class LightWalkPass:
+    """Walk every triangle's conservative light-space footprint on compute; each texel that
+    may hold a shadowed node walks its list and tests the listed pixels (as LightRasterPass).
+
+    Reads: the scene's indices and positions, list heads, next pointers, furthest-node depths,
+    the sample image. Writes: occlusion masks, unlinked nodes, the fragment / test / update /
+    removal counters. Owns the tile list.
+    """
+
+    name = "light_walk"
+
+    def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary, max_block_bytes: int) -> None:
+        self.ctx = ctx
+        self.shaders = shaders
+        self.max_block_bytes = max_block_bytes
+        # Indices are bound a chunk of triangles at a time, each chunk one storage block.
+        self.chunk_triangles = max(CHUNK_ALIGN, max_block_bytes // INDEX_BYTES // CHUNK_ALIGN * CHUNK_ALIGN)
+        self.tiles: moderngl.Buffer | None = None
+        self.tile_capacity = 0
+        self.tile_overflows = 0  # frames whose tile list had to grow and stage 0 rerun
+
+    def check_fits(self, frame: Frame) -> None:
+        """The positions are one storage block; refuse, clearly, a scene with more."""
+        size = frame.scene.vertices.size
+        if size > self.max_block_bytes:
+            raise IzbLimitError(
+                f"light_walk='compute' reads the scene's {size:,} bytes of vertex positions as one "
+                f"storage block, over this GL's {self.max_block_bytes:,}-byte limit "
+                "(GL_MAX_SHADER_STORAGE_BLOCK_SIZE); use light_walk='raster'"
+            )
+
+    def execute(
+        self, frame: Frame, frustum: int, raster: LightRasterPass, record: moderngl.Buffer | None = None
+    ) -> None:
+        """Walk one light frustum's grid; with ``record``, also list every visibility test."""
+        settings = frame.settings
+        fitted = frame.frusta[frustum]
+        assert fitted is not None
+        self.check_fits(frame)
+        defines = {
+            **frame.light_defines,
+            "NODE_REMOVAL": int(settings.node_removal),
+            "SKIP_UNCHANGED": int(settings.skip_unchanged_masks),
+            "PIPELINED": int(settings.pipelining),
+            "COUNTERS": int(settings.counters),
+            "SPP": settings.spp,
+            "RECORD_TESTS": int(record is not None),
+            "ZCULL": int(settings.zcull),
+        }
+        if settings.spp > 1:
+            defines["MASK_TEST_EXACT"] = int(settings.mask_test == "exact")
+        lights = frame.lights
+        uniforms = {
+            **frame.uniforms,
+            "u_dilation": settings.effective_dilation,
+            "u_light_matrix": fitted.matrix,
+            "u_clip_w": fitted.clip_w,
+            "u_grid_offset": lights.grid_offset(frustum),
+            "u_inline_texels": INLINE_TEXELS,
+        }
+        stages = {
+            (stage, inline): self.shaders.compute(
+                "light_walk.comp",
+                {**defines, "STAGE": stage, "INLINE_WALKS": inline},
+                label="izb.light_walk",
+            )
+            for stage, inline in ((0, 1), (0, 0), (1, 1))
+        }
+        for shader in stages.values():
+            set_uniforms(shader, uniforms)
+            if settings.spp > 1 and "u_sample_offsets" in shader:
+                shader["u_sample_offsets"].write(np.ascontiguousarray(settings.pattern, np.float32).tobytes())
+            if settings.spp > 1:
+                set_uniforms(shader, {"u_edge_mask_size": tuple(settings.lut_resolution[::-1])})
+            if record is not None:
+                set_uniforms(shader, {"u_record_capacity": (record.size - 8) // 8})
+        frame.screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
+        lights.heads.bind_to_storage_buffer(BINDING_HEADS)
+        lights.zmax.bind_to_storage_buffer(BINDING_ZMAX)
+        frame.screen.next_nodes.bind_to_storage_buffer(BINDING_NEXT_NODES)
+        frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
+        frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
+        frame.scene.vertices.bind_to_storage_buffer(BINDING_WALK_POSITIONS)
+        if record is not None:
+            record.bind_to_storage_buffer(BINDING_TEST_RECORDS)
+        if settings.spp > 1:
+            frame.screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
+            raster.edge_mask_buffer(settings).bind_to_storage_buffer(BINDING_EDGE_MASKS)
+
+        count = frame.scene.triangle_count
+        step = self.chunk_triangles
+        for first in range(0, count, step):
+            triangles = min(step, count - first)
+            frame.scene.indices.bind_to_storage_buffer(
+                BINDING_WALK_INDICES, offset=INDEX_BYTES * first, size=INDEX_BYTES * triangles
+            )
+            listed = self._walk_chunk(stages, first, triangles)
+            frame.extra["light_walk_tiles"] = frame.extra.get("light_walk_tiles", 0) + listed
+
+    def _walk_chunk(self, stages: dict, first: int, triangles: int) -> int:
+        """Stage 0 over one chunk of triangles, then stage 1 over the tiles it listed; a tile
+        list too short for them grows, and stage 0 runs again listing tiles only (the small
+        footprints were walked the first time). Returns the tiles listed."""
+        listed = self._list_tiles(stages[(0, 1)], first, triangles)
+        if listed > self.tile_capacity:
+            self.tile_overflows += 1
+            self._tile_buffer(listed)
+            listed = self._list_tiles(stages[(0, 0)], first, triangles)
+        if listed:
+            walk = stages[(1, 1)]
+            walk["u_tiles"].value = listed
+            if "u_first_triangle" in walk:
+                walk["u_first_triangle"].value = first
+            dispatch_linear(walk, listed, 1)
+        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+        return listed
+
+    def _list_tiles(self, shader: moderngl.ComputeShader, first: int, triangles: int) -> int:
+        tiles = self._tile_buffer(FIRST_TILE_CAPACITY)
+        tiles.write(np.zeros(2, np.uint32).tobytes())
+        tiles.bind_to_storage_buffer(BINDING_WALK_TILES)
+        set_uniforms(
+            shader,
+            {"u_triangles": triangles, "u_first_triangle": first, "u_tile_capacity": self.tile_capacity},
+        )
+        dispatch_linear(shader, triangles, 64)
+        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+        return int(np.frombuffer(tiles.read(4), np.uint32)[0])
+
+    def _tile_buffer(self, capacity: int) -> moderngl.Buffer:
+        """The tile list, grown (to a power of two) to hold at least ``capacity`` tiles."""
+        if self.tiles is None or capacity > self.tile_capacity:
+            if self.tiles is not None:
+                self.tiles.release()
+            self.tile_capacity = max(FIRST_TILE_CAPACITY, 1 << (int(capacity) - 1).bit_length())
+            self.tiles = self.ctx.buffer(reserve=8 + TILE_BYTES * self.tile_capacity)
+        return self.tiles
+
+    @property
+    def nbytes(self) -> int:
+        return self.tiles.size if self.tiles is not None else 0
+
+    def release(self) -> None:
+        if self.tiles is not None:
+            self.tiles.release()
+        self.tiles = None
+        self.tile_capacity = 0

@@ -1,0 +1,155 @@
+"""The compute walk (Settings.light_walk="compute") against the raster walk and Embree.
+
+Both visit every triangle's conservative light-space footprint (glsl/common/light_footprint.glsl)
+and walk the same lists, so at 1 spp and with exact 32-spp insertion the masks must be equal
+bit for bit; approximate 32-spp insertion must still agree with Embree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import izbshadow as izb
+from izbshadow import reference, scenes
+from izbshadow.errors import IzbValueError
+from izbshadow.passes import light_walk
+
+pytestmark = [pytest.mark.gl]
+
+RASTER = izb.Settings(light_resolution=512)
+COMPUTE = RASTER.replace(light_walk="compute")
+
+
+def _both(renderer, ps, settings: izb.Settings):
+    raster = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    compute = renderer.render(ps.scene, ps.camera, ps.light, settings.replace(light_walk="compute"))
+    return raster, compute
+
+
+def _inner_point(ps: scenes.ProceduralScene) -> izb.PointLight:
+    return izb.PointLight(position=0.5 * (ps.scene.bounds[0] + ps.scene.bounds[1]))
+
+
+@pytest.mark.parametrize("name", scenes.NAMES)
+def test_compute_walk_equals_the_raster_walk(renderer, name, report_rate) -> None:
+    renderer.resize(128, 96)
+    ps = scenes.get(name)
+    raster, compute = _both(renderer, ps, RASTER)
+    assert np.array_equal(compute.visibility, raster.visibility)
+    # The same texels pass z-cull: the fragment counts agree up to rasterisation's tie rules.
+    frags = raster.counters["light_fragments"], compute.counters["light_fragments"]
+    report_rate(f"{name}: light-space fragments raster {frags[0]:,}, compute {frags[1]:,}")
+    assert abs(frags[1] - frags[0]) <= 1e-3 * frags[0] + 8
+    assert "zcull" not in compute.timings_ms and "light_raster" in compute.timings_ms
+
+
+@pytest.mark.parametrize("light", ["spot", "inner point"], ids=lambda x: x.replace(" ", "_"))
+def test_compute_walk_equals_the_raster_walk_for_positional_lights(renderer, light) -> None:
+    renderer.resize(96, 96)
+    base = scenes.get("hairball", triangles=20_000)
+    if light == "spot":
+        centre = 0.5 * (base.scene.bounds[0] + base.scene.bounds[1])
+        eye = centre + np.array([0.3, 6.0, 0.4])
+        lamp = izb.SpotLight(position=eye, direction=centre - eye, angle=60)
+    else:
+        lamp = _inner_point(base)  # six cube faces; triangles cross the faces' near planes
+    ps = scenes.ProceduralScene(base.scene, base.camera, lamp, f"hairball {light}", {})
+    raster, compute = _both(renderer, ps, RASTER)
+    assert ((raster.visibility & 1) == 0)[raster.valid].sum() > 50
+    assert np.array_equal(compute.visibility, raster.visibility)
+
+
+def test_exact_multisample_insertion_is_equal_too(renderer) -> None:
+    renderer.resize(96, 96)
+    ps = scenes.get("wires")
+    settings = izb.Settings(spp=32, insertion="exact", cascades=1, light_resolution=48)
+    raster, compute = _both(renderer, ps, settings)
+    assert np.array_equal(compute.visibility, raster.visibility)
+
+
+@pytest.mark.reference
+@pytest.mark.parametrize("name", ["sunset_city", "hairball"])
+def test_compute_walk_at_32_spp_matches_embree(renderer, name, report_rate) -> None:
+    pytest.importorskip("embreex")
+    renderer.resize(128, 96)
+    ps = scenes.get(name)
+    settings = izb.Settings(spp=32, light_resolution=128)
+    raster, res = _both(renderer, ps, settings)
+    ref = reference.visibility(ps.scene, res, ps.light)
+    rep = reference.mismatch_report(res.visibility, ref, res.valid, spp=32)
+    raster_rep = reference.mismatch_report(raster.visibility, ref, raster.valid, spp=32)
+    samples = max(rep["valid_pixels"] * 32, 1)
+    report_rate(
+        f"{name} 32 spp: compute walk agrees on {100 - rep['rate'] * 100:.3f} % of samples, "
+        f"the raster walk on {100 - raster_rep['rate'] * 100:.3f} %"
+    )
+    assert 1 - rep["rate"] >= 0.995 and rep["leaks"] / samples <= 0.01
+    assert rep["rate"] <= raster_rep["rate"] + 1e-4
+
+
+def test_switches_change_the_compute_walk_speed_not_mask(renderer) -> None:
+    renderer.resize(96, 72)
+    ps = scenes.get("sunset_city", triangles=10_000)
+    base = renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
+    for change in (
+        {"zcull": False},
+        {"node_removal": False},
+        {"skip_unchanged_masks": False},
+        {"pipelining": False},
+        {"counters": False},
+        {"cascades": 1},
+    ):
+        res = renderer.render(ps.scene, ps.camera, ps.light, COMPUTE.replace(**change))
+        assert np.array_equal(res.visibility, base.visibility), change
+
+
+def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, monkeypatch) -> None:
+    """Scenes past one storage block of indices walk in chunks; a tile list too short grows
+    and lists the tiles again (the small footprints are not walked twice)."""
+    renderer.resize(96, 96)
+    ps = scenes.get("ground_sphere")
+    base = renderer.render(ps.scene, ps.camera, ps.light, RASTER)
+    walk = renderer.light_walk
+    walk.release()  # the next frame starts from a fresh, tiny tile list
+    monkeypatch.setattr(light_walk, "FIRST_TILE_CAPACITY", 4)
+    monkeypatch.setattr(walk, "chunk_triangles", light_walk.CHUNK_ALIGN)
+    assert ps.scene.triangle_count > 3 * light_walk.CHUNK_ALIGN
+    before = walk.tile_overflows
+    res = renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
+    assert walk.tile_overflows > before and res.extra["light_walk_tiles"] > 4
+    assert np.array_equal(res.visibility, base.visibility)
+    assert res.counters["visibility_tests"] <= 1.01 * base.counters["visibility_tests"] + 8
+    walk.release()
+
+
+def test_empty_and_unlit_scenes(renderer) -> None:
+    renderer.resize(32, 32)
+    ps = scenes.get("ground_sphere")
+    empty = izb.Scene(np.zeros((0, 3)), np.zeros((0, 3), np.uint32))
+    res = renderer.render(empty, ps.camera, ps.light, COMPUTE)
+    assert not res.valid.any()
+    below = izb.DirectionalLight((0.0, 1.0, 0.0))  # light from under the ground
+    res = renderer.render(ps.scene, ps.camera, below, COMPUTE)
+    raster = renderer.render(ps.scene, ps.camera, below, RASTER)
+    assert np.array_equal(res.visibility, raster.visibility)
+    assert res.counters["valid_pixels"] < 0.2 * res.counters["pixels"]
+
+
+def test_compute_walk_settings_are_checked() -> None:
+    with pytest.raises(IzbValueError, match="light_walk"):
+        izb.Settings(light_walk="auto")
+    with pytest.raises(IzbValueError, match="conservative='nv'"):
+        izb.Settings(light_walk="compute", conservative="nv")
+
+
+def test_speed_of_light_measures_the_compute_walk(renderer) -> None:
+    renderer.resize(64, 48)
+    ps = scenes.get("wires")
+    sol = renderer.speed_of_light(ps.scene, ps.camera, ps.light, COMPUTE, repeats=1)
+    raster = renderer.speed_of_light(ps.scene, ps.camera, ps.light, RASTER, repeats=1)
+    # Which nodes are already unlinked when a triangle comes depends on the walk's order,
+    # which threads decide: the recorded frame and the timed ones differ a little.
+    assert sol["tests"] > 0 and not sol["truncated"]
+    assert abs(sol["recorded_tests"] - sol["tests"]) <= 0.1 * sol["tests"]
+    assert abs(sol["tests"] - raster["tests"]) <= 0.1 * raster["tests"]
