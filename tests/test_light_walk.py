@@ -12,7 +12,7 @@ import pytest
 
 import izbshadow as izb
 from izbshadow import reference, scenes
-from izbshadow.errors import IzbValueError
+from izbshadow.errors import EmptySceneWarning, IzbValueError
 from izbshadow.passes import light_walk
 
 pytestmark = [pytest.mark.gl]
@@ -126,7 +126,8 @@ def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, 
 def test_empty_and_unlit_scenes(renderer) -> None:
     renderer.resize(32, 32)
     ps = scenes.get("ground_sphere")
-    empty = izb.Scene(np.zeros((0, 3)), np.zeros((0, 3), np.uint32))
+    with pytest.warns(EmptySceneWarning):
+        empty = izb.Scene(np.zeros((0, 3)), np.zeros((0, 3), np.uint32))
     res = renderer.render(empty, ps.camera, ps.light, COMPUTE)
     assert not res.valid.any()
     below = izb.DirectionalLight((0.0, 1.0, 0.0))  # light from under the ground
