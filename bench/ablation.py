@@ -120,8 +120,9 @@ def write_docs(payload: dict) -> None:
         f"switch on − 1, both measured in the same run (median of {payload['repeats']} frames), "
         f"over the scenes {', '.join(payload['scenes'])}. A negative gain means the optimisation "
         "costs more than it saves on this device. The mask column checks every scene's "
-        "visibility bit for bit (at 32 spp, approximate insertion's coverage depends on the grids, "
-        "so cascades change its few leaking samples).\n\n"
+        "visibility bit for bit (at 32 spp, approximate insertion's coverage depends on the grids "
+        "and on which texels a footprint's edge reaches, so cascades change its few leaking "
+        "samples, and the compute walk a few in ten million).\n\n"
         f"{table}\n\n![ablation](../bench/results/ablation.png)\n"
     )
     update_docs_section("ablation", body)

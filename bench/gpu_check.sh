@@ -12,7 +12,7 @@
 # as the device tool's README describes). docs/benchmarks.md says which device made which
 # numbers: add the printed tables there with the device named.
 # Dry run of `run`'s Python side on llvmpipe: a venv with only numpy, matplotlib, pytest and the
-# carried wheels passes the three test files and runs table1/table2 (without ../shared/scenes
+# carried wheels passes the test files and runs table1/table2 (without ../shared/scenes
 # the shared-mesh tests skip, as they will there).
 set -euo pipefail
 cd "$(dirname "$0")/.."

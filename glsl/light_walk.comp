@@ -47,7 +47,13 @@ layout(std430, binding = BINDING_WALK_POSITIONS) readonly buffer Positions { flo
 // (triangle, tile y << 16 | tile x) of every large footprint's tiles.
 layout(std430, binding = BINDING_WALK_TILES) buffer Tiles { uint tile_count; uint tile_pad; uvec2 tiles[]; };
 
+// A rasteriser snaps vertices to 1/256 of a pixel (8 sub-pixel bits, llvmpipe's too), so its
+// coverage of the footprint's edges can reach that much further: grow the footprint by it, so
+// the compute walk visits every texel the raster would.
+const float SNAP_TEXELS = 1.0 / 256.0;
+
 uniform uint u_triangles;       // triangles in this chunk (stage 0)
+uniform uint u_first_listed;    // stage 0 runs the chunk's triangles [u_first_listed, u_triangles)
 uniform uint u_first_triangle;  // the chunk's first triangle in the scene (test records)
 uniform uint u_tile_capacity;
 uniform uint u_tiles;           // tiles listed (stage 1)
@@ -65,8 +71,8 @@ bool triangle_footprint(uint t, out Footprint fp) {
 // The grid texels whose centres lie in the footprint's box, (first.xy, last.xy).
 ivec4 texel_range(Footprint fp) {
     float half_res = 0.5 * float(u_light_res);
-    ivec2 first = ivec2(ceil((fp.bounds.xy + 1.0) * half_res - 0.5));
-    ivec2 last = ivec2(floor((fp.bounds.zw + 1.0) * half_res - 0.5));
+    ivec2 first = ivec2(ceil((fp.bounds.xy + 1.0) * half_res - 0.5 - SNAP_TEXELS));
+    ivec2 last = ivec2(floor((fp.bounds.zw + 1.0) * half_res - 0.5 + SNAP_TEXELS));
     return ivec4(max(first, ivec2(0)), min(last, ivec2(u_light_res - 1)));
 }
 
@@ -75,7 +81,7 @@ uint g_fragments = 0u;
 
 void visit(Footprint fp, Occluder occluder, uint triangle, ivec2 t, inout WalkCounts counts) {
     vec2 x = (vec2(t) + 0.5) * (2.0 / float(u_light_res)) - 1.0;
-    if (!in_footprint(fp, x)) return;
+    if (!in_footprint(fp, x, SNAP_TEXELS * 2.0 / float(u_light_res))) return;
     uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
 #if ZCULL
     // The z-cull prepass's test, read from the furthest-node depths directly (0 = empty).
@@ -100,7 +106,7 @@ bool touches_tile(Footprint fp, ivec2 tile) {
     for (int i = 0; i < fp.line_count; ++i) {
         vec2 n = fp.lines[i].xy;
         vec2 nearest = vec2(n.x > 0.0 ? lo.x : hi.x, n.y > 0.0 ? lo.y : hi.y);
-        if (dot(n, nearest) > fp.lines[i].z) return false;
+        if (dot(n, nearest) > fp.lines[i].z + SNAP_TEXELS * scale.x * (abs(n.x) + abs(n.y))) return false;
     }
     return true;
 }
@@ -112,7 +118,7 @@ uint group_index() {
 
 #if STAGE == 0
 void main() {
-    uint t = group_index() * 64u + gl_LocalInvocationIndex;
+    uint t = u_first_listed + group_index() * 64u + gl_LocalInvocationIndex;
     if (t >= u_triangles) return;
     Footprint fp;
     if (!triangle_footprint(t, fp)) return;

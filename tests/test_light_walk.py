@@ -37,10 +37,11 @@ def test_compute_walk_equals_the_raster_walk(renderer, name, report_rate) -> Non
     ps = scenes.get(name)
     raster, compute = _both(renderer, ps, RASTER)
     assert np.array_equal(compute.visibility, raster.visibility)
-    # The same texels pass z-cull: the fragment counts agree up to rasterisation's tie rules.
+    # The same texels pass z-cull, and a few more: the compute walk grows each footprint by
+    # the 1/256 texel a rasteriser may snap its edges outwards.
     frags = raster.counters["light_fragments"], compute.counters["light_fragments"]
     report_rate(f"{name}: light-space fragments raster {frags[0]:,}, compute {frags[1]:,}")
-    assert abs(frags[1] - frags[0]) <= 1e-3 * frags[0] + 8
+    assert frags[0] - 8 <= frags[1] <= 1.01 * frags[0] + 8
     assert "zcull" not in compute.timings_ms and "light_raster" in compute.timings_ms
 
 
@@ -120,6 +121,12 @@ def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, 
     assert walk.tile_overflows > before and res.extra["light_walk_tiles"] > 4
     assert np.array_equal(res.visibility, base.visibility)
     assert res.counters["visibility_tests"] <= 1.01 * base.counters["visibility_tests"] + 8
+    # A tile list that one storage block cannot hold: the chunk is listed in parts.
+    walk.release()
+    monkeypatch.setattr(walk, "max_tiles", 16)
+    res = renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
+    assert res.extra["light_walk_tiles"] > 16 and walk.tile_capacity <= 16
+    assert np.array_equal(res.visibility, base.visibility)
     walk.release()
 
 

@@ -85,11 +85,12 @@ bool light_footprint(vec3 a, vec3 b, vec3 c, out Footprint fp) {
     return true;
 }
 
-// Whether an NDC point (a texel centre) lies in the footprint.
-bool in_footprint(Footprint fp, vec2 x) {
-    if (any(lessThan(x, fp.bounds.xy)) || any(greaterThan(x, fp.bounds.zw))) return false;
+// Whether an NDC point (a texel centre) lies in the footprint grown by `slack` (NDC units).
+bool in_footprint(Footprint fp, vec2 x, float slack) {
+    if (any(lessThan(x, fp.bounds.xy - slack)) || any(greaterThan(x, fp.bounds.zw + slack))) return false;
     for (int i = 0; i < fp.line_count; ++i) {
-        if (dot(fp.lines[i].xy, x) > fp.lines[i].z) return false;
+        vec2 n = fp.lines[i].xy;
+        if (dot(n, x) > fp.lines[i].z + slack * (abs(n.x) + abs(n.y))) return false;
     }
     return true;
 }

@@ -2,11 +2,11 @@
 pipeline (``Settings.light_walk``).
 
 A thread per triangle finds its conservative light-space footprint, the same texels the
-raster's geometry stage would cover, and walks the lists of small footprints itself; large
-footprints are cut into 16 x 16-texel tiles that a second dispatch walks with a group each.
-On a CPU rasteriser (llvmpipe) the fragment pipeline costs more per light-space fragment than
-the visibility tests (docs/platform-notes.md); a compute walk skips it, and reads the z-cull
-depths from the furthest-node buffer instead of a depth buffer, so it needs no z-cull prepass.
+raster's geometry stage would cover (glsl/common/light_footprint.glsl), and walks the lists of
+small footprints itself; large footprints are cut into 16 x 16-texel tiles that a second
+dispatch walks with a group each. Z-cull reads the furthest-node depths directly, so there is
+no z-cull prepass. For GPUs whose graphics pipeline is a small part of the chip; on llvmpipe
+the raster's early-z visits texels far more cheaply (docs/platform-notes.md).
 """
 
 from __future__ import annotations
@@ -64,6 +64,8 @@ class LightWalkPass:
         self.max_block_bytes = max_block_bytes
         # Indices are bound a chunk of triangles at a time, each chunk one storage block.
         self.chunk_triangles = max(CHUNK_ALIGN, max_block_bytes // INDEX_BYTES // CHUNK_ALIGN * CHUNK_ALIGN)
+        # The tile list is one storage block too: (count, pad) and 8 bytes a tile.
+        self.max_tiles = (max_block_bytes - 8) // TILE_BYTES
         self.tiles: moderngl.Buffer | None = None
         self.tile_capacity = 0
         self.tile_overflows = 0  # frames whose tile list had to grow and stage 0 rerun
@@ -147,41 +149,70 @@ class LightWalkPass:
             frame.extra["light_walk_tiles"] = frame.extra.get("light_walk_tiles", 0) + listed
 
     def _walk_chunk(self, stages: dict, first: int, triangles: int) -> int:
-        """Stage 0 over one chunk of triangles, then stage 1 over the tiles it listed; a tile
-        list too short for them grows, and stage 0 runs again listing tiles only (the small
-        footprints were walked the first time). Returns the tiles listed."""
-        listed = self._list_tiles(stages[(0, 1)], first, triangles)
-        if listed > self.tile_capacity:
-            self.tile_overflows += 1
-            self._tile_buffer(listed)
-            listed = self._list_tiles(stages[(0, 0)], first, triangles)
-        if listed:
-            walk = stages[(1, 1)]
-            walk["u_tiles"].value = listed
-            if "u_first_triangle" in walk:
-                walk["u_first_triangle"].value = first
-            dispatch_linear(walk, listed, 1)
-        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+        """Stage 0 over one chunk of triangles, then stage 1 over the tiles it listed. When the
+        tile list was too short, the small footprints are walked all the same; the large ones
+        are listed again in a longer list (or in parts of the chunk, when one storage block
+        cannot hold their tiles) and walked. Returns the tiles listed."""
+        listed = self._list_tiles(stages[(0, 1)], first, 0, triangles)
+        if listed <= self.tile_capacity:
+            self._walk_tiles(stages[(1, 1)], first, listed)
+            return listed
+        self.tile_overflows += 1
+        return self._walk_large(stages, first, 0, triangles, listed)
+
+    def _walk_large(self, stages: dict, first: int, start: int, end: int, needed: int) -> int:
+        """List and walk the large footprints of the chunk's triangles [start, end), which
+        need ``needed`` tiles; halves of the range while that is more than a list can hold."""
+        if needed > self.max_tiles and end - start > 1:
+            mid = (start + end) // 2
+            walked = 0
+            for a, b in ((start, mid), (mid, end)):
+                walked += self._walk_large(stages, first, a, b, self._list_tiles(stages[(0, 0)], first, a, b))
+            return walked
+        if needed > self.max_tiles:
+            raise IzbLimitError(
+                f"light_walk='compute': one triangle's footprint needs {needed:,} tiles, more than a "
+                f"storage block holds ({self.max_tiles:,}); lower light_resolution or use "
+                "light_walk='raster'"
+            )
+        self._tile_buffer(needed)
+        listed = self._list_tiles(stages[(0, 0)], first, start, end)
+        self._walk_tiles(stages[(1, 1)], first, listed)
         return listed
 
-    def _list_tiles(self, shader: moderngl.ComputeShader, first: int, triangles: int) -> int:
+    def _walk_tiles(self, walk: moderngl.ComputeShader, first: int, listed: int) -> None:
+        if listed:
+            set_uniforms(walk, {"u_tiles": listed, "u_first_triangle": first})
+            dispatch_linear(walk, listed, 1)
+        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+
+    def _list_tiles(self, shader: moderngl.ComputeShader, first: int, start: int, end: int) -> int:
+        """Stage 0 over the chunk's triangles [start, end); returns the tiles they need (the
+        list holds the first ``tile_capacity``)."""
         tiles = self._tile_buffer(FIRST_TILE_CAPACITY)
         tiles.write(np.zeros(2, np.uint32).tobytes())
         tiles.bind_to_storage_buffer(BINDING_WALK_TILES)
         set_uniforms(
             shader,
-            {"u_triangles": triangles, "u_first_triangle": first, "u_tile_capacity": self.tile_capacity},
+            {
+                "u_triangles": end,
+                "u_first_listed": start,
+                "u_first_triangle": first,
+                "u_tile_capacity": self.tile_capacity,
+            },
         )
-        dispatch_linear(shader, triangles, 64)
+        dispatch_linear(shader, end - start, 64)
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
         return int(np.frombuffer(tiles.read(4), np.uint32)[0])
 
     def _tile_buffer(self, capacity: int) -> moderngl.Buffer:
-        """The tile list, grown (to a power of two) to hold at least ``capacity`` tiles."""
+        """The tile list, grown (to a power of two, at most ``max_tiles``) to hold at least
+        ``capacity`` tiles."""
         if self.tiles is None or capacity > self.tile_capacity:
             if self.tiles is not None:
                 self.tiles.release()
-            self.tile_capacity = max(FIRST_TILE_CAPACITY, 1 << (int(capacity) - 1).bit_length())
+            wanted = max(FIRST_TILE_CAPACITY, 1 << (int(capacity) - 1).bit_length())
+            self.tile_capacity = min(wanted, self.max_tiles)
             self.tiles = self.ctx.buffer(reserve=8 + TILE_BYTES * self.tile_capacity)
         return self.tiles
 
