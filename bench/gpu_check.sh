@@ -56,6 +56,7 @@ run() {
     export IZBSHADOW_BENCH_RESULTS="$out/gpu"
     python3 bench/table1.py --no-docs 2>&1 | tee "$out/gpu_table1.log"
     python3 bench/table2.py --no-docs 2>&1 | tee "$out/gpu_table2.log"
+    python3 bench/table2.py --light-walk compute --no-docs 2>&1 | tee "$out/gpu_table2_compute.log"
     # Switches whose worth depends on divergence, which llvmpipe does not have (cascades,
     # turned cascade grids): their gain on a GPU. Its last row times the compute walk against
     # the raster walk: on GPUs whose graphics pipeline is a small part of the chip (the device

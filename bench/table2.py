@@ -10,6 +10,7 @@ bench/results/table2.png and the "table2" section of docs/benchmarks.md.
 
     python bench/table2.py
     python bench/table2.py --size 640x360 --scenes wires --repeats 1 --no-docs
+    python bench/table2.py --light-walk compute     # the compute walk's fraction: table2_compute
 """
 
 from __future__ import annotations
@@ -80,8 +81,10 @@ def write_docs(payload: dict) -> None:
     )
     game = [r["fraction"] for r in rows if r["spp"] == 32 and r["scene"] in GAME_LIKE]
     width, height = payload["size"]
+    name = payload["benchmark"]
+    walk = ", the compute walk" if payload.get("light_walk") == "compute" else ""
     body = (
-        f"## Table 2: speed of light, {width}×{height}\n\n{device_line(payload['device'])}\n"
+        f"## Table 2: speed of light{walk}, {width}×{height}\n\n{device_line(payload['device'])}\n"
         f"Command: `{payload['command']}`. A recording run lists every visibility test the list "
         "walk performs; a compute pass then runs exactly those tests one per thread (planes "
         "precomputed per triangle) with the same mask update. Our time is the whole light-raster "
@@ -91,9 +94,9 @@ def write_docs(payload: dict) -> None:
         f"at best). *Raster, no walk*: the same pass with fragments that walk no list; *geometry + "
         "raster only*: every fragment discarded at once; *ceiling*: speed-of-light ms ÷ no-walk "
         "ms, the fraction a list walk costing nothing would reach here.\n\n"
-        f"{table}\n\n![table 2](../bench/results/table2.png)\n"
+        f"{table}\n\n![table 2](../bench/results/{name}.png)\n"
     )
-    update_docs_section("table2", body)
+    update_docs_section(name, body)
 
 
 def plot(payload: dict) -> Path:
@@ -111,7 +114,7 @@ def plot(payload: dict) -> Path:
     ax.set_ylabel("list walk / speed of light (%)")
     ax.legend()
     ax.set_title(f"Fraction of speed of light, {payload['device']['renderer']}")
-    return save_figure(plt, fig, "table2")
+    return save_figure(plt, fig, payload["benchmark"])
 
 
 def raster_without_walk(renderer: izb.ShadowRenderer, ps, settings: izb.Settings, repeats: int) -> dict:
@@ -129,9 +132,16 @@ def raster_without_walk(renderer: izb.ShadowRenderer, ps, settings: izb.Settings
 
 def main(argv: list[str] | None = None) -> int:
     parser = bench_parser(__doc__, **PARSER)
+    parser.add_argument(
+        "--light-walk",
+        choices=("raster", "compute"),
+        default="raster",
+        help="Settings.light_walk; compute writes table2_compute.json and its own docs section",
+    )
     args = parser.parse_args(argv)
+    bench_name = "table2" if args.light_walk == "raster" else "table2_compute"
     if args.docs_only:
-        return republish("table2", plot, write_docs)
+        return republish(bench_name, plot, write_docs)
     width, height = parse_size(args.size)
     rows = []
     with izb.ShadowRenderer(width, height) as r:
@@ -139,17 +149,18 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.scenes.split(","):
             ps = scenes.get(name)
             for spp in (32, 1):
-                out = r.speed_of_light(
-                    ps.scene, ps.camera, ps.light, izb.Settings(spp=spp), repeats=args.repeats
-                )
-                out.update(raster_without_walk(r, ps, izb.Settings(spp=spp), args.repeats))
+                settings = izb.Settings(spp=spp, light_walk=args.light_walk)
+                out = r.speed_of_light(ps.scene, ps.camera, ps.light, settings, repeats=args.repeats)
+                if args.light_walk == "raster":  # the profiling stages are the raster's
+                    out.update(raster_without_walk(r, ps, settings, args.repeats))
                 rows.append({"scene": name, "spp": spp, **out})
                 print(
                     f"{name:13s} {spp:2d} spp  tests {out['tests']:>11,}  "
                     f"SoL {out['speed_of_light_ms']:7.1f} ms "
                     f"({out['speed_of_light_tests_per_ms']:,.0f}/ms)  ours {out['raster_ms']:7.1f} ms "
                     f"({out['raster_tests_per_ms']:,.0f}/ms)  {out['fraction'] * 100:.1f} %  "
-                    f"no walk {out['no_walk_ms']:7.1f} ms  no fragments {out['no_fragments_ms']:7.1f} ms",
+                    f"no walk {out.get('no_walk_ms', float('nan')):7.1f} ms  "
+                    f"no fragments {out.get('no_fragments_ms', float('nan')):7.1f} ms",
                     flush=True,
                 )
     payload = make_payload(
@@ -158,9 +169,11 @@ def main(argv: list[str] | None = None) -> int:
         device,
         size=[width, height],
         repeats=args.repeats,
+        light_walk=args.light_walk,
         rows=rows,
     )
-    return publish("table2", payload, args.no_docs, plot, write_docs)
+    payload["benchmark"] = bench_name  # names the results and docs section; the command is table2.py
+    return publish(bench_name, payload, args.no_docs, plot, write_docs)
 
 
 if __name__ == "__main__":

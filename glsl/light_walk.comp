@@ -6,10 +6,13 @@
 //  STAGE 0, a thread per triangle: small footprints are walked at once; larger ones append
 //           the TILE x TILE texel tiles they touch to `tiles`.
 //  STAGE 1, a group per tile: each invocation walks PER_SIDE x PER_SIDE texels of it.
+//  STAGE 2, first, a thread per tile of the grid: the furthest node depth in the tile, so
+//           stage 0 lists no tile that z-cull would empty (the raster's early-z does this
+//           per block of fragments in hardware or, on llvmpipe, before any shader runs).
 // A software rasteriser's fragment pipeline (llvmpipe) costs more per fragment than the
 // tests; on a GPU the hardware raster is the better walk.
 #ifndef STAGE
-#error "STAGE must be defined (0: per triangle, 1: per tile)"
+#error "STAGE must be defined (0: per triangle, 1: per tile, 2: tiles' furthest depths)"
 #endif
 #ifndef ZCULL
 #error "ZCULL must be defined (1: skip texels whose nodes all lie nearer than the triangle)"
@@ -19,10 +22,10 @@
 #endif
 #define PER_SIDE 2
 #define TILE (8 * PER_SIDE)
-#if STAGE == 0
-layout(local_size_x = 64) in;
-#else
+#if STAGE == 1
 layout(local_size_x = 8, local_size_y = 8) in;
+#else
+layout(local_size_x = 64) in;
 #endif
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
@@ -46,6 +49,8 @@ layout(std430, binding = BINDING_WALK_INDICES) readonly buffer Indices { uint in
 layout(std430, binding = BINDING_WALK_POSITIONS) readonly buffer Positions { float positions[]; };
 // (triangle, tile y << 16 | tile x) of every large footprint's tiles.
 layout(std430, binding = BINDING_WALK_TILES) buffer Tiles { uint tile_count; uint tile_pad; uvec2 tiles[]; };
+// Per tile of this frustum's grid: its furthest node depth as float bits (0 = no node).
+layout(std430, binding = BINDING_WALK_TILE_DEPTHS) buffer TileDepths { uint tile_furthest[]; };
 
 // A rasteriser snaps vertices to 1/256 of a pixel (8 sub-pixel bits, llvmpipe's too), so its
 // coverage of the footprint's edges can reach that much further: grow the footprint by it, so
@@ -79,14 +84,18 @@ ivec4 texel_range(Footprint fp) {
 // What one invocation did, for the counters: fragments are the texels that passed z-cull.
 uint g_fragments = 0u;
 
+// The z-cull prepass's test on a furthest-node depth (float bits, 0 = no node): may the
+// triangle lie in front of some node?
+bool may_shadow(Footprint fp, uint furthest) {
+    return furthest != 0u && max(fp.depth_min - 1e-6, 0.0) < uintBitsToFloat(furthest) + 1e-6;
+}
+
 void visit(Footprint fp, Occluder occluder, uint triangle, ivec2 t, inout WalkCounts counts) {
     vec2 x = (vec2(t) + 0.5) * (2.0 / float(u_light_res)) - 1.0;
     if (!in_footprint(fp, x, SNAP_TEXELS * 2.0 / float(u_light_res))) return;
     uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
 #if ZCULL
-    // The z-cull prepass's test, read from the furthest-node depths directly (0 = empty).
-    uint furthest = furthest_depth[texel];
-    if (furthest == 0u || !(max(fp.depth_min - 1e-6, 0.0) < uintBitsToFloat(furthest) + 1e-6)) return;
+    if (!may_shadow(fp, furthest_depth[texel])) return;
 #endif
     ++g_fragments;
     walk_list(texel, occluder, triangle, counts);
@@ -98,8 +107,31 @@ void add_fragments() {
 #endif
 }
 
-// Whether the footprint's lines leave any of the tile's texel centres inside.
+// The columns of texel row y, within `columns` (first, last), whose centres the footprint's
+// lines may admit: a scanline span, so a thin diagonal footprint does not visit its whole
+// box. Half a texel of margin; visit() makes the exact test.
+ivec2 row_span(Footprint fp, int y, ivec2 columns) {
+    float texel = 2.0 / float(u_light_res);
+    float yc = (float(y) + 0.5) * texel - 1.0;
+    float lo = -3.0, hi = 3.0;      // NDC x
+    for (int i = 0; i < fp.line_count; ++i) {
+        vec2 n = fp.lines[i].xy;
+        float c = fp.lines[i].z - n.y * yc;
+        if (n.x > 1e-6) hi = min(hi, c / n.x);
+        else if (n.x < -1e-6) lo = max(lo, c / n.x);
+    }
+    int first = int(ceil((lo + 1.0) / texel - 0.5 - 0.5));
+    int last = int(floor((hi + 1.0) / texel - 0.5 + 0.5));
+    return ivec2(max(first, columns.x), min(last, columns.y));
+}
+
+// Whether the footprint's lines leave any of the tile's texel centres inside, and (with
+// z-cull) the tile holds a node the triangle may shadow.
 bool touches_tile(Footprint fp, ivec2 tile) {
+#if ZCULL
+    int tiles_per_side = (u_light_res + TILE - 1) / TILE;
+    if (!may_shadow(fp, tile_furthest[tile.y * tiles_per_side + tile.x])) return false;
+#endif
     vec2 scale = vec2(2.0 / float(u_light_res));
     vec2 lo = (vec2(tile * TILE) + 0.5) * scale - 1.0;
     vec2 hi = lo + float(TILE - 1) * scale;
@@ -130,7 +162,8 @@ void main() {
         Occluder occluder = make_occluder(fp.edge0, fp.edge1, fp.edge2, fp.plane);
         WalkCounts counts = WalkCounts(0u, 0u, 0u);
         for (int y = range.y; y <= range.w; ++y) {
-            for (int x = range.x; x <= range.z; ++x) {
+            ivec2 span = row_span(fp, y, range.xz);
+            for (int x = span.x; x <= span.y; ++x) {
                 visit(fp, occluder, u_first_triangle + t, ivec2(x, y), counts);
             }
         }
@@ -156,6 +189,20 @@ void main() {
             ++slot;
         }
     }
+}
+#elif STAGE == 2
+void main() {
+    int tiles_per_side = (u_light_res + TILE - 1) / TILE;
+    uint tile = group_index() * 64u + gl_LocalInvocationIndex;
+    if (tile >= uint(tiles_per_side * tiles_per_side)) return;
+    ivec2 first = ivec2(int(tile) % tiles_per_side, int(tile) / tiles_per_side) * TILE;
+    ivec2 last = min(first + TILE, ivec2(u_light_res)) - 1;
+    uint furthest = 0u;     // positive float bits order as the floats do
+    for (int y = first.y; y <= last.y; ++y) {
+        uint row = u_grid_offset + uint(y * u_light_res);
+        for (int x = first.x; x <= last.x; ++x) furthest = max(furthest, furthest_depth[row + uint(x)]);
+    }
+    tile_furthest[tile] = furthest;
 }
 #else
 void main() {

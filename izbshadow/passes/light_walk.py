@@ -29,6 +29,7 @@ from .common import (
     BINDING_TEST_RECORDS,
     BINDING_WALK_INDICES,
     BINDING_WALK_POSITIONS,
+    BINDING_WALK_TILE_DEPTHS,
     BINDING_WALK_TILES,
     BINDING_ZMAX,
     dispatch_linear,
@@ -40,7 +41,8 @@ if TYPE_CHECKING:
     from .light_raster import LightRasterPass
 
 # Footprints of at most this many texels are walked by their triangle's own thread.
-INLINE_TEXELS = 64
+INLINE_TEXELS = 256
+TILE = 16  # texels per tile side (glsl/light_walk.comp)
 TILE_BYTES = 8  # (triangle, tile) per listed tile
 FIRST_TILE_CAPACITY = 1 << 16
 INDEX_BYTES = 12  # three uint32 per triangle
@@ -68,6 +70,7 @@ class LightWalkPass:
         self.max_tiles = (max_block_bytes - 8) // TILE_BYTES
         self.tiles: moderngl.Buffer | None = None
         self.tile_capacity = 0
+        self.tile_depths: moderngl.Buffer | None = None  # each grid tile's furthest node
         self.tile_overflows = 0  # frames whose tile list had to grow and stage 0 rerun
 
     def check_fits(self, frame: Frame) -> None:
@@ -115,7 +118,7 @@ class LightWalkPass:
                 {**defines, "STAGE": stage, "INLINE_WALKS": inline},
                 label="izb.light_walk",
             )
-            for stage, inline in ((0, 1), (0, 0), (1, 1))
+            for stage, inline in ((0, 1), (0, 0), (1, 1), (2, 1))
         }
         for shader in stages.values():
             set_uniforms(shader, uniforms)
@@ -137,6 +140,13 @@ class LightWalkPass:
         if settings.spp > 1:
             frame.screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
             raster.edge_mask_buffer(settings).bind_to_storage_buffer(BINDING_EDGE_MASKS)
+
+        if settings.zcull:
+            # Each tile's furthest node first, so stage 0 lists no tile z-cull would empty.
+            grid_tiles = ((lights.resolution + TILE - 1) // TILE) ** 2
+            self._tile_depth_buffer(grid_tiles).bind_to_storage_buffer(BINDING_WALK_TILE_DEPTHS)
+            dispatch_linear(stages[(2, 1)], grid_tiles, 64)
+            self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
         count = frame.scene.triangle_count
         step = self.chunk_triangles
@@ -216,12 +226,20 @@ class LightWalkPass:
             self.tiles = self.ctx.buffer(reserve=8 + TILE_BYTES * self.tile_capacity)
         return self.tiles
 
+    def _tile_depth_buffer(self, tiles: int) -> moderngl.Buffer:
+        if self.tile_depths is None or self.tile_depths.size < 4 * tiles:
+            if self.tile_depths is not None:
+                self.tile_depths.release()
+            self.tile_depths = self.ctx.buffer(reserve=4 * tiles)
+        return self.tile_depths
+
     @property
     def nbytes(self) -> int:
-        return self.tiles.size if self.tiles is not None else 0
+        return sum(b.size for b in (self.tiles, self.tile_depths) if b is not None)
 
     def release(self) -> None:
-        if self.tiles is not None:
-            self.tiles.release()
-        self.tiles = None
+        for buffer in (self.tiles, self.tile_depths):
+            if buffer is not None:
+                buffer.release()
+        self.tiles = self.tile_depths = None
         self.tile_capacity = 0
