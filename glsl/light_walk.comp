@@ -47,8 +47,11 @@ uniform uint u_record_capacity;
 
 layout(std430, binding = BINDING_WALK_INDICES) readonly buffer Indices { uint indices[]; };
 layout(std430, binding = BINDING_WALK_POSITIONS) readonly buffer Positions { float positions[]; };
-// (triangle, tile y << 16 | tile x) of every large footprint's tiles.
-layout(std430, binding = BINDING_WALK_TILES) buffer Tiles { uint tile_count; uint tile_pad; uvec2 tiles[]; };
+// (large footprint, tile y << 16 | tile x) of every large footprint's tiles.
+layout(std430, binding = BINDING_WALK_TILES) buffer Tiles { uint tile_count; uint large_count; uvec2 tiles[]; };
+// Each large footprint, stored once by stage 0 so stage 1's invocations need not rebuild it.
+struct LargeFootprint { vec4 edge0, edge1, edge2, plane, bounds; vec4 lines[3]; uvec4 info; };
+layout(std430, binding = BINDING_WALK_LARGE) buffer LargeFootprints { LargeFootprint large[]; };
 // Per tile of this frustum's grid: its furthest node depth as float bits (0 = no node).
 layout(std430, binding = BINDING_WALK_TILE_DEPTHS) buffer TileDepths { uint tile_furthest[]; };
 
@@ -61,6 +64,7 @@ uniform uint u_triangles;       // triangles in this chunk (stage 0)
 uniform uint u_first_listed;    // stage 0 runs the chunk's triangles [u_first_listed, u_triangles)
 uniform uint u_first_triangle;  // the chunk's first triangle in the scene (test records)
 uniform uint u_tile_capacity;
+uniform uint u_large_capacity;
 uniform uint u_tiles;           // tiles listed (stage 1)
 uniform int u_inline_texels;    // footprints of at most this many texels are walked in stage 0
 uniform ivec2 u_group_offset;
@@ -181,11 +185,18 @@ void main() {
         }
     }
     if (touched == 0u) return;
+    uint record = atomicAdd(large_count, 1u);
+    if (record < u_large_capacity) {
+        // info: nearest depth, line count, the triangle's index in the scene (test records).
+        large[record] = LargeFootprint(fp.edge0, fp.edge1, fp.edge2, fp.plane, fp.bounds,
+            vec4[3](vec4(fp.lines[0], 0.0), vec4(fp.lines[1], 0.0), vec4(fp.lines[2], 0.0)),
+            uvec4(floatBitsToUint(fp.depth_min), uint(fp.line_count), u_first_triangle + t, 0u));
+    }
     uint slot = atomicAdd(tile_count, touched);
     for (int y = tiles_range.y; y <= tiles_range.w; ++y) {
         for (int x = tiles_range.x; x <= tiles_range.z; ++x) {
             if (!touches_tile(fp, ivec2(x, y))) continue;
-            if (slot < u_tile_capacity) tiles[slot] = uvec2(t, uint(y) << 16 | uint(x));
+            if (slot < u_tile_capacity) tiles[slot] = uvec2(record, uint(y) << 16 | uint(x));
             ++slot;
         }
     }
@@ -209,8 +220,14 @@ void main() {
     uint item = group_index();
     if (item >= u_tiles) return;
     uvec2 listed = tiles[item];
+    LargeFootprint stored = large[listed.x];
     Footprint fp;
-    if (!triangle_footprint(listed.x, fp)) return;
+    fp.edge0 = stored.edge0; fp.edge1 = stored.edge1; fp.edge2 = stored.edge2; fp.plane = stored.plane;
+    fp.bounds = stored.bounds;
+    for (int i = 0; i < 3; ++i) fp.lines[i] = stored.lines[i].xyz;
+    fp.depth_min = uintBitsToFloat(stored.info.x);
+    fp.line_count = int(stored.info.y);
+    uint triangle = stored.info.z;
     ivec4 range = texel_range(fp);
     ivec2 first = ivec2(listed.y & 0xffffu, listed.y >> 16) * TILE
         + ivec2(gl_LocalInvocationID.xy) * PER_SIDE;
@@ -220,7 +237,7 @@ void main() {
         for (int i = 0; i < PER_SIDE; ++i) {
             ivec2 t = first + ivec2(i, j);
             if (any(lessThan(t, range.xy)) || any(greaterThan(t, range.zw))) continue;
-            visit(fp, occluder, u_first_triangle + listed.x, t, counts);
+            visit(fp, occluder, triangle, t, counts);
         }
     }
     add_walk_counts(counts);

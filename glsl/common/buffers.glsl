@@ -16,6 +16,7 @@
 #define BINDING_WALK_POSITIONS 13
 #define BINDING_WALK_TILES 14
 #define BINDING_WALK_TILE_DEPTHS 15
+#define BINDING_WALK_LARGE 16
 
 // Multi-sample IZB: up to this many list nodes per pixel; node handle = pixel * 8 + slot + 1.
 #define NODES_PER_PIXEL 8u

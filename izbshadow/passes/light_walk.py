@@ -28,6 +28,7 @@ from .common import (
     BINDING_SAMPLES,
     BINDING_TEST_RECORDS,
     BINDING_WALK_INDICES,
+    BINDING_WALK_LARGE,
     BINDING_WALK_POSITIONS,
     BINDING_WALK_TILE_DEPTHS,
     BINDING_WALK_TILES,
@@ -43,7 +44,8 @@ if TYPE_CHECKING:
 # Footprints of at most this many texels are walked by their triangle's own thread.
 INLINE_TEXELS = 256
 TILE = 16  # texels per tile side (glsl/light_walk.comp)
-TILE_BYTES = 8  # (triangle, tile) per listed tile
+TILE_BYTES = 8  # (large footprint, tile) per listed tile
+LARGE_BYTES = 144  # struct LargeFootprint: eight vec4 and a uvec4
 FIRST_TILE_CAPACITY = 1 << 16
 INDEX_BYTES = 12  # three uint32 per triangle
 CHUNK_ALIGN = 1024  # triangles: chunk offsets stay far above any storage-offset alignment
@@ -68,8 +70,11 @@ class LightWalkPass:
         self.chunk_triangles = max(CHUNK_ALIGN, max_block_bytes // INDEX_BYTES // CHUNK_ALIGN * CHUNK_ALIGN)
         # The tile list is one storage block too: (count, pad) and 8 bytes a tile.
         self.max_tiles = (max_block_bytes - 8) // TILE_BYTES
+        self.max_large = max_block_bytes // LARGE_BYTES
         self.tiles: moderngl.Buffer | None = None
         self.tile_capacity = 0
+        self.larges: moderngl.Buffer | None = None  # each large footprint, stored once
+        self.large_capacity = 0
         self.tile_depths: moderngl.Buffer | None = None  # each grid tile's furthest node
         self.tile_overflows = 0  # frames whose tile list had to grow and stage 0 rerun
 
@@ -160,48 +165,54 @@ class LightWalkPass:
 
     def _walk_chunk(self, stages: dict, first: int, triangles: int) -> int:
         """Stage 0 over one chunk of triangles, then stage 1 over the tiles it listed. When the
-        tile list was too short, the small footprints are walked all the same; the large ones
-        are listed again in a longer list (or in parts of the chunk, when one storage block
-        cannot hold their tiles) and walked. Returns the tiles listed."""
-        listed = self._list_tiles(stages[(0, 1)], first, 0, triangles)
-        if listed <= self.tile_capacity:
-            self._walk_tiles(stages[(1, 1)], first, listed)
-            return listed
+        lists were too short, the small footprints are walked all the same; the large ones are
+        listed again in longer lists (or in parts of the chunk, when one storage block cannot
+        hold them) and walked. Returns the tiles listed."""
+        need = self._list_tiles(stages[(0, 1)], first, 0, triangles)
+        if need[0] <= self.tile_capacity and need[1] <= self.large_capacity:
+            self._walk_tiles(stages[(1, 1)], need[0])
+            return need[0]
         self.tile_overflows += 1
-        return self._walk_large(stages, first, 0, triangles, listed)
+        return self._walk_large(stages, first, 0, triangles, need)
 
-    def _walk_large(self, stages: dict, first: int, start: int, end: int, needed: int) -> int:
+    def _walk_large(self, stages: dict, first: int, start: int, end: int, need: tuple[int, int]) -> int:
         """List and walk the large footprints of the chunk's triangles [start, end), which
-        need ``needed`` tiles; halves of the range while that is more than a list can hold."""
-        if needed > self.max_tiles and end - start > 1:
+        need (tiles, footprints) of room; halves of the range while a list cannot hold them."""
+        too_many = need[0] > self.max_tiles or need[1] > self.max_large
+        if too_many and end - start > 1:
             mid = (start + end) // 2
             walked = 0
             for a, b in ((start, mid), (mid, end)):
                 walked += self._walk_large(stages, first, a, b, self._list_tiles(stages[(0, 0)], first, a, b))
             return walked
-        if needed > self.max_tiles:
+        if too_many:
             raise IzbLimitError(
-                f"light_walk='compute': one triangle's footprint needs {needed:,} tiles, more than a "
+                f"light_walk='compute': one triangle's footprint needs {need[0]:,} tiles, more than a "
                 f"storage block holds ({self.max_tiles:,}); lower light_resolution or use "
                 "light_walk='raster'"
             )
-        self._tile_buffer(needed)
-        listed = self._list_tiles(stages[(0, 0)], first, start, end)
-        self._walk_tiles(stages[(1, 1)], first, listed)
+        self._grow(need)
+        listed = self._list_tiles(stages[(0, 0)], first, start, end)[0]
+        self._walk_tiles(stages[(1, 1)], listed)
         return listed
 
-    def _walk_tiles(self, walk: moderngl.ComputeShader, first: int, listed: int) -> None:
+    def _walk_tiles(self, walk: moderngl.ComputeShader, listed: int) -> None:
         if listed:
-            set_uniforms(walk, {"u_tiles": listed, "u_first_triangle": first})
+            set_uniforms(walk, {"u_tiles": listed})
             dispatch_linear(walk, listed, 1)
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
-    def _list_tiles(self, shader: moderngl.ComputeShader, first: int, start: int, end: int) -> int:
-        """Stage 0 over the chunk's triangles [start, end); returns the tiles they need (the
-        list holds the first ``tile_capacity``)."""
-        tiles = self._tile_buffer(FIRST_TILE_CAPACITY)
-        tiles.write(np.zeros(2, np.uint32).tobytes())
-        tiles.bind_to_storage_buffer(BINDING_WALK_TILES)
+    def _list_tiles(
+        self, shader: moderngl.ComputeShader, first: int, start: int, end: int
+    ) -> tuple[int, int]:
+        """Stage 0 over the chunk's triangles [start, end); returns the (tiles, large
+        footprints) they need (the lists hold the first ``tile_capacity`` and
+        ``large_capacity``)."""
+        self._grow((0, 0))
+        assert self.tiles is not None and self.larges is not None
+        self.tiles.write(np.zeros(2, np.uint32).tobytes())
+        self.tiles.bind_to_storage_buffer(BINDING_WALK_TILES)
+        self.larges.bind_to_storage_buffer(BINDING_WALK_LARGE)
         set_uniforms(
             shader,
             {
@@ -209,22 +220,31 @@ class LightWalkPass:
                 "u_first_listed": start,
                 "u_first_triangle": first,
                 "u_tile_capacity": self.tile_capacity,
+                "u_large_capacity": self.large_capacity,
             },
         )
         dispatch_linear(shader, end - start, 64)
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
-        return int(np.frombuffer(tiles.read(4), np.uint32)[0])
+        tiles, larges = np.frombuffer(self.tiles.read(8), np.uint32)
+        return int(tiles), int(larges)
 
-    def _tile_buffer(self, capacity: int) -> moderngl.Buffer:
-        """The tile list, grown (to a power of two, at most ``max_tiles``) to hold at least
-        ``capacity`` tiles."""
-        if self.tiles is None or capacity > self.tile_capacity:
+    def _grow(self, need: tuple[int, int]) -> None:
+        """The tile and large-footprint lists, grown (to powers of two, each at most one
+        storage block) to hold at least ``need``."""
+
+        def size(wanted: int, most: int) -> int:
+            return min(max(FIRST_TILE_CAPACITY, 1 << (int(wanted) - 1).bit_length()), most)
+
+        if self.tiles is None or need[0] > self.tile_capacity:
             if self.tiles is not None:
                 self.tiles.release()
-            wanted = max(FIRST_TILE_CAPACITY, 1 << (int(capacity) - 1).bit_length())
-            self.tile_capacity = min(wanted, self.max_tiles)
+            self.tile_capacity = size(need[0], self.max_tiles)
             self.tiles = self.ctx.buffer(reserve=8 + TILE_BYTES * self.tile_capacity)
-        return self.tiles
+        if self.larges is None or need[1] > self.large_capacity:
+            if self.larges is not None:
+                self.larges.release()
+            self.large_capacity = size(need[1], self.max_large)
+            self.larges = self.ctx.buffer(reserve=LARGE_BYTES * self.large_capacity)
 
     def _tile_depth_buffer(self, tiles: int) -> moderngl.Buffer:
         if self.tile_depths is None or self.tile_depths.size < 4 * tiles:
@@ -235,11 +255,11 @@ class LightWalkPass:
 
     @property
     def nbytes(self) -> int:
-        return sum(b.size for b in (self.tiles, self.tile_depths) if b is not None)
+        return sum(b.size for b in (self.tiles, self.larges, self.tile_depths) if b is not None)
 
     def release(self) -> None:
-        for buffer in (self.tiles, self.tile_depths):
+        for buffer in (self.tiles, self.larges, self.tile_depths):
             if buffer is not None:
                 buffer.release()
-        self.tiles = self.tile_depths = None
-        self.tile_capacity = 0
+        self.tiles = self.larges = self.tile_depths = None
+        self.tile_capacity = self.large_capacity = 0
