@@ -3,14 +3,14 @@
 // the raster pipeline. Each triangle's conservative footprint (common/light_footprint.glsl)
 // is walked texel by texel, exactly the texels the raster's fragments would cover; each texel
 // that may hold a shadowed node walks its list (common/list_walk.glsl).
-//  STAGE 0, a thread per triangle: small footprints are walked at once; larger ones append
-//           the TILE x TILE texel tiles they touch to `tiles`.
-//  STAGE 1, a group per tile: each invocation walks PER_SIDE x PER_SIDE texels of it.
 //  STAGE 2, first, a thread per tile of the grid: the furthest node depth in the tile, so
 //           stage 0 lists no tile that z-cull would empty (the raster's early-z does this
 //           per block of fragments in hardware or, on llvmpipe, before any shader runs).
-// A software rasteriser's fragment pipeline (llvmpipe) costs more per fragment than the
-// tests; on a GPU the hardware raster is the better walk.
+//  STAGE 0, a thread per triangle: small footprints are walked at once, row by row; larger
+//           ones are stored in `large` and append the TILE x TILE texel tiles they touch.
+//  STAGE 1, a group per tile: each invocation walks PER_SIDE x PER_SIDE texels of it.
+// For GPUs whose graphics pipeline is a small part of the chip; on llvmpipe the raster's
+// early-z rejects texels far more cheaply (docs/platform-notes.md).
 #ifndef STAGE
 #error "STAGE must be defined (0: per triangle, 1: per tile, 2: tiles' furthest depths)"
 #endif

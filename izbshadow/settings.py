@@ -93,8 +93,9 @@ class Settings:
         ``"raster"`` (the paper: a conservative rasterisation whose fragments walk the lists)
         or ``"compute"`` (a compute thread per triangle walks the same texels without the
         raster pipeline; large footprints are shared out in 16 x 16-texel tiles). For GPUs
-        whose graphics pipeline is a small part of the chip; 3-14x slower on llvmpipe
-        (docs/benchmarks.md). Changes speed, never the mask.
+        whose graphics pipeline is a small part of the chip; on llvmpipe frames take 1.5-4.4x
+        as long (docs/benchmarks.md). Changes speed, never the mask (approximate 32-spp
+        insertion: a few samples in ten million differ).
     conservative
         Conservative raster: ``"geometry"`` (geometry-shader dilation, Hasselgren et al.),
         ``"nv"`` (``GL_NV_conservative_raster``) or ``"auto"`` (NV when the context has it).
