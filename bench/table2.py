@@ -48,52 +48,68 @@ PARSER = {"scenes": SCENES}  # bench_parser options
 
 def write_docs(payload: dict) -> None:
     rows = payload["rows"]
-    table = markdown_table(
-        [
-            "scene",
-            "spp",
-            "tests (M)",
-            "speed of light ms",
-            "speed of light tests/ms",
-            "our raster ms",
-            "our tests/ms",
-            "fraction",
-            "raster, no walk ms",
-            "geometry + raster only ms",
-            "ceiling",
-        ],
-        [
-            [
-                r["scene"],
-                r["spp"],
-                r["tests"] / 1e6,
-                r["speed_of_light_ms"],
-                r["speed_of_light_tests_per_ms"],
-                r["raster_ms"],
-                r["raster_tests_per_ms"],
-                f"{r['fraction'] * 100:.1f} %",
+    compute = payload.get("light_walk") == "compute"
+    headers = [
+        "scene",
+        "spp",
+        "tests (M)",
+        "speed of light ms",
+        "speed of light tests/ms",
+        "our walk ms" if compute else "our raster ms",
+        "our tests/ms",
+        "fraction",
+    ]
+    if not compute:  # the profiling stages are the raster's
+        headers += ["raster, no walk ms", "geometry + raster only ms", "ceiling"]
+    table_rows = []
+    for r in rows:
+        row = [
+            r["scene"],
+            r["spp"],
+            r["tests"] / 1e6,
+            r["speed_of_light_ms"],
+            r["speed_of_light_tests_per_ms"],
+            r["raster_ms"],
+            r["raster_tests_per_ms"],
+            f"{r['fraction'] * 100:.1f} %",
+        ]
+        if not compute:
+            row += [
                 r.get("no_walk_ms", "—"),
                 r.get("no_fragments_ms", "—"),
                 f"{r['speed_of_light_ms'] / r['no_walk_ms'] * 100:.0f} %" if "no_walk_ms" in r else "—",
             ]
-            for r in rows
-        ],
-    )
+        table_rows.append(row)
+    table = markdown_table(headers, table_rows)
     game = [r["fraction"] for r in rows if r["spp"] == 32 and r["scene"] in GAME_LIKE]
     width, height = payload["size"]
     name = payload["benchmark"]
-    walk = ", the compute walk" if payload.get("light_walk") == "compute" else ""
+    if compute:
+        title = "Table 2: speed of light, the compute walk"
+        ours = (
+            "Our time is the whole compute walk (tile z-cull, footprints, list walk and tests; "
+            '`Settings(light_walk="compute")`)'
+        )
+        columns = ""
+    else:
+        title = "Table 2: speed of light"
+        ours = (
+            "Our time is the whole light-raster pass (rasterisation, early-z, list walk and tests), "
+            "as in the paper"
+        )
+        columns = (
+            " *Raster, no walk*: the same pass with fragments that walk no list; *geometry + "
+            "raster only*: every fragment discarded at once; *ceiling*: speed-of-light ms ÷ no-walk "
+            "ms, the fraction a list walk costing nothing would reach here."
+        )
     body = (
-        f"## Table 2: speed of light{walk}, {width}×{height}\n\n{device_line(payload['device'])}\n"
+        f"## {title}, {width}×{height}\n\n{device_line(payload['device'])}\n"
         f"Command: `{payload['command']}`. A recording run lists every visibility test the list "
         "walk performs; a compute pass then runs exactly those tests one per thread (planes "
-        "precomputed per triangle) with the same mask update. Our time is the whole light-raster "
-        "pass (rasterisation, early-z, list walk and tests), as in the paper. Median of "
+        f"precomputed per triangle) with the same mask update. {ours}. Median of "
         f"{payload['repeats']} runs each. Mean fraction over the game-like scenes at 32 spp: "
         f"{np.mean(game) * 100 if game else float('nan'):.1f} % (the paper: 33 % on average, 75 % "
-        f"at best). *Raster, no walk*: the same pass with fragments that walk no list; *geometry + "
-        "raster only*: every fragment discarded at once; *ceiling*: speed-of-light ms ÷ no-walk "
-        "ms, the fraction a list walk costing nothing would reach here.\n\n"
+        f"at best).{columns}\n\n"
         f"{table}\n\n![table 2](../bench/results/{name}.png)\n"
     )
     update_docs_section(name, body)
