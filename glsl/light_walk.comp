@@ -112,15 +112,15 @@ void add_fragments() {
 }
 
 // The columns of texel row y, within `columns` (first, last), whose centres the footprint's
-// lines may admit: a scanline span, so a thin diagonal footprint does not visit its whole
-// box. Half a texel of margin; visit() makes the exact test.
+// lines may admit (grown as visit() grows them): a scanline span, so a thin diagonal footprint
+// does not visit its whole box. Half a texel of margin; visit() makes the exact test.
 ivec2 row_span(Footprint fp, int y, ivec2 columns) {
     float texel = 2.0 / float(u_light_res);
     float yc = (float(y) + 0.5) * texel - 1.0;
     float lo = -3.0, hi = 3.0;      // NDC x
     for (int i = 0; i < fp.line_count; ++i) {
         vec2 n = fp.lines[i].xy;
-        float c = fp.lines[i].z - n.y * yc;
+        float c = fp.lines[i].z + SNAP_TEXELS * texel * (abs(n.x) + abs(n.y)) - n.y * yc;
         if (n.x > 1e-6) hi = min(hi, c / n.x);
         else if (n.x < -1e-6) lo = max(lo, c / n.x);
     }
