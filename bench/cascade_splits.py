@@ -53,10 +53,10 @@ class Search:
 
     def __init__(self, renderer: izb.ShadowRenderer, ps: scenes.ProceduralScene, spp: int) -> None:
         self.renderer, self.ps, self.spp = renderer, ps, spp
-        self.seen: dict[tuple[float, ...] | None, tuple[int, int]] = {}
+        self.seen: dict[tuple, tuple[int, int]] = {}
 
     def score(self, fractions: tuple[float, ...] | None, cascades: int = CASCADES) -> tuple[int, int]:
-        key = fractions if cascades == CASCADES else None
+        key = (cascades, fractions)
         if key not in self.seen:
             settings = izb.Settings(spp=self.spp, cascades=cascades, cascade_splits=fractions)
             res = self.renderer.render(self.ps.scene, self.ps.camera, self.ps.light, settings)
@@ -96,7 +96,7 @@ def write_docs(payload: dict) -> None:
             "4, log splits: longest (cut)",
             "4, best splits found",
             "longest (cut)",
-            "frames searched",
+            "frames rendered",
             "frame ms, log → best",
         ],
         [

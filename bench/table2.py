@@ -129,7 +129,8 @@ def plot(payload: dict) -> Path:
     ax.set_xticks(x, names, rotation=20)
     ax.set_ylabel("list walk / speed of light (%)")
     ax.legend()
-    ax.set_title(f"Fraction of speed of light, {payload['device']['renderer']}")
+    walk = ", compute walk" if payload.get("light_walk") == "compute" else ""
+    ax.set_title(f"Fraction of speed of light{walk}, {payload['device']['renderer']}")
     return save_figure(plt, fig, payload["benchmark"])
 
 

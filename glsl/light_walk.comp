@@ -124,6 +124,8 @@ ivec2 row_span(Footprint fp, int y, ivec2 columns) {
         if (n.x > 1e-6) hi = min(hi, c / n.x);
         else if (n.x < -1e-6) lo = max(lo, c / n.x);
     }
+    lo = clamp(lo, -3.0, 3.0);      // an excluded row may push them far out: keep int() defined
+    hi = clamp(hi, -3.0, 3.0);
     int first = int(ceil((lo + 1.0) / texel - 0.5 - 0.5));
     int last = int(floor((hi + 1.0) / texel - 0.5 + 0.5));
     return ivec2(max(first, columns.x), min(last, columns.y));

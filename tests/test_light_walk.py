@@ -12,7 +12,7 @@ import pytest
 
 import izbshadow as izb
 from izbshadow import reference, scenes
-from izbshadow.errors import EmptySceneWarning, IzbValueError
+from izbshadow.errors import EmptySceneWarning, IzbLimitError, IzbValueError
 from izbshadow.passes import light_walk
 
 pytestmark = [pytest.mark.gl]
@@ -161,3 +161,13 @@ def test_speed_of_light_measures_the_compute_walk(renderer) -> None:
     assert sol["tests"] > 0 and not sol["truncated"]
     assert abs(sol["recorded_tests"] - sol["tests"]) <= 0.1 * sol["tests"]
     assert abs(sol["tests"] - raster["tests"]) <= 0.1 * raster["tests"]
+
+
+def test_a_gl_with_too_few_storage_bindings_is_refused_clearly(renderer, monkeypatch) -> None:
+    renderer.resize(32, 32)
+    ps = scenes.get("wires")
+    monkeypatch.setattr(renderer.light_walk, "max_bindings", 8)  # the GL 4.3 minimum
+    with pytest.raises(IzbLimitError, match="light_walk='raster'"):
+        renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
+    res = renderer.render(ps.scene, ps.camera, ps.light, RASTER)  # the renderer goes on
+    assert res.valid.any()

@@ -66,6 +66,8 @@ class LightWalkPass:
         self.ctx = ctx
         self.shaders = shaders
         self.max_block_bytes = max_block_bytes
+        # Unknown (not in this moderngl's info): assume enough; the spec's minimum is 8.
+        self.max_bindings = int(ctx.info.get("GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS", BINDING_WALK_LARGE + 1))
         # Indices are bound a chunk of triangles at a time, each chunk one storage block.
         self.chunk_triangles = max(CHUNK_ALIGN, max_block_bytes // INDEX_BYTES // CHUNK_ALIGN * CHUNK_ALIGN)
         # The tile list is one storage block too: (count, pad) and 8 bytes a tile.
@@ -76,10 +78,17 @@ class LightWalkPass:
         self.larges: moderngl.Buffer | None = None  # each large footprint, stored once
         self.large_capacity = 0
         self.tile_depths: moderngl.Buffer | None = None  # each grid tile's furthest node
-        self.tile_overflows = 0  # frames whose tile list had to grow and stage 0 rerun
+        self.tile_overflows = 0  # chunks whose lists had to grow (stage 0 listed them again)
 
     def check_fits(self, frame: Frame) -> None:
-        """The positions are one storage block; refuse, clearly, a scene with more."""
+        """The positions are one storage block, and the walk binds storage buffers up to
+        binding BINDING_WALK_LARGE: refuse, clearly, a scene or a GL that cannot."""
+        if self.max_bindings <= BINDING_WALK_LARGE:
+            raise IzbLimitError(
+                f"light_walk='compute' binds storage buffers up to binding {BINDING_WALK_LARGE}, and "
+                f"this GL has {self.max_bindings} (GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS); use "
+                "light_walk='raster'"
+            )
         size = frame.scene.vertices.size
         if size > self.max_block_bytes:
             raise IzbLimitError(
@@ -188,8 +197,8 @@ class LightWalkPass:
         if too_many:
             raise IzbLimitError(
                 f"light_walk='compute': one triangle's footprint needs {need[0]:,} tiles, more than a "
-                f"storage block holds ({self.max_tiles:,}); lower light_resolution or use "
-                "light_walk='raster'"
+                f"storage block holds ({self.max_tiles:,} tiles, {self.max_large:,} footprints); lower "
+                "light_resolution or use light_walk='raster'"
             )
         self._grow(need)
         listed = self._list_tiles(stages[(0, 0)], first, start, end)[0]
