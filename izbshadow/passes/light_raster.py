@@ -42,6 +42,40 @@ def conservative_mode(setting: str, extensions: set[str]) -> str:
     return "nv" if setting == "nv" else "geometry"
 
 
+Program = moderngl.Program | moderngl.ComputeShader
+
+
+def walk_defines(frame: Frame, record: moderngl.Buffer | None = None) -> dict[str, int]:
+    """The list walk's switches (common/list_walk.glsl, common/visibility_test.glsl), shared by
+    the raster and the compute walk."""
+    settings = frame.settings
+    defines = {
+        **frame.light_defines,
+        "NODE_REMOVAL": int(settings.node_removal),
+        "SKIP_UNCHANGED": int(settings.skip_unchanged_masks),
+        "PIPELINED": int(settings.pipelining),
+        "COUNTERS": int(settings.counters),
+        "SPP": settings.spp,
+        "RECORD_TESTS": int(record is not None),
+    }
+    if settings.spp > 1:
+        defines["MASK_TEST_EXACT"] = int(settings.mask_test == "exact")
+    return defines
+
+
+def frustum_walk_uniforms(frame: Frame, frustum: int) -> dict:
+    """The uniforms of one light frustum's footprints (common/light_footprint.glsl)."""
+    fitted = frame.frusta[frustum]
+    assert fitted is not None
+    return {
+        **frame.uniforms,
+        "u_dilation": frame.settings.effective_dilation,
+        "u_light_matrix": fitted.matrix,
+        "u_clip_w": fitted.clip_w,
+        "u_grid_offset": frame.lights.grid_offset(frustum),
+    }
+
+
 class LightRasterPass:
     """Rasterise every triangle conservatively over the light grid; each fragment walks its
     texel's list and tests the listed pixels' shadow rays against the triangle.
@@ -67,21 +101,11 @@ class LightRasterPass:
         """Rasterise the scene over one light frustum's grid; with ``record`` (a test-record
         buffer), also list every visibility test for the speed-of-light pass."""
         settings = frame.settings
-        fitted = frame.frusta[frustum]
-        assert fitted is not None
         mode = conservative_mode(settings.conservative, set(self.ctx.extensions))
         defines = {
-            **frame.light_defines,
-            "NODE_REMOVAL": int(settings.node_removal),
-            "SKIP_UNCHANGED": int(settings.skip_unchanged_masks),
-            "PIPELINED": int(settings.pipelining),
-            "COUNTERS": int(settings.counters),
-            "SPP": settings.spp,
-            "RECORD_TESTS": int(record is not None),
+            **walk_defines(frame, record),
             "PROFILE_STAGE": self.PROFILE_STAGES.index(self.profile_stage),
         }
-        if settings.spp > 1:
-            defines["MASK_TEST_EXACT"] = int(settings.mask_test == "exact")
         program = self.shaders.program(
             "light_raster.vert",
             "light_raster.frag",
@@ -89,20 +113,12 @@ class LightRasterPass:
             defines,
             label="izb.light_raster",
         )
-        dilation = settings.effective_dilation if mode == "geometry" else 0.0
         lights = frame.lights
-        set_uniforms(
-            program,
-            {
-                **frame.uniforms,
-                "u_dilation": dilation,
-                "u_light_matrix": fitted.matrix,
-                "u_clip_w": fitted.clip_w,
-                "u_grid_offset": lights.grid_offset(frustum),
-            },
-        )
-        if settings.spp > 1 and "u_sample_offsets" in program:
-            program["u_sample_offsets"].write(np.ascontiguousarray(settings.pattern, np.float32).tobytes())
+        uniforms = frustum_walk_uniforms(frame, frustum)
+        if mode != "geometry":
+            uniforms["u_dilation"] = 0.0  # the hardware dilates
+        set_uniforms(program, uniforms)
+        self.bind_walk_inputs(program, frame, record)
         fbo = lights.framebuffers[frustum]
         fbo.use()
         self.ctx.viewport = (0, 0, lights.resolution, lights.resolution)
@@ -113,18 +129,6 @@ class LightRasterPass:
             self.ctx.disable(moderngl.DEPTH_TEST)
         fbo.depth_mask = False
         self.ctx.disable(moderngl.CULL_FACE)
-        frame.screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
-        lights.heads.bind_to_storage_buffer(BINDING_HEADS)
-        frame.screen.next_nodes.bind_to_storage_buffer(BINDING_NEXT_NODES)
-        frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
-        frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
-        if record is not None:
-            record.bind_to_storage_buffer(BINDING_TEST_RECORDS)
-            program["u_record_capacity"].value = (record.size - 8) // 8
-        if settings.spp > 1:
-            frame.screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
-            self.edge_mask_buffer(settings).bind_to_storage_buffer(BINDING_EDGE_MASKS)
-            set_uniforms(program, {"u_edge_mask_size": tuple(settings.lut_resolution[::-1])})
         if mode == "nv":
             self.ctx.enable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)
         try:
@@ -142,6 +146,31 @@ class LightRasterPass:
                 self.ctx.disable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)
             fbo.depth_mask = True
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+
+    def bind_walk_inputs(self, program: Program, frame: Frame, record: moderngl.Buffer | None = None) -> None:
+        """Bind what a list walk reads and writes (common/list_walk.glsl), the test records
+        with ``record``, and the multi-sample inputs; shared with the compute walk."""
+        frame.screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
+        frame.lights.heads.bind_to_storage_buffer(BINDING_HEADS)
+        frame.screen.next_nodes.bind_to_storage_buffer(BINDING_NEXT_NODES)
+        frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
+        frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
+        if record is not None:
+            record.bind_to_storage_buffer(BINDING_TEST_RECORDS)
+            set_uniforms(program, {"u_record_capacity": (record.size - 8) // 8})
+        self.bind_multisample(program, frame)
+
+    def bind_multisample(self, program: Program, frame: Frame) -> None:
+        """At 8-32 spp: the footprint frames, the edge-mask table and the sample offsets that
+        common/visibility_test.glsl reads (nothing at 1 spp)."""
+        settings = frame.settings
+        if settings.spp == 1:
+            return
+        frame.screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
+        self.edge_mask_buffer(settings).bind_to_storage_buffer(BINDING_EDGE_MASKS)
+        set_uniforms(program, {"u_edge_mask_size": tuple(settings.lut_resolution[::-1])})
+        if "u_sample_offsets" in program:
+            program["u_sample_offsets"].write(np.ascontiguousarray(settings.pattern, np.float32).tobytes())
 
     def edge_mask_buffer(self, settings: Settings) -> moderngl.Buffer:
         """The edge-mask table (angles x distances, row-major) for the settings' sample

@@ -19,14 +19,6 @@ import numpy as np
 from ..errors import IzbLimitError
 from ..shaders import ShaderLibrary
 from .common import (
-    BINDING_COUNTERS,
-    BINDING_EDGE_MASKS,
-    BINDING_FRAMES,
-    BINDING_HEADS,
-    BINDING_NEXT_NODES,
-    BINDING_OCCLUDED,
-    BINDING_SAMPLES,
-    BINDING_TEST_RECORDS,
     BINDING_WALK_INDICES,
     BINDING_WALK_LARGE,
     BINDING_WALK_POSITIONS,
@@ -36,10 +28,10 @@ from .common import (
     dispatch_linear,
     set_uniforms,
 )
+from .light_raster import LightRasterPass, frustum_walk_uniforms, walk_defines
 
 if TYPE_CHECKING:
     from ..frame import Frame
-    from .light_raster import LightRasterPass
 
 # Footprints of at most this many texels are walked by their triangle's own thread.
 INLINE_TEXELS = 256
@@ -102,30 +94,10 @@ class LightWalkPass:
     ) -> None:
         """Walk one light frustum's grid; with ``record``, also list every visibility test."""
         settings = frame.settings
-        fitted = frame.frusta[frustum]
-        assert fitted is not None
         self.check_fits(frame)
-        defines = {
-            **frame.light_defines,
-            "NODE_REMOVAL": int(settings.node_removal),
-            "SKIP_UNCHANGED": int(settings.skip_unchanged_masks),
-            "PIPELINED": int(settings.pipelining),
-            "COUNTERS": int(settings.counters),
-            "SPP": settings.spp,
-            "RECORD_TESTS": int(record is not None),
-            "ZCULL": int(settings.zcull),
-        }
-        if settings.spp > 1:
-            defines["MASK_TEST_EXACT"] = int(settings.mask_test == "exact")
+        defines = {**walk_defines(frame, record), "ZCULL": int(settings.zcull)}
         lights = frame.lights
-        uniforms = {
-            **frame.uniforms,
-            "u_dilation": settings.effective_dilation,
-            "u_light_matrix": fitted.matrix,
-            "u_clip_w": fitted.clip_w,
-            "u_grid_offset": lights.grid_offset(frustum),
-            "u_inline_texels": INLINE_TEXELS,
-        }
+        uniforms = {**frustum_walk_uniforms(frame, frustum), "u_inline_texels": INLINE_TEXELS}
         stages = {
             (stage, inline): self.shaders.compute(
                 "light_walk.comp",
@@ -136,24 +108,9 @@ class LightWalkPass:
         }
         for shader in stages.values():
             set_uniforms(shader, uniforms)
-            if settings.spp > 1 and "u_sample_offsets" in shader:
-                shader["u_sample_offsets"].write(np.ascontiguousarray(settings.pattern, np.float32).tobytes())
-            if settings.spp > 1:
-                set_uniforms(shader, {"u_edge_mask_size": tuple(settings.lut_resolution[::-1])})
-            if record is not None:
-                set_uniforms(shader, {"u_record_capacity": (record.size - 8) // 8})
-        frame.screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
-        lights.heads.bind_to_storage_buffer(BINDING_HEADS)
+            raster.bind_walk_inputs(shader, frame, record)  # buffers (bound again: cheap) and uniforms
         lights.zmax.bind_to_storage_buffer(BINDING_ZMAX)
-        frame.screen.next_nodes.bind_to_storage_buffer(BINDING_NEXT_NODES)
-        frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
-        frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
         frame.scene.vertices.bind_to_storage_buffer(BINDING_WALK_POSITIONS)
-        if record is not None:
-            record.bind_to_storage_buffer(BINDING_TEST_RECORDS)
-        if settings.spp > 1:
-            frame.screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
-            raster.edge_mask_buffer(settings).bind_to_storage_buffer(BINDING_EDGE_MASKS)
 
         if settings.zcull:
             # Each tile's furthest node first, so stage 0 lists no tile z-cull would empty.
@@ -184,15 +141,23 @@ class LightWalkPass:
         self.tile_overflows += 1
         return self._walk_large(stages, first, 0, triangles, need)
 
-    def _walk_large(self, stages: dict, first: int, start: int, end: int, need: tuple[int, int]) -> int:
+    def _walk_large(
+        self, stages: dict, first: int, start: int, end: int, need: tuple[int, int], listed: bool = False
+    ) -> int:
         """List and walk the large footprints of the chunk's triangles [start, end), which
-        need (tiles, footprints) of room; halves of the range while a list cannot hold them."""
+        need (tiles, footprints) of room; halves of the range while a list cannot hold them.
+        ``listed``: the lists hold this range's large footprints only (no inline walks), so
+        when they fit they are walked as they are."""
+        if listed and need[0] <= self.tile_capacity and need[1] <= self.large_capacity:
+            self._walk_tiles(stages[(1, 1)], need[0])
+            return need[0]
         too_many = need[0] > self.max_tiles or need[1] > self.max_large
         if too_many and end - start > 1:
             mid = (start + end) // 2
             walked = 0
             for a, b in ((start, mid), (mid, end)):
-                walked += self._walk_large(stages, first, a, b, self._list_tiles(stages[(0, 0)], first, a, b))
+                need_ab = self._list_tiles(stages[(0, 0)], first, a, b)
+                walked += self._walk_large(stages, first, a, b, need_ab, listed=True)
             return walked
         if too_many:
             raise IzbLimitError(
@@ -201,9 +166,9 @@ class LightWalkPass:
                 "light_resolution or use light_walk='raster'"
             )
         self._grow(need)
-        listed = self._list_tiles(stages[(0, 0)], first, start, end)[0]
-        self._walk_tiles(stages[(1, 1)], listed)
-        return listed
+        tiles = self._list_tiles(stages[(0, 0)], first, start, end)[0]
+        self._walk_tiles(stages[(1, 1)], tiles)
+        return tiles
 
     def _walk_tiles(self, walk: moderngl.ComputeShader, listed: int) -> None:
         if listed:

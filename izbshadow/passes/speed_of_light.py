@@ -18,8 +18,6 @@ from ..errors import IzbLimitError
 from ..scene import Scene
 from ..shaders import ShaderLibrary
 from .common import (
-    BINDING_EDGE_MASKS,
-    BINDING_FRAMES,
     BINDING_OCCLUDED,
     BINDING_OCCLUDER_PLANES,
     BINDING_SAMPLES,
@@ -106,12 +104,7 @@ class SpeedOfLightPass:
         self.records.bind_to_storage_buffer(BINDING_TEST_RECORDS)
         frame.screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
         frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
-        if settings.spp > 1:
-            frame.screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
-            raster.edge_mask_buffer(settings).bind_to_storage_buffer(BINDING_EDGE_MASKS)
-            set_uniforms(test, {"u_edge_mask_size": tuple(settings.lut_resolution[::-1])})
-            if "u_sample_offsets" in test:
-                test["u_sample_offsets"].write(np.ascontiguousarray(settings.pattern, np.float32).tobytes())
+        raster.bind_multisample(test, frame)
         self.ctx.finish()
         start = time.perf_counter()
         dispatch_linear(test, tests, 64)
