@@ -1,12 +1,12 @@
 """Frame times over a camera and light animation (the paper's Figure 8, right).
 
 300 frames of the terrain scene at 1920x1080: the camera orbits and the sun moves from morning
-to evening, default settings (1 spp; --spp 32 for multi-sample). Reports mean, min, max and
-max ÷ min (the paper's concern: IZB frame times used to vary 100:1). Writes
+to evening, default settings, at 1 and at 32 spp (--spp picks). Reports mean, min, max and
+max ÷ min per spp (the paper's concern: IZB frame times used to vary 100:1). Writes
 bench/results/animation.json, .png and the docs section.
 
     python bench/animation.py
-    python bench/animation.py --size 320x180 --frames 20 --no-docs
+    python bench/animation.py --size 320x180 --frames 20 --spp 1 --no-docs
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ import izbshadow as izb
 from izbshadow import scenes
 
 PARSER = {"repeats": None}  # bench_parser options
+SUMMARY = ("mean", "min", "max", "max_over_min")
 
 
 def keyframe(ps: scenes.ProceduralScene, t: float) -> tuple[izb.Camera, izb.DirectionalLight]:
@@ -56,11 +57,17 @@ def keyframe(ps: scenes.ProceduralScene, t: float) -> tuple[izb.Camera, izb.Dire
     return izb.Camera.look_at(eye, target, fov_y=ps.camera.fov_y), izb.DirectionalLight(direction)
 
 
+def runs_of(payload: dict) -> list[dict]:
+    """Each spp's run ({spp, frame_ms, summary}); a one-spp payload of older runs is one run."""
+    if "runs" in payload:
+        return payload["runs"]
+    return [{"spp": payload["spp"], "frame_ms": payload["frame_ms"], "summary": payload["summary"]}]
+
+
 def write_docs(payload: dict) -> None:
-    s = payload["summary"]
     table = markdown_table(
         ["frames", "spp", "mean ms", "min ms", "max ms", "max ÷ min"],
-        [[payload["frames"], payload["spp"], s["mean"], s["min"], s["max"], s["max_over_min"]]],
+        [[payload["frames"], run["spp"], *(run["summary"][k] for k in SUMMARY)] for run in runs_of(payload)],
     )
     width, height = payload["size"]
     body = (
@@ -76,35 +83,27 @@ def write_docs(payload: dict) -> None:
 def plot(payload: dict) -> Path:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.5))
-    ax.plot(payload["frame_ms"], lw=1)
+    for run in runs_of(payload):
+        ax.plot(run["frame_ms"], lw=1, label=f"{run['spp']} spp")
     ax.set_xlabel("frame")
     ax.set_ylabel("ms")
     ax.set_ylim(bottom=0)
-    ax.set_title(f"{payload['scene']}, {payload['spp']} spp, {payload['device']['renderer']}")
+    ax.legend()
+    ax.set_title(f"{payload['scene']}, {payload['device']['renderer']}")
     return save_figure(plt, fig, "animation")
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = bench_parser(__doc__, **PARSER)
-    parser.add_argument("--frames", type=int, default=300)
-    parser.add_argument("--scene", default="terrain")
-    parser.add_argument("--spp", type=int, default=1)
-    args = parser.parse_args(argv)
-    if args.docs_only:
-        return republish("animation", plot, write_docs)
-    width, height = parse_size(args.size)
-    ps = scenes.get(args.scene)
-    settings = izb.Settings(spp=args.spp)
+def animate(renderer: izb.ShadowRenderer, ps: scenes.ProceduralScene, frames: int, spp: int) -> dict:
+    """One spp's run: every frame's time and their summary."""
+    settings = izb.Settings(spp=spp)
+    cam, light = keyframe(ps, 0.0)
+    renderer.render(ps.scene, cam, light, settings)  # compile, untimed
     frame_ms = []
-    with izb.ShadowRenderer(width, height) as r:
-        device = device_summary(r.device_info)
-        cam, light = keyframe(ps, 0.0)
-        r.render(ps.scene, cam, light, settings)  # compile, untimed
-        for i in range(args.frames):
-            cam, light = keyframe(ps, i / args.frames)
-            frame_ms.append(r.render(ps.scene, cam, light, settings).timings_ms["total"])
-            if i % 25 == 0:
-                print(f"frame {i:4d}: {frame_ms[-1]:7.1f} ms", flush=True)
+    for i in range(frames):
+        cam, light = keyframe(ps, i / frames)
+        frame_ms.append(renderer.render(ps.scene, cam, light, settings).timings_ms["total"])
+        if i % 25 == 0:
+            print(f"{spp} spp, frame {i:4d}: {frame_ms[-1]:7.1f} ms", flush=True)
     arr = np.array(frame_ms)
     summary = {
         "mean": float(arr.mean()),
@@ -112,6 +111,23 @@ def main(argv: list[str] | None = None) -> int:
         "max": float(arr.max()),
         "max_over_min": float(arr.max() / arr.min()),
     }
+    print(f"{spp} spp: {summary}")
+    return {"spp": spp, "frame_ms": frame_ms, "summary": summary}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = bench_parser(__doc__, **PARSER)
+    parser.add_argument("--frames", type=int, default=300)
+    parser.add_argument("--scene", default="terrain")
+    parser.add_argument("--spp", type=int, nargs="+", default=[1, 32])
+    args = parser.parse_args(argv)
+    if args.docs_only:
+        return republish("animation", plot, write_docs)
+    width, height = parse_size(args.size)
+    ps = scenes.get(args.scene)
+    with izb.ShadowRenderer(width, height) as r:
+        device = device_summary(r.device_info)
+        runs = [animate(r, ps, args.frames, spp) for spp in args.spp]
     payload = make_payload(
         "animation",
         argv,
@@ -119,11 +135,8 @@ def main(argv: list[str] | None = None) -> int:
         size=[width, height],
         frames=args.frames,
         scene=args.scene,
-        spp=args.spp,
-        frame_ms=frame_ms,
-        summary=summary,
+        runs=runs,
     )
-    print(summary)
     return publish("animation", payload, args.no_docs, plot, write_docs)
 
 
