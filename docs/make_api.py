@@ -33,7 +33,11 @@ MODULES = [
     ),
     ("izbshadow.io", io, ["write_png", "write_exr", "read_exr", "linear_to_srgb8"]),
     ("izbshadow.animation", animation, ["Keyframe", "interpolate", "frame_times", "temporal_instability"]),
-    ("izbshadow.dataset", dataset, ["load_spec", "generate", "render_frame", "DatasetSpec"]),
+    (
+        "izbshadow.dataset",
+        dataset,
+        ["load_spec", "generate", "generate_on_ray", "render_frame", "DatasetSpec", "SpecError"],
+    ),
     ("izbshadow.testing", testing, ["assert_matches_golden", "compare", "diff_image"]),
 ]
 
@@ -54,14 +58,19 @@ def _entry(module: str, name: str, obj: object) -> list[str]:
     doc = inspect.getdoc(obj) or ""
     if inspect.isclass(obj):
         lines = [f"### `{module}.{name}{_signature(obj)}`", "", *_block(doc)]
-        for attr, member in inspect.getmembers(obj):
-            if attr.startswith("_") or not (inspect.isfunction(member) or isinstance(member, property)):
+        for attr in sorted(vars(obj)):
+            raw = vars(obj)[attr]
+            if attr.startswith("_"):
                 continue
-            if attr not in vars(obj):
+            if isinstance(raw, (classmethod, staticmethod)):
+                member, prefix = getattr(obj, attr), f"{type(raw).__name__} "
+            elif inspect.isfunction(raw) or isinstance(raw, property):
+                member, prefix = raw, ""
+            else:
                 continue
             mdoc = (inspect.getdoc(member) or "").split("\n\n")[0]
-            sig = _signature(member) if inspect.isfunction(member) else ""
-            lines.append(f"- `{attr}{sig}`: {mdoc}")
+            sig = "" if isinstance(member, property) else _signature(member)
+            lines.append(f"- {prefix}`{attr}{sig}`: {mdoc}")
         return [*lines, ""]
     if callable(obj):
         return [f"### `{module}.{name}{_signature(obj)}`", "", *_block(doc)]

@@ -35,7 +35,7 @@ from .scene import Scene
 from .settings import Settings
 from .shaders import ShaderLibrary
 from .timing import PassTimer
-from .validation import check_inputs, check_limits, check_size, frusta_for
+from .validation import check_inputs, check_size, finer_light_grid, frusta_for
 
 SCENE_CACHE_SIZE = 4
 # llvmpipe ends any loop after 65,535 iterations; keep a margin.
@@ -103,7 +103,7 @@ class ShadowRenderer:
         self._scenes = SceneCache(self.ctx, SCENE_CACHE_SIZE)
         self._staging = Staging()
         self._last_settings: Settings | None = None
-        self._timer_queries: dict[str, moderngl.Query] = {}
+        self._timer_queries: dict[tuple[str, int], moderngl.Query] = {}
 
     # -- lifecycle ---------------------------------------------------------------------------
     def __enter__(self) -> ShadowRenderer:
@@ -218,13 +218,12 @@ class ShadowRenderer:
             try:
                 result = self._render(scene, camera, light, attempt, band)
             except _ListTooLong as exc:
-                finer = attempt.replace(light_resolution=attempt.light_resolution * 2)
-                try:
-                    check_limits(self._limits, self.width, band[1] if band else self.height, finer, light)
-                except IzbLimitError:
+                rows = band[1] if band else self.height
+                finer = finer_light_grid(self._limits, self.width, rows, attempt, light)
+                if finer is None:
                     raise IzbLimitError(
-                        f"{exc}; splitting over a finer grid would pass this GL's limits: raise "
-                        "cascades, or lower width/height"
+                        f"{exc}, and no finer light grid fits this GL's storage-block limit: raise "
+                        "cascades (up to 4), or lower width/height"
                     ) from None
                 attempt = finer
                 continue
@@ -361,8 +360,7 @@ class ShadowRenderer:
         if longest > self.walk_limit:
             raise _ListTooLong(
                 f"a light texel lists {longest:,} pixels, more than this driver's loop limit lets one "
-                f"fragment walk ({self.walk_limit:,}); raise light_resolution or cascades so the "
-                "samples spread over more texels"
+                f"fragment walk ({self.walk_limit:,})"
             )
 
     def _frame(

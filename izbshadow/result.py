@@ -10,7 +10,7 @@ import numpy as np
 from .passes.common import COUNTER_SLOTS
 from .settings import Settings
 
-# The counters of the public contract (DESIGN.md section 4), in their GPU slot order.
+# The counters of the public contract (RenderResult.counters), in their GPU slot order.
 COUNTER_NAMES = COUNTER_SLOTS[:8]
 
 
@@ -52,7 +52,9 @@ class RenderResult:
         ``light_fragments`` (after z-cull), ``visibility_tests``, ``nodes_removed``,
         ``mask_updates``, ``max_list_length``, ``overflow``, plus extras.
     timings_ms : dict[str, float]
-        Milliseconds per pass and ``"total"``, measured with ``clock``.
+        Milliseconds per pass (a pass run once per light frustum: the sum of its runs) and
+        ``"total"``, their sum, measured with ``clock``; plus ``"readback"``, the host's copy
+        of the results (wall clock, not in ``"total"``).
     clock : str
         ``"wall"`` (wall clock after ``ctx.finish()``) or ``"gpu"`` (GL timer queries).
     settings : Settings

@@ -36,7 +36,7 @@ class Scene:
         Vertex indices of each triangle.
     colors : (3,), (M, 3) or (N, 3) array_like of float, optional
         Linear RGB base colour in [0, 1]: one for all, one per face, or one per vertex
-        (averaged over each face). Default mid grey.
+        (averaged over each face). Default light grey (0.7 linear).
 
     Zero-area triangles are dropped and counted in ``dropped_degenerate``; NaN or
     infinite vertices and out-of-range faces raise ``ValueError``.

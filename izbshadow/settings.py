@@ -47,9 +47,10 @@ class Settings:
         paper's edge-mask lookup table) or ``"exact"`` (every sample against every line; the
         table's quality reference).
     method
-        ``"izb"`` (irregular z-buffer, exact), ``"shadow_map"`` (the classic baseline over the
-        same light frustum), or ``"pyrender"`` (the same view through pyrender's own shadow
-        mapping; needs ``pip install "izbshadow[pyrender]"``), for comparisons.
+        ``"izb"`` (irregular z-buffer, exact), ``"shadow_map"`` (the classic baseline over
+        one light frustum, fitted like the IZB's at ``cascades=1``), or ``"pyrender"`` (the
+        same view through pyrender's own shadow mapping; needs
+        ``pip install "izbshadow[pyrender]"``), for comparisons.
     cascades
         Light frusta that split the visible eye depths logarithmically (paper 6.4), 1 to 4, each
         with its own IZB; point lights use the six faces of a cube instead. Changes speed, never
@@ -61,14 +62,16 @@ class Settings:
         ``None`` = evenly spaced, ``(0.25, 0.5, 0.75)`` for four (the paper's logarithmic
         splits). Changes speed, never the mask; point lights' cube faces ignore it.
     rotate_cascades
-        At 1 spp, turn each cascade's light grid about the light's axis (in 22.5-degree steps)
-        to its samples' smallest bounding rectangle, so its texels are smaller: shorter lists
-        (``RenderResult.extra["frustum_turns_deg"]``). Changes speed, never the mask.
+        At 1 spp with two or more cascades, turn each cascade's light grid about the light's
+        axis (in 22.5-degree steps) to its samples' smallest bounding rectangle, so its texels
+        are smaller: shorter lists (``RenderResult.extra["frustum_turns_deg"]``). Changes
+        speed, never the mask.
     light_resolution
         Side of each light-space grid of IZB list heads, in texels (paper 6.3: 1400-2500
         is the sweet spot at 1080p). Changes speed, never the mask.
     shadow_map_resolution
-        Side of the baseline's depth map; ``None`` uses ``light_resolution``. Up to 8192.
+        Side of the baseline's depth map, 16 to 16384 and at most the GL's texture limit;
+        ``None`` uses ``light_resolution``.
     shadow_map_bias
         ``(constant, slope)`` depth bias of the baseline, in light texels.
     pcf
@@ -98,7 +101,8 @@ class Settings:
         insertion: a few samples in ten million differ).
     conservative
         Conservative raster: ``"geometry"`` (geometry-shader dilation, Hasselgren et al.),
-        ``"nv"`` (``GL_NV_conservative_raster``) or ``"auto"`` (NV when the context has it).
+        ``"nv"`` (``GL_NV_conservative_raster``; an error where the context lacks it) or ``"auto"``
+        (the geometry shader: the path verified against Embree).
     dilation
         Conservative-raster dilation in light texels; ``None`` = 0.5 (exact coverage), or 1.0
         for approximate multi-sample insertion (paper 6.1).

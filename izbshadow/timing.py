@@ -17,31 +17,35 @@ class PassTimer:
     """
 
     def __init__(
-        self, ctx: moderngl.Context, clock: str, queries: dict[str, moderngl.Query] | None = None
+        self, ctx: moderngl.Context, clock: str, queries: dict[tuple[str, int], moderngl.Query] | None = None
     ) -> None:
         if clock not in ("wall", "gpu"):
             raise ValueError(f"clock must be 'wall' or 'gpu', got {clock!r}")
         self.ctx = ctx
         self.clock = clock
         self._wall: dict[str, float] = {}
-        # Time-elapsed queries by pass name, kept by the caller across frames (moderngl cannot
-        # release a query, so they are reused rather than made per frame).
+        # Time-elapsed queries by (pass name, run within the frame), kept by the caller across
+        # frames (moderngl cannot release a query, so they are reused rather than made per frame).
         self._pool = queries if queries is not None else {}
-        self._used: list[str] = []
+        self._used: list[tuple[str, int]] = []
         if clock == "wall":
             ctx.finish()
 
     @contextmanager
     def measure(self, name: str) -> Iterator[None]:
+        """Time one run of pass ``name``; a pass run several times a frame (once per light
+        frustum) reports the sum of its runs."""
         scope = self.ctx.debug_scope(name) if self.ctx.supports_debug_scopes else None
         if scope is not None:
             scope.__enter__()
         try:
             if self.clock == "gpu":
-                if name not in self._pool:
-                    self._pool[name] = self.ctx.query(time=True)
-                query = self._pool[name]
-                self._used.append(name)
+                # One query per run: a query reused within the frame would keep only its last run.
+                key = (name, sum(1 for used, _ in self._used if used == name))
+                if key not in self._pool:
+                    self._pool[key] = self.ctx.query(time=True)
+                query = self._pool[key]
+                self._used.append(key)
                 with query:
                     yield
             else:
@@ -56,7 +60,9 @@ class PassTimer:
     def results(self) -> dict[str, float]:
         """Milliseconds per pass plus ``"total"`` (their sum)."""
         if self.clock == "gpu":
-            out = {name: self._pool[name].elapsed / 1e6 for name in self._used}
+            out: dict[str, float] = {}
+            for key in self._used:
+                out[key[0]] = out.get(key[0], 0.0) + self._pool[key].elapsed / 1e6
         else:
             out = dict(self._wall)
         out["total"] = float(sum(out.values()))

@@ -89,3 +89,24 @@ def check_limits(limits: dict[str, Any], width: int, height: int, settings: Sett
                 f"{what} needs {size:,} bytes, over this GL's {ssbo:,}-byte storage-block limit "
                 f"(GL_MAX_SHADER_STORAGE_BLOCK_SIZE); {fix}"
             )
+
+
+def finer_light_grid(
+    limits: dict[str, Any], width: int, height: int, settings: Settings, light: Light
+) -> Settings | None:
+    """``settings`` with a light grid twice as fine, or the finest that fits the GL's limits
+    (at the default 4 cascades of 2048², llvmpipe's 128 MiB storage block holds 2896²);
+    ``None`` when no finer grid fits."""
+
+    def fits(resolution: int) -> bool:
+        try:
+            check_limits(limits, width, height, settings.replace(light_resolution=resolution), light)
+            return True
+        except IzbLimitError:
+            return False
+
+    fitting, too_fine = settings.light_resolution, 2 * settings.light_resolution + 1
+    while too_fine - fitting > 1:
+        middle = (fitting + too_fine) // 2
+        fitting, too_fine = (middle, too_fine) if fits(middle) else (fitting, middle)
+    return settings.replace(light_resolution=fitting) if fitting > settings.light_resolution else None

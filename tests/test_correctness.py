@@ -1,6 +1,6 @@
 """IZB 1-spp visibility against Embree shadow rays from the very same sample points.
 
-DESIGN.md section 7: the masks must agree on >= 99.9 % of valid pixels. Each test prints
+The masks must agree on >= 99.9 % of valid pixels. Each test prints
 its rate; the session summary collects them.
 """
 

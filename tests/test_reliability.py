@@ -191,3 +191,17 @@ def test_scene_upload_that_fails_part_way_releases_what_it_made(gl_context, monk
     with ctx, pytest.raises(MemoryError):
         SceneBuffers(ctx, scenes.get("ground_sphere", triangles=500).scene)
     assert len(made) == 2 and all(isinstance(b.mglo, moderngl.InvalidObject) for b in made)
+
+
+def test_a_finer_grid_for_long_lists_is_the_finest_that_fits() -> None:
+    """When doubling the light grid would pass the storage-block limit (the default 4 cascades
+    of 2048² on llvmpipe's 128 MiB), the split uses the finest grid that still fits."""
+    from izbshadow.validation import finer_light_grid
+
+    limits = {"max_texture_size": 16384, "max_ssbo_block_size": 128 * 2**20}
+    sun = izb.DirectionalLight([0.3, -1.0, 0.2])
+    four = finer_light_grid(limits, 1920, 1080, izb.Settings(), sun)
+    assert four is not None and four.light_resolution == 2896  # 4 x 2896^2 x 4 bytes fit, 2897^2 not
+    one = finer_light_grid(limits, 1920, 1080, izb.Settings(cascades=1), sun)
+    assert one is not None and one.light_resolution == 4096
+    assert finer_light_grid(limits, 1920, 1080, izb.Settings(light_resolution=2896), sun) is None

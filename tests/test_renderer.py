@@ -1,4 +1,4 @@
-"""The public contract of ShadowRenderer and RenderResult (DESIGN.md section 4)."""
+"""The public contract of ShadowRenderer and RenderResult (docs/api.md)."""
 
 from __future__ import annotations
 

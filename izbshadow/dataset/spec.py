@@ -13,9 +13,9 @@ Example::
 
     [render]
     size = [256, 192]
-    spp = 32
+    spp = 1                      # 32 for antialiased masks (then methods = ["izb"] only)
     methods = ["izb", "shadow_map"]
-    settings = { light_resolution = 1024 }    # any izbshadow.Settings field
+    settings = { light_resolution = 1024 }    # any izbshadow.Settings field but method
 
     [[scenes]]
     procedural = "wires"

@@ -1,4 +1,4 @@
-"""The pipeline's passes, one module each, named like their GLSL files (DESIGN.md section 3)."""
+"""The pipeline's passes, one module each, named like their GLSL files (docs/pipeline.md)."""
 
 from .bounds import BoundsPass
 from .build_izb import BuildIzbPass

@@ -25,8 +25,8 @@ if TYPE_CHECKING:
 # Where each direction of light_fit.FIT_ANGLES sits among a slot's 12 values: x, y, then the
 # six turned ones (values 2 and 3 are depth and an unused one).
 _DIRECTION_VALUES = [0, 4, 5, 6, 1, 7, 8, 9]
-# Mode 0 (where to split cascades, where to aim one point-light frustum) reads every 4th pixel
-# of every 4th row: 16x fewer reads, and splits need only the rough depth range. At 3840x2160
+# Mode 0 for cascades (where to split them) reads every 4th pixel of every 4th row: 16x fewer
+# reads, and splits need only the rough depth range (a point light's frustum is aimed from all). At 3840x2160
 # that took the mode-0 reduction from about 100 ms to 10 ms on llvmpipe.
 SPLIT_STRIDE = 4
 _EMPTY_SLOT = np.array([0xFFFFFFFF] * SLOT_VALUES + [0] * SLOT_VALUES + [0, 0, 0, 0], dtype=np.uint32)

@@ -85,7 +85,7 @@ class LightRasterPass:
     """
 
     name = "light_raster"
-    # Profiling only (bench/raster_breakdown.py), masks are wrong unless "full": "no_walk" runs
+    # Profiling only (bench/table2.py), masks are wrong unless "full": "no_walk" runs
     # the fragments but walks no list, "no_fragments" discards every fragment at once.
     PROFILE_STAGES = ("full", "no_walk", "no_fragments")
 
