@@ -50,6 +50,7 @@ uniform uint u_record_capacity;
 
 #include "common/visibility_test.glsl"
 #include "common/list_walk.glsl"
+#include "common/loop_budget.glsl"
 
 void main() {
 #if PROFILE_STAGE == 2
@@ -66,4 +67,5 @@ void main() {
     walk_list(texel, occluder, g_triangle, counts);
 #endif
     add_walk_counts(counts);
+    check_loop_budget();
 }

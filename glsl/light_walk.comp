@@ -7,23 +7,30 @@
 //           stage 0 lists no tile that z-cull would empty (the raster's early-z does this
 //           per block of fragments in hardware or, on llvmpipe, before any shader runs).
 //  STAGE 0, a thread per triangle: small footprints are walked at once, row by row; larger
-//           ones are stored in `large` and append the TILE x TILE texel tiles they touch.
-//  STAGE 1, a group per tile: each invocation walks PER_SIDE x PER_SIDE texels of it.
+//           ones are stored in `large`.
+//  STAGE 3, a group per stored footprint: its invocations share out the TILE x TILE texel
+//           tiles of its box and list those it touches (so no invocation loops over a whole
+//           grid's tiles: software drivers cut an invocation's loops short past 65,535
+//           iterations, see common/loop_budget.glsl).
+//  STAGE 1, a group per listed tile: each invocation walks PER_SIDE x PER_SIDE texels of it.
 // For GPUs whose graphics pipeline is a small part of the chip; on llvmpipe the raster's
 // early-z rejects texels far more cheaply (docs/platform-notes.md).
 #ifndef STAGE
-#error "STAGE must be defined (0: per triangle, 1: per tile, 2: tiles' furthest depths)"
+#error "STAGE must be defined (0: per triangle, 1: per tile, 2: tiles' furthest depths, 3: per large footprint)"
 #endif
 #ifndef ZCULL
 #error "ZCULL must be defined (1: skip texels whose nodes all lie nearer than the triangle)"
 #endif
 #ifndef INLINE_WALKS
-#error "INLINE_WALKS must be defined (0: stage 0 only appends tiles, after a tile overflow)"
+#error "INLINE_WALKS must be defined (0: stage 0 only stores large footprints, after an overflow)"
 #endif
 #define PER_SIDE 2
 #define TILE (8 * PER_SIDE)
+#define LISTERS 64      // invocations per large footprint in stage 3
 #if STAGE == 1
 layout(local_size_x = 8, local_size_y = 8) in;
+#elif STAGE == 3
+layout(local_size_x = LISTERS) in;
 #else
 layout(local_size_x = 64) in;
 #endif
@@ -44,6 +51,7 @@ TEST_RECORDS_BUFFER;
 uniform uint u_record_capacity;
 #endif
 #include "common/list_walk.glsl"
+#include "common/loop_budget.glsl"
 
 layout(std430, binding = BINDING_WALK_INDICES) readonly buffer Indices { uint indices[]; };
 layout(std430, binding = BINDING_WALK_POSITIONS) readonly buffer Positions { float positions[]; };
@@ -65,6 +73,8 @@ uniform uint u_first_listed;    // stage 0 runs the chunk's triangles [u_first_l
 uniform uint u_first_triangle;  // the chunk's first triangle in the scene (test records)
 uniform uint u_tile_capacity;
 uniform uint u_large_capacity;
+uniform uint u_first_large;     // stage 3 lists the tiles of footprints [u_first_large, u_large_end)
+uniform uint u_large_end;
 uniform uint u_tiles;           // tiles listed (stage 1)
 uniform int u_inline_texels;    // footprints of at most this many texels are walked in stage 0
 uniform ivec2 u_group_offset;
@@ -118,9 +128,10 @@ ivec2 row_span(Footprint fp, int y, ivec2 columns) {
     float texel = 2.0 / float(u_light_res);
     float yc = (float(y) + 0.5) * texel - 1.0;
     float lo = -3.0, hi = 3.0;      // NDC x
-    for (int i = 0; i < fp.line_count; ++i) {
+    for (int i = 0; i < 3; ++i) {      // unrolled: no loop budget spent (see in_footprint)
         vec2 n = fp.lines[i].xy;
         float c = fp.lines[i].z + SNAP_TEXELS * texel * (abs(n.x) + abs(n.y)) - n.y * yc;
+        if (i >= fp.line_count) continue;
         if (n.x > 1e-6) hi = min(hi, c / n.x);
         else if (n.x < -1e-6) lo = max(lo, c / n.x);
     }
@@ -141,12 +152,27 @@ bool touches_tile(Footprint fp, ivec2 tile) {
     vec2 scale = vec2(2.0 / float(u_light_res));
     vec2 lo = (vec2(tile * TILE) + 0.5) * scale - 1.0;
     vec2 hi = lo + float(TILE - 1) * scale;
-    for (int i = 0; i < fp.line_count; ++i) {
+    bool inside = true;
+    for (int i = 0; i < 3; ++i) {      // unrolled: no loop budget spent (see in_footprint)
         vec2 n = fp.lines[i].xy;
         vec2 nearest = vec2(n.x > 0.0 ? lo.x : hi.x, n.y > 0.0 ? lo.y : hi.y);
-        if (dot(n, nearest) > fp.lines[i].z + SNAP_TEXELS * scale.x * (abs(n.x) + abs(n.y))) return false;
+        float c = fp.lines[i].z + SNAP_TEXELS * scale.x * (abs(n.x) + abs(n.y));
+        if (i < fp.line_count) inside = inside && dot(n, nearest) <= c;
     }
-    return true;
+    return inside;
+}
+
+// A stored large footprint, as the walk needs it.
+Footprint stored_footprint(uint record, out uint triangle) {
+    LargeFootprint stored = large[record];
+    Footprint fp;
+    fp.edge0 = stored.edge0; fp.edge1 = stored.edge1; fp.edge2 = stored.edge2; fp.plane = stored.plane;
+    fp.bounds = stored.bounds;
+    for (int i = 0; i < 3; ++i) fp.lines[i] = stored.lines[i].xyz;
+    fp.depth_min = uintBitsToFloat(stored.info.x);
+    fp.line_count = int(stored.info.y);
+    triangle = stored.info.z;
+    return fp;
 }
 
 uint group_index() {
@@ -155,7 +181,7 @@ uint group_index() {
 }
 
 #if STAGE == 0
-void main() {
+void run_stage() {
     uint t = u_first_listed + group_index() * 64u + gl_LocalInvocationIndex;
     if (t >= u_triangles) return;
     Footprint fp;
@@ -178,15 +204,7 @@ void main() {
 #endif
         return;
     }
-    // A large footprint: list its tiles, counted first so one atomic reserves them all.
-    ivec4 tiles_range = ivec4(range.xy / TILE, range.zw / TILE);
-    uint touched = 0u;
-    for (int y = tiles_range.y; y <= tiles_range.w; ++y) {
-        for (int x = tiles_range.x; x <= tiles_range.z; ++x) {
-            if (touches_tile(fp, ivec2(x, y))) ++touched;
-        }
-    }
-    if (touched == 0u) return;
+    // A large footprint: stored, for stage 3 to list its tiles.
     uint record = atomicAdd(large_count, 1u);
     if (record < u_large_capacity) {
         // info: nearest depth, line count, the triangle's index in the scene (test records).
@@ -194,17 +212,33 @@ void main() {
             vec4[3](vec4(fp.lines[0], 0.0), vec4(fp.lines[1], 0.0), vec4(fp.lines[2], 0.0)),
             uvec4(floatBitsToUint(fp.depth_min), uint(fp.line_count), u_first_triangle + t, 0u));
     }
+}
+#elif STAGE == 3
+void run_stage() {
+    uint record = u_first_large + group_index();
+    if (record >= u_large_end) return;
+    uint triangle;
+    Footprint fp = stored_footprint(record, triangle);
+    ivec4 range = texel_range(fp);
+    ivec4 tiles_range = ivec4(range.xy / TILE, range.zw / TILE);
+    int columns = tiles_range.z - tiles_range.x + 1;
+    int count = columns * (tiles_range.w - tiles_range.y + 1);
+    // This invocation's share of the box's tiles, counted first so one atomic reserves them.
+    uint touched = 0u;
+    for (int i = int(gl_LocalInvocationIndex); i < count; i += LISTERS) {
+        if (touches_tile(fp, tiles_range.xy + ivec2(i % columns, i / columns))) ++touched;
+    }
+    if (touched == 0u) return;
     uint slot = atomicAdd(tile_count, touched);
-    for (int y = tiles_range.y; y <= tiles_range.w; ++y) {
-        for (int x = tiles_range.x; x <= tiles_range.z; ++x) {
-            if (!touches_tile(fp, ivec2(x, y))) continue;
-            if (slot < u_tile_capacity) tiles[slot] = uvec2(record, uint(y) << 16 | uint(x));
-            ++slot;
-        }
+    for (int i = int(gl_LocalInvocationIndex); i < count; i += LISTERS) {
+        ivec2 tile = tiles_range.xy + ivec2(i % columns, i / columns);
+        if (!touches_tile(fp, tile)) continue;
+        if (slot < u_tile_capacity) tiles[slot] = uvec2(record, uint(tile.y) << 16 | uint(tile.x));
+        ++slot;
     }
 }
 #elif STAGE == 2
-void main() {
+void run_stage() {
     int tiles_per_side = (u_light_res + TILE - 1) / TILE;
     uint tile = group_index() * 64u + gl_LocalInvocationIndex;
     if (tile >= uint(tiles_per_side * tiles_per_side)) return;
@@ -218,18 +252,12 @@ void main() {
     tile_furthest[tile] = furthest;
 }
 #else
-void main() {
+void run_stage() {
     uint item = group_index();
     if (item >= u_tiles) return;
     uvec2 listed = tiles[item];
-    LargeFootprint stored = large[listed.x];
-    Footprint fp;
-    fp.edge0 = stored.edge0; fp.edge1 = stored.edge1; fp.edge2 = stored.edge2; fp.plane = stored.plane;
-    fp.bounds = stored.bounds;
-    for (int i = 0; i < 3; ++i) fp.lines[i] = stored.lines[i].xyz;
-    fp.depth_min = uintBitsToFloat(stored.info.x);
-    fp.line_count = int(stored.info.y);
-    uint triangle = stored.info.z;
+    uint triangle;
+    Footprint fp = stored_footprint(listed.x, triangle);
     ivec4 range = texel_range(fp);
     ivec2 first = ivec2(listed.y & 0xffffu, listed.y >> 16) * TILE
         + ivec2(gl_LocalInvocationID.xy) * PER_SIDE;
@@ -246,3 +274,8 @@ void main() {
     add_fragments();
 }
 #endif
+
+void main() {
+    run_stage();
+    check_loop_budget();
+}

@@ -181,6 +181,8 @@ class Frame:
     view_proj_local: np.ndarray
     uniforms: dict[str, Any]
     light_defines: dict[str, int]
+    # Software drivers cut loops short past a budget: detect it (glsl/common/loop_budget.glsl).
+    loop_canary: bool = False
     plan: FrustumPlan | None = None
     frusta: tuple[LightFrustum | None, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)

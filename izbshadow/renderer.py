@@ -16,6 +16,7 @@ from .errors import IzbError, IzbLimitError, IzbValueError, RendererReleasedErro
 from .frame import Frame, FrameBuffers, TargetCache, camera_light_uniforms, light_defines
 from .gpu_scene import SceneCache
 from .lights import Light, PointLight
+from .loop_budget import CANARY_LOOPS, SOFTWARE_WALK_LIMIT, ListTooLong, check_longest_list, check_loops_cut
 from .passes import (
     BoundsPass,
     BuildIzbPass,
@@ -27,7 +28,7 @@ from .passes import (
     ZCullPass,
 )
 from .passes.bounds import frustum_uniforms
-from .passes.common import COUNTER_SLOTS, read_counters
+from .passes.common import read_counters
 from .passes.speed_of_light import SpeedOfLightPass, check_scene_fits, speed_of_light_summary
 from .readback import Staging, assemble_result
 from .result import RenderResult
@@ -38,12 +39,6 @@ from .timing import PassTimer
 from .validation import check_inputs, check_size, finer_light_grid, frusta_for
 
 SCENE_CACHE_SIZE = 4
-# llvmpipe ends any loop after 65,535 iterations; keep a margin.
-SOFTWARE_WALK_LIMIT = 65_000
-
-
-class _ListTooLong(IzbLimitError):
-    """A light texel lists more pixels than this driver lets one fragment walk."""
 
 
 class ShadowRenderer:
@@ -217,7 +212,7 @@ class ShadowRenderer:
         while True:
             try:
                 result = self._render(scene, camera, light, attempt, band)
-            except _ListTooLong as exc:
+            except ListTooLong as exc:
                 rows = band[1] if band else self.height
                 finer = finer_light_grid(self._limits, self.width, rows, attempt, light)
                 if finer is None:
@@ -328,7 +323,9 @@ class ShadowRenderer:
         with timer.measure("build_izb"):
             self.build_izb.execute(frame, insert_nodes=izb)
         if izb and self.walk_limit is not None:
-            self._check_walk(frame)
+            # Software rasterisers cap every invocation's loops: stop a frame whose walk they
+            # would cut short (render then splits it over a finer grid).
+            check_longest_list(self.buffers.counters, self.walk_limit)
         if izb:
             walk = frame.settings.light_walk
             # One z-cull prepass and one light-space raster per frustum (cascade or cube face);
@@ -345,23 +342,13 @@ class ShadowRenderer:
                         self.zcull.execute(frame, index)
                 with timer.measure("light_raster"):
                     self.light_raster.execute(frame, index, record)
+            if self.walk_limit is not None:
+                check_loops_cut(self.buffers.counters)
         elif frame.lit_at_all:
             with timer.measure("shadow_map"):
                 self.shadow_map.execute(frame)
         with timer.measure("shade"):
             self.shade.execute(frame, pcf=not izb and frame.lit_at_all)
-
-    def _check_walk(self, frame: Frame) -> None:
-        """Software rasterisers cap every loop (llvmpipe at 65,535 iterations per invocation): a
-        longer list would be walked only in part, silently. Stop such a frame before its walk
-        (``render`` then splits it over a finer grid)."""
-        slot = COUNTER_SLOTS.index("max_list_length")
-        longest = int(np.frombuffer(self.buffers.counters.read(4, offset=slot * 4), np.uint32)[0])
-        if longest > self.walk_limit:
-            raise _ListTooLong(
-                f"a light texel lists {longest:,} pixels, more than this driver's loop limit lets one "
-                f"fragment walk ({self.walk_limit:,})"
-            )
 
     def _frame(
         self, scene: Scene, camera: Camera, light: Light, settings: Settings, band: Band | None = None
@@ -383,8 +370,9 @@ class ShadowRenderer:
             lights=self._targets.lights_for(settings.light_resolution, frusta_for(light, settings)),
             buffers=self.buffers,
             view_proj_local=view_proj_local,
-            uniforms=uniforms,
+            uniforms={**uniforms, "u_canary_loops": CANARY_LOOPS},
             light_defines=light_defines(light, cube),
+            loop_canary=self.walk_limit is not None,
             extra={"view": camera.view, "proj": proj, "walk_limit": self.walk_limit},
             gbuffer_viewport=None if band is None else (0, sum(band) - self.height, width, self.height),
         )

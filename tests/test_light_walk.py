@@ -127,7 +127,35 @@ def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, 
     res = renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
     assert res.extra["light_walk_tiles"] > 16 and walk.tile_capacity <= 16
     assert np.array_equal(res.visibility, base.visibility)
+    # A footprint list that one storage block cannot hold: the triangles are stored in parts.
     walk.release()
+    monkeypatch.setattr(walk, "max_large", 3)
+    res = renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
+    assert walk.large_capacity <= 3
+    assert np.array_equal(res.visibility, base.visibility)
+    walk.release()
+
+
+@pytest.mark.reference
+def test_a_footprint_over_the_whole_grid_is_listed_whole(renderer, report_rate) -> None:
+    """A triangle whose footprint covers a 4096² grid touches 65,536 tiles: more loop
+    iterations than llvmpipe lets one invocation run, so its tiles are shared out among a
+    group (stage 3). Listed by one thread, most of them were lost and their shadows leaked."""
+    renderer.resize(128, 96)
+    ground = [[-6.0, -1.0, -6.0], [6.0, -1.0, -6.0], [6.0, -1.0, 6.0]]
+    occluder = [[-0.49, 1.05, 2.40], [2.39, 1.05, -0.51], [-2.27, 1.05, -2.08]]
+    scene = izb.Scene(np.array(ground + occluder), np.array([[0, 2, 1], [3, 4, 5]]))
+    camera = izb.Camera.look_at([8.31, 7.10, -2.32], [-0.27, -0.14, -0.47], fov_y=27.4)
+    light = izb.DirectionalLight([1.0, -1.0, 0.0])
+    settings = izb.Settings(cascades=1, light_resolution=4096)
+    raster = renderer.render(scene, camera, light, settings)
+    compute = renderer.render(scene, camera, light, settings.replace(light_walk="compute"))
+    truth = reference.visibility(scene, compute, light)
+    rate = reference.agreement(compute.visibility, truth, compute.valid)
+    report_rate(f"compute walk over a 4096² grid agrees on {100 * rate:.3f} % of valid pixels")
+    assert np.array_equal(compute.visibility, raster.visibility)
+    shadowed = compute.valid & (compute.visibility == 0)
+    assert rate == 1.0 and shadowed.sum() > 100
 
 
 def test_empty_and_unlit_scenes(renderer) -> None:

@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import textwrap
+import warnings
 
 import moderngl
 import numpy as np
@@ -16,6 +17,7 @@ import pytest
 
 import izbshadow as izb
 from izbshadow import scenes
+from izbshadow.errors import IzbOverflowWarning
 
 pytestmark = pytest.mark.gl
 
@@ -171,6 +173,26 @@ def test_lists_longer_than_the_drivers_loop_limit_are_split(gl_context) -> None:
         r.walk_limit = 0  # no grid is fine enough
         with pytest.raises(izb.IzbLimitError, match="raise cascades"):
             r.render(ps.scene, ps.camera, ps.light, coarse)
+
+
+@pytest.mark.parametrize("walk", ["raster", "compute"])
+def test_walks_the_drivers_loop_budget_cuts_short_are_rendered_again(gl_context, walk) -> None:
+    """llvmpipe's loop budget is per invocation, over all its loops: a 32-spp test loops per
+    node too, so lists of about 14 k nodes already run out of it, far below the longest list
+    checked before the walk (65,000). The canary (glsl/common/loop_budget.glsl) sees the cut
+    and the frame is rendered again over a finer grid: the mask equals a fine grid's. Without
+    it, 142 pixels came out lit that were shadowed (1920x1080)."""
+    with izb.ShadowRenderer(1600, 900, ctx=gl_context.ctx) as r:
+        if r.walk_limit is None:
+            pytest.skip("this driver does not cap loops")
+        ps = scenes.get("ground_sphere", triangles=2000)
+        coarse = izb.Settings(spp=32, cascades=1, light_resolution=16, insertion="exact", light_walk=walk)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", IzbOverflowWarning)  # exact insertion, 16² texels
+            cut = r.render(ps.scene, ps.camera, ps.light, coarse)
+            fine = r.render(ps.scene, ps.camera, ps.light, coarse.replace(light_resolution=64))
+        assert cut.extra["walk_split"]["requested_light_resolution"] == 16
+        assert np.array_equal(cut.visibility, fine.visibility)
 
 
 def test_scene_upload_that_fails_part_way_releases_what_it_made(gl_context, monkeypatch) -> None:

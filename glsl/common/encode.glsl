@@ -23,7 +23,7 @@ const float SAMPLE_BACKGROUND = 0.0;
 const float SAMPLE_AWAY = 1.0;      // a surface facing away from the light (or outside a spot cone)
 const float SAMPLE_VALID = 2.0;     // a surface facing the light: its visibility is computed
 
-// Counter slots (must match izbshadow/passes/counters.py).
+// Counter slots (must match COUNTER_SLOTS in izbshadow/passes/common.py).
 const int CTR_PIXELS = 0;
 const int CTR_IZB_NODES = 1;
 const int CTR_LIGHT_FRAGMENTS = 2;
@@ -33,3 +33,4 @@ const int CTR_MASK_UPDATES = 5;
 const int CTR_MAX_LIST_LENGTH = 6;
 const int CTR_OVERFLOW = 7;
 const int CTR_VALID_PIXELS = 8;
+const int CTR_LOOPS_CUT = 9;       // invocations whose loops a software driver cut short

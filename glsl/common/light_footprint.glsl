@@ -88,9 +88,11 @@ bool light_footprint(vec3 a, vec3 b, vec3 c, out Footprint fp) {
 // Whether an NDC point (a texel centre) lies in the footprint grown by `slack` (NDC units).
 bool in_footprint(Footprint fp, vec2 x, float slack) {
     if (any(lessThan(x, fp.bounds.xy - slack)) || any(greaterThan(x, fp.bounds.zw + slack))) return false;
-    for (int i = 0; i < fp.line_count; ++i) {
+    bool inside = true;
+    // A fixed count the compiler unrolls: a software driver's loop budget is not spent here.
+    for (int i = 0; i < 3; ++i) {
         vec2 n = fp.lines[i].xy;
-        if (dot(n, x) > fp.lines[i].z + slack * (abs(n.x) + abs(n.y))) return false;
+        if (i < fp.line_count) inside = inside && dot(n, x) <= fp.lines[i].z + slack * (abs(n.x) + abs(n.y));
     }
-    return true;
+    return inside;
 }

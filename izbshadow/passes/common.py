@@ -23,6 +23,7 @@ COUNTER_SLOTS = (
     "max_list_length",
     "overflow",
     "valid_pixels",
+    "loops_cut",  # internal: glsl/common/loop_budget.glsl
 )
 COUNTER_COUNT = 16
 

@@ -57,6 +57,7 @@ def walk_defines(frame: Frame, record: moderngl.Buffer | None = None) -> dict[st
         "COUNTERS": int(settings.counters),
         "SPP": settings.spp,
         "RECORD_TESTS": int(record is not None),
+        "LOOP_CANARY": int(frame.loop_canary),
     }
     if settings.spp > 1:
         defines["MASK_TEST_EXACT"] = int(settings.mask_test == "exact")

@@ -3,10 +3,11 @@ pipeline (``Settings.light_walk``).
 
 A thread per triangle finds its conservative light-space footprint, the same texels the
 raster's geometry stage would cover (glsl/common/light_footprint.glsl), and walks the lists of
-small footprints itself; large footprints are cut into 16 x 16-texel tiles that a second
-dispatch walks with a group each. Z-cull reads the furthest-node depths directly, so there is
-no z-cull prepass. For GPUs whose graphics pipeline is a small part of the chip; on llvmpipe
-the raster's early-z visits texels far more cheaply (docs/platform-notes.md).
+small footprints itself; large footprints are stored, a group per footprint lists the
+16 x 16-texel tiles it touches, and a group per listed tile walks them. Z-cull reads the
+furthest-node depths directly, so there is no z-cull prepass. For GPUs whose graphics pipeline
+is a small part of the chip; on llvmpipe the raster's early-z visits texels far more cheaply
+(docs/platform-notes.md).
 """
 
 from __future__ import annotations
@@ -104,7 +105,7 @@ class LightWalkPass:
                 {**defines, "STAGE": stage, "INLINE_WALKS": inline},
                 label="izb.light_walk",
             )
-            for stage, inline in ((0, 1), (0, 0), (1, 1), (2, 1))
+            for stage, inline in ((0, 1), (0, 0), (1, 1), (2, 1), (3, 1))
         }
         for shader in stages.values():
             set_uniforms(shader, uniforms)
@@ -130,58 +131,62 @@ class LightWalkPass:
             frame.extra["light_walk_tiles"] = frame.extra.get("light_walk_tiles", 0) + listed
 
     def _walk_chunk(self, stages: dict, first: int, triangles: int) -> int:
-        """Stage 0 over one chunk of triangles, then stage 1 over the tiles it listed. When the
-        lists were too short, the small footprints are walked all the same; the large ones are
-        listed again in longer lists (or in parts of the chunk, when one storage block cannot
-        hold them) and walked. Returns the tiles listed."""
-        need = self._list_tiles(stages[(0, 1)], first, 0, triangles)
-        if need[0] <= self.tile_capacity and need[1] <= self.large_capacity:
-            self._walk_tiles(stages[(1, 1)], need[0])
-            return need[0]
+        """Stage 0 over one chunk of triangles (walking the small footprints, storing the large
+        ones), then the large footprints' tiles. When the footprint list was too short, the
+        large ones are stored again in a longer list (or in parts of the chunk, when one
+        storage block cannot hold them), without walking the small ones twice. Returns the
+        tiles listed."""
+        larges = self._store_large(stages[(0, 1)], first, 0, triangles)
+        if larges <= self.large_capacity:
+            return self._walk_large(stages, 0, larges)
         self.tile_overflows += 1
-        return self._walk_large(stages, first, 0, triangles, need)
+        return self._walk_range(stages, first, 0, triangles, larges)
 
-    def _walk_large(
-        self, stages: dict, first: int, start: int, end: int, need: tuple[int, int], listed: bool = False
-    ) -> int:
-        """List and walk the large footprints of the chunk's triangles [start, end), which
-        need (tiles, footprints) of room; halves of the range while a list cannot hold them.
-        ``listed``: the lists hold this range's large footprints only (no inline walks), so
-        when they fit they are walked as they are."""
-        if listed and need[0] <= self.tile_capacity and need[1] <= self.large_capacity:
-            self._walk_tiles(stages[(1, 1)], need[0])
-            return need[0]
-        too_many = need[0] > self.max_tiles or need[1] > self.max_large
-        if too_many and end - start > 1:
+    def _walk_range(self, stages: dict, first: int, start: int, end: int, larges: int) -> int:
+        """Store and walk the large footprints of the chunk's triangles [start, end), of which
+        there are ``larges``; halves of the range while one storage block cannot hold them."""
+        if larges > self.max_large and end - start > 1:
             mid = (start + end) // 2
             walked = 0
             for a, b in ((start, mid), (mid, end)):
-                need_ab = self._list_tiles(stages[(0, 0)], first, a, b)
-                walked += self._walk_large(stages, first, a, b, need_ab, listed=True)
+                stored = self._store_large(stages[(0, 0)], first, a, b)
+                walked += (
+                    self._walk_large(stages, 0, stored)
+                    if stored <= self.large_capacity
+                    else self._walk_range(stages, first, a, b, stored)
+                )
             return walked
-        if too_many:
-            raise IzbLimitError(
-                f"light_walk='compute': one triangle's footprint needs {need[0]:,} tiles, more than a "
-                f"storage block holds ({self.max_tiles:,} tiles, {self.max_large:,} footprints); lower "
-                "light_resolution or use light_walk='raster'"
-            )
-        self._grow(need)
-        tiles = self._list_tiles(stages[(0, 0)], first, start, end)[0]
-        self._walk_tiles(stages[(1, 1)], tiles)
+        self._grow((0, larges))
+        self._store_large(stages[(0, 0)], first, start, end)
+        return self._walk_large(stages, 0, larges)
+
+    def _walk_large(self, stages: dict, start: int, end: int) -> int:
+        """List the tiles of stored footprints [start, end) (stage 3) and walk them (stage 1);
+        halves of the footprints while one storage block cannot hold their tiles."""
+        tiles = self._list_tiles(stages[(3, 1)], start, end)
+        if tiles > self.tile_capacity:
+            if tiles > self.max_tiles and end - start > 1:
+                mid = (start + end) // 2
+                return self._walk_large(stages, start, mid) + self._walk_large(stages, mid, end)
+            if tiles > self.max_tiles:
+                raise IzbLimitError(
+                    f"light_walk='compute': one triangle's footprint needs {tiles:,} tiles, more than "
+                    f"a storage block holds ({self.max_tiles:,}); lower light_resolution or use "
+                    "light_walk='raster'"
+                )
+            self.tile_overflows += 1
+            self._grow((tiles, 0))
+            self._list_tiles(stages[(3, 1)], start, end)
+        if tiles:
+            walk = stages[(1, 1)]
+            set_uniforms(walk, {"u_tiles": tiles})
+            dispatch_linear(walk, tiles, 1)
+            self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
         return tiles
 
-    def _walk_tiles(self, walk: moderngl.ComputeShader, listed: int) -> None:
-        if listed:
-            set_uniforms(walk, {"u_tiles": listed})
-            dispatch_linear(walk, listed, 1)
-        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
-
-    def _list_tiles(
-        self, shader: moderngl.ComputeShader, first: int, start: int, end: int
-    ) -> tuple[int, int]:
-        """Stage 0 over the chunk's triangles [start, end); returns the (tiles, large
-        footprints) they need (the lists hold the first ``tile_capacity`` and
-        ``large_capacity``)."""
+    def _store_large(self, shader: moderngl.ComputeShader, first: int, start: int, end: int) -> int:
+        """Stage 0 over the chunk's triangles [start, end); returns how many large footprints
+        they have (the list holds the first ``large_capacity``)."""
         self._grow((0, 0))
         assert self.tiles is not None and self.larges is not None
         self.tiles.write(np.zeros(2, np.uint32).tobytes())
@@ -193,14 +198,27 @@ class LightWalkPass:
                 "u_triangles": end,
                 "u_first_listed": start,
                 "u_first_triangle": first,
-                "u_tile_capacity": self.tile_capacity,
                 "u_large_capacity": self.large_capacity,
             },
         )
         dispatch_linear(shader, end - start, 64)
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
-        tiles, larges = np.frombuffer(self.tiles.read(8), np.uint32)
-        return int(tiles), int(larges)
+        return int(np.frombuffer(self.tiles.read(4, offset=4), np.uint32)[0])
+
+    def _list_tiles(self, shader: moderngl.ComputeShader, start: int, end: int) -> int:
+        """Stage 3 over stored footprints [start, end); returns the tiles they touch (the list
+        holds the first ``tile_capacity``)."""
+        assert self.tiles is not None and self.larges is not None
+        self.tiles.write(np.zeros(1, np.uint32).tobytes())
+        self.tiles.bind_to_storage_buffer(BINDING_WALK_TILES)
+        self.larges.bind_to_storage_buffer(BINDING_WALK_LARGE)
+        set_uniforms(
+            shader, {"u_first_large": start, "u_large_end": end, "u_tile_capacity": self.tile_capacity}
+        )
+        if end > start:
+            dispatch_linear(shader, end - start, 1)
+        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+        return int(np.frombuffer(self.tiles.read(4), np.uint32)[0])
 
     def _grow(self, need: tuple[int, int]) -> None:
         """The tile and large-footprint lists, grown (to powers of two, each at most one
