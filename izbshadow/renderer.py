@@ -216,9 +216,11 @@ class ShadowRenderer:
                 rows = band[1] if band else self.height
                 finer = finer_light_grid(self._limits, self.width, rows, attempt, light)
                 if finer is None:
+                    exact = attempt.spp > 1 and attempt.mask_test == "exact"
+                    hint = ", or use mask_test='table' (the exact test loops over every sample)"
                     raise IzbLimitError(
                         f"{exc}, and no finer light grid fits this GL's storage-block limit: raise "
-                        "cascades (up to 4), or lower width/height"
+                        "cascades (up to 4), or lower width/height" + (hint if exact else "")
                     ) from None
                 attempt = finer
                 continue

@@ -79,7 +79,8 @@ class Settings:
     ray_offset
         How far each shadow ray's origin is moved off the surface along its normal, in
         units of the pixel's footprint on the surface (eye depth x pixel angle). The
-        Embree reference uses the same origins.
+        Embree reference uses the same origins. 0 is allowed, but at 8-32 spp a surface's own
+        triangle then shadows some of its samples (float ties on the plane); keep >= 0.01.
     nl_culling
         Skip pixels facing away from the light when building the IZB (paper 6.5).
     zcull
