@@ -62,10 +62,12 @@ void main() {
     ivec2 t = ivec2(gl_FragCoord.xy);
     uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
     Occluder occluder = make_occluder(g_edge0, g_edge1, g_edge2, g_plane);
-    WalkCounts counts = WalkCounts(0u, 0u, 0u);
+    WalkCounts counts = WalkCounts(0u, 0u, 0u, 0u);
 #if PROFILE_STAGE != 1     // profiling (1): the fragments run, no list is walked
     walk_list(texel, occluder, g_triangle, counts);
 #endif
     add_walk_counts(counts);
-    check_loop_budget();
+    // Only a long walk can spend the budget: even the exact 32-spp test costs about 130
+    // iterations a node, so 64 nodes or fewer in every lane of a vector stay far inside it.
+    if (counts.visited > 64u) check_loop_budget();
 }

@@ -192,7 +192,7 @@ void run_stage() {
     if (size.x * size.y <= u_inline_texels) {
 #if INLINE_WALKS
         Occluder occluder = make_occluder(fp.edge0, fp.edge1, fp.edge2, fp.plane);
-        WalkCounts counts = WalkCounts(0u, 0u, 0u);
+        WalkCounts counts = WalkCounts(0u, 0u, 0u, 0u);
         for (int y = range.y; y <= range.w; ++y) {
             ivec2 span = row_span(fp, y, range.xz);
             for (int x = span.x; x <= span.y; ++x) {
@@ -262,7 +262,7 @@ void run_stage() {
     ivec2 first = ivec2(listed.y & 0xffffu, listed.y >> 16) * TILE
         + ivec2(gl_LocalInvocationID.xy) * PER_SIDE;
     Occluder occluder = make_occluder(fp.edge0, fp.edge1, fp.edge2, fp.plane);
-    WalkCounts counts = WalkCounts(0u, 0u, 0u);
+    WalkCounts counts = WalkCounts(0u, 0u, 0u, 0u);
     for (int j = 0; j < PER_SIDE; ++j) {
         for (int i = 0; i < PER_SIDE; ++i) {
             ivec2 t = first + ivec2(i, j);

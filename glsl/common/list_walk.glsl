@@ -4,8 +4,8 @@
 // NODE_REMOVAL, SKIP_UNCHANGED, PIPELINED, RECORD_TESTS (with TEST_RECORDS_BUFFER and
 // u_record_capacity).
 
-// What one walk did, for the counters.
-struct WalkCounts { uint tests; uint updates; uint removed; };
+// What one walk did, for the counters; `visited` (nodes walked) for the loop-budget canary.
+struct WalkCounts { uint tests; uint updates; uint removed; uint visited; };
 
 void walk_list(uint texel, Occluder occluder, uint triangle, inout WalkCounts counts) {
     uint node = izb_heads[texel];
@@ -14,6 +14,7 @@ void walk_list(uint texel, Occluder occluder, uint triangle, inout WalkCounts co
     SampleRecord record = load_sample(node != IZB_NULL ? pixel_of(node) : 0u);
 #endif
     while (node != IZB_NULL) {
+        ++counts.visited;
         uint pixel = pixel_of(node);
         uint next = next_node[node - 1u];
 #if PIPELINED
