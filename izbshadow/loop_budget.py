@@ -16,7 +16,9 @@ import moderngl
 import numpy as np
 
 from .errors import IzbLimitError
+from .lights import Light, PointLight
 from .passes.common import COUNTER_SLOTS
+from .settings import Settings
 
 # llvmpipe's budget is 65,535 iterations per invocation; keep a margin.
 SOFTWARE_WALK_LIMIT = 65_000
@@ -51,3 +53,16 @@ def check_loops_cut(counters: moderngl.Buffer) -> None:
             f"{cut:,} shader invocations of the list walk ran out of this driver's loop budget "
             "(65,535 iterations per invocation, all loops together) and stopped part-way"
         )
+
+
+def walk_budget_advice(settings: Settings, light: Light) -> str:
+    """What may shorten the walks when no finer grid fits: the changes that apply to these
+    settings and this light, as one clause."""
+    changes = ["lower width/height (fewer pixels per light texel)"]
+    if not isinstance(light, PointLight) and settings.cascades < 4:
+        changes.append(f"raise cascades (now {settings.cascades}, up to 4)")
+    if settings.spp > 1 and settings.mask_test == "exact":
+        changes.append("use mask_test='table' (the exact test loops over every sample of every node)")
+    if settings.light_walk == "raster":
+        changes.append("try light_walk='compute'")
+    return ", ".join(changes[:-1]) + (" or " if len(changes) > 1 else "") + changes[-1]

@@ -16,7 +16,14 @@ from .errors import IzbError, IzbLimitError, IzbValueError, RendererReleasedErro
 from .frame import Frame, FrameBuffers, TargetCache, camera_light_uniforms, light_defines
 from .gpu_scene import SceneCache
 from .lights import Light, PointLight
-from .loop_budget import CANARY_LOOPS, SOFTWARE_WALK_LIMIT, ListTooLong, check_longest_list, check_loops_cut
+from .loop_budget import (
+    CANARY_LOOPS,
+    SOFTWARE_WALK_LIMIT,
+    ListTooLong,
+    check_longest_list,
+    check_loops_cut,
+    walk_budget_advice,
+)
 from .passes import (
     BoundsPass,
     BuildIzbPass,
@@ -216,11 +223,9 @@ class ShadowRenderer:
                 rows = band[1] if band else self.height
                 finer = finer_light_grid(self._limits, self.width, rows, attempt, light)
                 if finer is None:
-                    exact = attempt.spp > 1 and attempt.mask_test == "exact"
-                    hint = ", or use mask_test='table' (the exact test loops over every sample)"
                     raise IzbLimitError(
-                        f"{exc}, and no finer light grid fits this GL's storage-block limit: raise "
-                        "cascades (up to 4), or lower width/height" + (hint if exact else "")
+                        f"{exc}, even over a {attempt.light_resolution}² light grid, the finest this "
+                        f"GL's storage-block limit holds: {walk_budget_advice(attempt, light)}"
                     ) from None
                 attempt = finer
                 continue

@@ -227,3 +227,16 @@ def test_a_finer_grid_for_long_lists_is_the_finest_that_fits() -> None:
     one = finer_light_grid(limits, 1920, 1080, izb.Settings(cascades=1), sun)
     assert one is not None and one.light_resolution == 4096
     assert finer_light_grid(limits, 1920, 1080, izb.Settings(light_resolution=2896), sun) is None
+
+
+def test_loop_budget_advice_names_only_changes_that_apply() -> None:
+    from izbshadow.loop_budget import walk_budget_advice
+
+    sun, bulb = izb.DirectionalLight([0.3, -1.0, 0.2]), izb.PointLight([0.0, 2.0, 0.0])
+    advice = walk_budget_advice(izb.Settings(cascades=2), sun)
+    assert "cascades (now 2" in advice and "light_walk='compute'" in advice
+    assert "cascades" not in walk_budget_advice(izb.Settings(), sun)  # already 4
+    assert "cascades" not in walk_budget_advice(izb.Settings(cascades=1), bulb)  # cube faces
+    exact = walk_budget_advice(izb.Settings(spp=32, mask_test="exact", light_walk="compute"), sun)
+    assert "mask_test='table'" in exact and "light_walk" not in exact
+    assert walk_budget_advice(izb.Settings(light_walk="compute"), sun).startswith("lower width/height")
