@@ -97,7 +97,7 @@ class Settings:
         ``"raster"`` (the paper: a conservative rasterisation whose fragments walk the lists)
         or ``"compute"`` (a compute thread per triangle walks the same texels without the
         raster pipeline; large footprints are shared out in 16 x 16-texel tiles). For GPUs
-        whose graphics pipeline is a small part of the chip; on llvmpipe frames take 1.5-4.4x
+        whose graphics pipeline is a small part of the chip; on llvmpipe frames take 1.1-3.1x
         as long (docs/benchmarks.md). Changes speed, never the mask (approximate 32-spp
         insertion: a few samples in ten million differ).
     conservative
