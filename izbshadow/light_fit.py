@@ -195,6 +195,47 @@ def _padded(lo: float, hi: float, resolution: int, floor: float) -> tuple[float,
     return 0.5 * (lo + hi), half + pad
 
 
+# A frustum fitted to footprints may be clamped to the scene's outline in the light's image
+# plane when that cuts its area by at least this factor (see clamp_to_scene).
+MAX_STRETCH = 4.0
+
+
+def clamp_to_scene(
+    light: Light,
+    view: np.ndarray,
+    sample_min: np.ndarray,
+    sample_max: np.ndarray,
+    scene_bounds_local: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The samples' x/y extents cut to the scene's outline in the light's image plane, when
+    that cuts their area by ``MAX_STRETCH`` or more; else unchanged.
+
+    A sample whose shadow ray leaves the scene's outline has no occluder, so the grid need
+    not cover it. Points on surfaces never lie outside; 8-32 spp footprints seen nearly edge-on
+    reach far beyond, and one of them can stretch a cascade 50x (terrain animation, frame 39:
+    a 1,546 x 1,256 frustum, lists of 5,760 nodes, a 30 s frame). Cutting only large stretches
+    keeps ordinary frames as they were: a tighter grid there adds approximate-insertion nodes
+    (docs/benchmarks.md, Experiments). Extents as in :func:`fit_light_frustum`.
+    """
+    corners = np.array(np.meshgrid(*np.asarray(scene_bounds_local, np.float64).T)).reshape(3, -1).T
+    lv = corners @ view[:3, :3].T + view[:3, 3]
+    if isinstance(light, DirectionalLight):
+        xy = lv[:, :2]
+    else:
+        depth = -lv[:, 2]
+        if not (depth > 0).all():
+            return sample_min, sample_max  # the scene reaches behind the light: no outline
+        xy = lv[:, :2] / depth[:, None]
+    lo = np.maximum(sample_min[:2], xy.min(0))
+    hi = np.minimum(sample_max[:2], xy.max(0))
+    if not (hi > lo).all():
+        return sample_min, sample_max
+    area = float(np.prod(np.asarray(sample_max[:2]) - np.asarray(sample_min[:2])))
+    if not area >= MAX_STRETCH * float(np.prod(hi - lo)):
+        return sample_min, sample_max
+    return np.concatenate([lo, sample_min[2:]]), np.concatenate([hi, sample_max[2:]])
+
+
 def fit_light_frustum(
     light: Light,
     view: np.ndarray,

@@ -220,3 +220,24 @@ def test_point_lights_plan_six_cube_faces() -> None:
         assert np.allclose(view @ np.r_[light.position + axis, 1.0], [0, 0, -1, 1], atol=1e-9)
     directional = plan_frusta(izb.DirectionalLight((0, -1, 0)), np.zeros(3), 3, (1.0, 8.0), None, cube=False)
     assert directional.count == 3 and np.allclose(directional.views[0], directional.views[2])
+
+
+def test_frusta_stretched_by_edge_on_footprints_are_clamped_to_the_scene() -> None:
+    """An edge-on 32-spp footprint can stretch a cascade far past the scene's outline in the
+    light's image plane (terrain animation: 1,546 x 1,256 where the scene spans about 60 x 50);
+    no shadow ray there has an occluder, so the fit is cut to the outline. Ordinary stretches
+    (under MAX_STRETCH in area) are left as they are."""
+    from izbshadow.light_fit import MAX_STRETCH, clamp_to_scene, light_view
+
+    sun = izb.DirectionalLight([0.0, -1.0, 0.0])  # straight down: light x, y span the ground
+    view = light_view(sun, np.zeros(3), np.asarray(sun.direction, float))
+    scene_bounds = np.array([[-30.0, 0.0, -25.0], [30.0, 5.0, 25.0]])
+    wide = (np.array([-1546.0, -1256.0, 1.0]), np.array([1546.0, 1256.0, 9.0]))
+    lo, hi = clamp_to_scene(sun, view, *wide, scene_bounds)
+    # Cut to the ground's outline (the light's x and y are the world's x and z, in some order).
+    assert np.allclose(np.sort(hi[:2] - lo[:2]), [50.0, 60.0])
+    assert lo[2] == 1.0 and hi[2] == 9.0  # depths untouched
+    modest = (np.array([-40.0, -30.0, 1.0]), np.array([40.0, 30.0, 9.0]))  # 1.6x the outline
+    assert MAX_STRETCH > 1.6
+    lo, hi = clamp_to_scene(sun, view, *modest, scene_bounds)
+    assert np.array_equal(lo, modest[0]) and np.array_equal(hi, modest[1])

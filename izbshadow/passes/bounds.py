@@ -10,6 +10,7 @@ import numpy as np
 from ..light_fit import (
     MAX_FRUSTA,
     FrustumPlan,
+    clamp_to_scene,
     fit_light_frustum,
     plan_frusta,
     rotated_extents,
@@ -155,6 +156,10 @@ class BoundsPass:
                 view = turned_view(view, angle)
                 sample_min, sample_max = np.append(rect_lo, lo[2]), np.append(rect_hi, hi[2])
             turns.append(float(np.degrees(angle)))
+            if settings.spp > 1 and count:
+                sample_min, sample_max = clamp_to_scene(
+                    light, view, sample_min, sample_max, scene.bounds - origin
+                )
             fitted.append(
                 fit_light_frustum(
                     light,
