@@ -195,6 +195,11 @@ def _padded(lo: float, hi: float, resolution: int, floor: float) -> tuple[float,
     return 0.5 * (lo + hi), half + pad
 
 
+def box_corners(bounds: np.ndarray) -> np.ndarray:
+    """The eight corners (8, 3) float64 of an axis-aligned box given as (2, 3) (min, max)."""
+    return np.array(np.meshgrid(*np.asarray(bounds, np.float64).T)).reshape(3, -1).T
+
+
 # A frustum fitted to footprints may be clamped to the scene's outline in the light's image
 # plane when that cuts its area by at least this factor (see clamp_to_scene).
 MAX_STRETCH = 4.0
@@ -217,8 +222,7 @@ def clamp_to_scene(
     keeps ordinary frames as they were: a tighter grid there adds approximate-insertion nodes
     (docs/benchmarks.md, Experiments). Extents as in :func:`fit_light_frustum`.
     """
-    corners = np.array(np.meshgrid(*np.asarray(scene_bounds_local, np.float64).T)).reshape(3, -1).T
-    lv = corners @ view[:3, :3].T + view[:3, 3]
+    lv = box_corners(scene_bounds_local) @ view[:3, :3].T + view[:3, 3]
     if isinstance(light, DirectionalLight):
         xy = lv[:, :2]
     else:
@@ -266,8 +270,7 @@ def fit_light_frustum(
     if isinstance(light, DirectionalLight):
         cx, hx = _padded(sample_min[0], sample_max[0], resolution, 1e-6 * scale)
         cy, hy = _padded(sample_min[1], sample_max[1], resolution, 1e-6 * scale)
-        corners = np.array(np.meshgrid(*scene_bounds_local.T)).reshape(3, -1).T
-        corner_depth = -(corners @ view[2, :3] + view[2, 3])
+        corner_depth = -(box_corners(scene_bounds_local) @ view[2, :3] + view[2, 3])
         near = min(float(corner_depth.min()), float(sample_min[2]))
         far = float(sample_max[2])
         span = max(far - near, 1e-6 * scale)

@@ -34,15 +34,15 @@ class FakeContext:
         return FakeQuery(self.durations)
 
     def finish(self) -> None:
-        pass
+        """Nothing runs on this context, so nothing to wait for."""
 
 
 def run_frame(timer: PassTimer) -> dict[str, float]:
     with timer.measure("bounds"):
-        pass
+        ...  # the pass's work would run here
     for _ in range(4):  # one light raster per cascade
         with timer.measure("light_raster"):
-            pass
+            ...
     return timer.results()
 
 

@@ -71,7 +71,7 @@ class LightWalkPass:
         self.larges: moderngl.Buffer | None = None  # each large footprint, stored once
         self.large_capacity = 0
         self.tile_depths: moderngl.Buffer | None = None  # each grid tile's furthest node
-        self.tile_overflows = 0  # chunks whose lists had to grow (stage 0 listed them again)
+        self.tile_overflows = 0  # times a footprint or tile list had to grow (and was filled again)
 
     def check_fits(self, frame: Frame) -> None:
         """The positions are one storage block, and the walk binds storage buffers up to
