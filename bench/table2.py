@@ -102,12 +102,21 @@ def write_docs(payload: dict) -> None:
             "raster only*: every fragment discarded at once; *ceiling*: speed-of-light ms ÷ no-walk "
             "ms, the fraction a list walk costing nothing would reach here."
         )
+    clocks = sorted({r.get("clock", "wall") for r in rows})
+    checks = [r.get("mask_mismatches") for r in rows]
+    if checks and all(c == 0 for c in checks):
+        masks = " Both passes' masks agree on every pixel of every row."
+    elif any(c is not None for c in checks):
+        masks = f" Pixels whose masks differ between the passes, per row: {checks}."
+    else:
+        masks = ""
     body = (
         f"## {title}, {width}×{height}\n\n{device_line(payload['device'])}\n"
         f"Command: `{payload['command']}`. A recording run lists every visibility test the list "
         "walk performs; a compute pass then runs exactly those tests one per thread (planes "
         f"precomputed per triangle) with the same mask update. {ours}. Median of "
-        f"{payload['repeats']} runs each. Mean fraction over the game-like scenes at 32 spp: "
+        f"{payload['repeats']} runs each, timed with the {' and '.join(clocks)} clock.{masks} "
+        "Mean fraction over the game-like scenes at 32 spp: "
         f"{np.mean(game) * 100 if game else float('nan'):.1f} % (the paper: 33 % on average, 75 % "
         f"at best).{columns}\n\n"
         f"{table}\n\n![table 2](../bench/results/{name}.png)\n"
@@ -177,7 +186,8 @@ def main(argv: list[str] | None = None) -> int:
                     f"({out['speed_of_light_tests_per_ms']:,.0f}/ms)  ours {out['raster_ms']:7.1f} ms "
                     f"({out['raster_tests_per_ms']:,.0f}/ms)  {out['fraction'] * 100:.1f} %  "
                     f"no walk {out.get('no_walk_ms', float('nan')):7.1f} ms  "
-                    f"no fragments {out.get('no_fragments_ms', float('nan')):7.1f} ms",
+                    f"no fragments {out.get('no_fragments_ms', float('nan')):7.1f} ms  "
+                    f"masks differ {out['mask_mismatches']}",
                     flush=True,
                 )
     payload = make_payload(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from dataclasses import replace
 from typing import Any
 
 import moderngl
@@ -236,14 +237,18 @@ class ShadowRenderer:
                 }
             return result
 
+    def _clock(self, settings: Settings) -> str:
+        """The clock ``settings`` asks for, ``"auto"`` resolved for this GL."""
+        if settings.clock != "auto":
+            return settings.clock
+        return "gpu" if timers_meaningful(self.ctx) else "wall"
+
     def _render(
         self, scene: Scene, camera: Camera, light: Light, settings: Settings, band: Band | None = None
     ) -> RenderResult:
         frame = self._frame(scene, camera, light, settings, band)
         self._last_settings = settings
-        clock = settings.clock
-        if clock == "auto":
-            clock = "gpu" if timers_meaningful(self.ctx) else "wall"
+        clock = self._clock(settings)
         timer = PassTimer(self.ctx, clock, self._timer_queries)
         self.buffers.clear_counters()
         self._run_passes(frame, timer)
@@ -280,13 +285,17 @@ class ShadowRenderer:
 
         Renders ``repeats`` frames normally (the light raster's median time and its tests),
         records every test of one more frame, then runs exactly those tests one per thread.
-        Returns tests, milliseconds and tests per millisecond of both, and ``fraction`` =
-        list-walk throughput / speed-of-light throughput (wall clock on llvmpipe; the raster
-        time includes rasterisation and the walk, as in the paper).
+        Returns tests, milliseconds and tests per millisecond of both, ``fraction`` =
+        list-walk throughput / speed-of-light throughput, the ``clock`` both sides were timed
+        with (``settings.clock``; ``"auto"`` is GPU timer queries where they mean something,
+        wall clock on llvmpipe), and ``mask_mismatches`` (pixels whose masks the two passes
+        computed differently; 0 expected). The raster time includes rasterisation and the
+        walk, as in the paper.
         """
         settings = settings if settings is not None else self.settings
         if settings.method != "izb":
             raise IzbValueError("speed_of_light measures the IZB; use method='izb'")
+        settings = replace(settings, clock=self._clock(settings))  # one clock for both sides
         if band_rows(self._limits, self.width, self.height, settings, light) < self.height:
             raise IzbLimitError(
                 f"speed_of_light records one whole {self.width}x{self.height} frame, which passes this "
@@ -307,13 +316,21 @@ class ShadowRenderer:
                 self._run_passes(frame, PassTimer(self.ctx, "wall", self._timer_queries), record)
                 listed = self.sol.recorded()
                 recorded = min(listed, capacity)
+                walk_masks = np.frombuffer(frame.screen.occluded.read(), np.uint32)
                 sol_times = []
                 for _ in range(max(1, repeats)):
                     frame.screen.occluded.clear()
-                    sol_times.append(self.sol.execute(frame, recorded, self.light_raster))
+                    timer = PassTimer(self.ctx, settings.clock, self._timer_queries)
+                    self.sol.execute(frame, recorded, self.light_raster, timer)
+                    sol_times.append(timer.results()[self.sol.name])
+                sol_masks = np.frombuffer(frame.screen.occluded.read(), np.uint32)
             finally:
                 (caller_fbo or self._parking_fbo).use()
-        return speed_of_light_summary(walk_tests, raster_ms, recorded, listed, float(np.median(sol_times)))
+        # The same tests with the same mask update must give the same masks.
+        mismatches = int(np.count_nonzero(walk_masks != sol_masks)) if recorded == listed else None
+        return speed_of_light_summary(
+            walk_tests, raster_ms, recorded, listed, float(np.median(sol_times)), settings.clock, mismatches
+        )
 
     def _run_passes(self, frame: Frame, timer: PassTimer, record: moderngl.Buffer | None = None) -> None:
         """The paper's six passes, top to bottom (or the shadow-map baseline). With ``record``,

@@ -8,7 +8,6 @@ fraction of it says how much the walk (divergence, memory latency) costs.
 
 from __future__ import annotations
 
-import time
 from typing import TYPE_CHECKING, Any
 
 import moderngl
@@ -28,6 +27,7 @@ from .common import (
 
 if TYPE_CHECKING:
     from ..frame import Frame
+    from ..timing import PassTimer
     from .light_raster import LightRasterPass
 
 
@@ -78,8 +78,9 @@ class SpeedOfLightPass:
         assert self.records is not None
         return int(np.frombuffer(self.records.read(4), np.uint32)[0])
 
-    def execute(self, frame: Frame, tests: int, raster: LightRasterPass) -> float:
-        """Run ``tests`` recorded tests; returns the milliseconds of the test dispatch alone."""
+    def execute(self, frame: Frame, tests: int, raster: LightRasterPass, timer: PassTimer) -> None:
+        """Run ``tests`` recorded tests, timing the test dispatch alone as ``timer``'s
+        ``"speed_of_light"`` (on the clock the frame's passes were timed with)."""
         assert self.records is not None
         settings = frame.settings
         scene = frame.scene
@@ -105,11 +106,9 @@ class SpeedOfLightPass:
         frame.screen.samples.bind_to_storage_buffer(BINDING_SAMPLES)
         frame.screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
         raster.bind_multisample(test, frame)
-        self.ctx.finish()
-        start = time.perf_counter()
-        dispatch_linear(test, tests, 64)
-        self.ctx.finish()
-        return (time.perf_counter() - start) * 1e3
+        with timer.measure(self.name):
+            dispatch_linear(test, tests, 64)
+        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
     def release(self) -> None:
         for buf in (self.records, self.planes):
@@ -119,10 +118,18 @@ class SpeedOfLightPass:
 
 
 def speed_of_light_summary(
-    walk_tests: int, raster_ms: float, recorded: int, listed: int, sol_ms: float
+    walk_tests: int,
+    raster_ms: float,
+    recorded: int,
+    listed: int,
+    sol_ms: float,
+    clock: str,
+    mask_mismatches: int | None,
 ) -> dict[str, Any]:
     """The Table 2 comparison: throughputs of the list walk and of the one-test-per-thread
-    pass, and ``fraction`` = walk throughput / speed-of-light throughput."""
+    pass, ``fraction`` = walk throughput / speed-of-light throughput, the ``clock`` both were
+    timed with, and ``mask_mismatches``: pixels whose masks the two passes computed
+    differently (``None`` when the recording was truncated, so the passes ran different tests)."""
     ours = walk_tests / raster_ms if raster_ms > 0 else 0.0
     ceiling = recorded / sol_ms if sol_ms > 0 else 0.0
     return {
@@ -134,5 +141,6 @@ def speed_of_light_summary(
         "raster_tests_per_ms": ours,
         "speed_of_light_tests_per_ms": ceiling,
         "fraction": ours / ceiling if ceiling > 0 else 0.0,
-        "clock": "wall",
+        "clock": clock,
+        "mask_mismatches": mask_mismatches,
     }
