@@ -48,6 +48,10 @@ def device_summary(device_info: dict[str, Any]) -> dict[str, Any]:
 
 
 def _git_commit() -> str:
+    """The source's commit: IZBSHADOW_COMMIT where the tree travelled without .git
+    (bench/gpu_check.sh), else git's."""
+    if os.environ.get("IZBSHADOW_COMMIT"):
+        return os.environ["IZBSHADOW_COMMIT"]
     try:
         out = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True
