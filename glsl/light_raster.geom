@@ -22,6 +22,10 @@ flat out vec4 g_plane;
 flat out vec4 g_bounds;         // NDC (min.xy, max.xy) the fragment stage clips to
 flat out uint g_triangle;       // the triangle's index (for the speed-of-light recording)
 
+// Texels the rasteriser itself dilates by (GL_NV_conservative_raster: 0.5; else 0), which
+// the fragment stage's box test must allow for.
+uniform float u_hardware_dilation;
+
 const int MAX_POLY = 7;
 vec2 poly[MAX_POLY];
 int poly_count;
@@ -70,7 +74,9 @@ void main() {
             corner[i] = vec2(a.z * b.y - b.z * a.y, a.x * b.z - b.x * a.z) / det;
         }
         if (!sharp) {
-            for (int i = 0; i < 3; ++i) emit_vertex(fp, corner[i], z, fp.bounds);
+            float grow = u_hardware_dilation * 2.0 / float(u_light_res);
+            vec4 bounds = fp.bounds + vec4(-grow, -grow, grow, grow);
+            for (int i = 0; i < 3; ++i) emit_vertex(fp, corner[i], z, bounds);
             EndPrimitive();
             return;
         }

@@ -249,3 +249,34 @@ def test_speed_of_light_refuses_a_scene_its_plane_block_cannot_hold() -> None:
     check_scene_fits(scene, PLANE_BYTES * scene.triangle_count)
     with pytest.raises(izb.IzbLimitError, match="smaller scene"):
         check_scene_fits(scene, PLANE_BYTES * scene.triangle_count - 1)
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        izb.Settings(spp=1, light_resolution=128),
+        izb.Settings(spp=32, insertion="exact", light_resolution=24),
+        izb.Settings(spp=32, light_resolution=128),
+    ],
+    ids=["1spp", "32spp-exact", "32spp-approximate"],
+)
+def test_hardware_conservative_raster_matches_the_geometry_shader(renderer, settings) -> None:
+    """GL_NV_conservative_raster (NVIDIA only; skipped elsewhere, run by bench/gpu_check.sh)
+    must cover what the geometry shader's dilation covers: every test is exact, so extra
+    fragments cannot change a mask, and at 32 spp approximate insertion only leaks less."""
+    if not renderer.device_info["extensions"].get("GL_NV_conservative_raster"):
+        pytest.skip("this GL has no GL_NV_conservative_raster (NVIDIA only)")
+    from izbshadow import reference
+
+    renderer.resize(192, 144)
+    ps = scenes.get("wires")
+    geometry = renderer.render(ps.scene, ps.camera, ps.light, settings.replace(conservative="geometry"))
+    nv = renderer.render(ps.scene, ps.camera, ps.light, settings.replace(conservative="nv"))
+    if settings.insertion == "exact" or settings.spp == 1:
+        assert np.array_equal(nv.visibility, geometry.visibility)
+    else:
+        truth = reference.visibility(ps.scene, nv, ps.light)
+        assert (
+            reference.agreement(nv.visibility, truth, nv.valid, spp=32)
+            >= reference.agreement(geometry.visibility, truth, geometry.valid, spp=32) - 1e-5
+        )

@@ -43,6 +43,8 @@ def conservative_mode(setting: str, extensions: set[str]) -> str:
 
 
 Program = moderngl.Program | moderngl.ComputeShader
+# GL_NV_conservative_raster covers every pixel a primitive touches: half a pixel of dilation.
+NV_DILATION = 0.5
 
 
 def walk_defines(frame: Frame, record: moderngl.Buffer | None = None) -> dict[str, int]:
@@ -116,8 +118,14 @@ class LightRasterPass:
         )
         lights = frame.lights
         uniforms = frustum_walk_uniforms(frame, frustum)
-        if mode != "geometry":
-            uniforms["u_dilation"] = 0.0  # the hardware dilates
+        if mode == "nv":
+            # The hardware covers every texel the emitted shape touches, i.e. it adds half a
+            # texel: the geometry stage dilates by the rest, and the fragment stage's box
+            # test must allow for the hardware's half texel too.
+            uniforms["u_dilation"] = settings.effective_dilation - NV_DILATION
+            uniforms["u_hardware_dilation"] = NV_DILATION
+        else:
+            uniforms["u_hardware_dilation"] = 0.0
         set_uniforms(program, uniforms)
         self.bind_walk_inputs(program, frame, record)
         fbo = lights.framebuffers[frustum]
