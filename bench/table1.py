@@ -45,9 +45,26 @@ def run(r: izb.ShadowRenderer, name: str, repeats: int) -> dict:
     ps = scenes.get(name)
     row = {"scene": name, "triangles": ps.scene.triangle_count}
     for spp in (32, 1):
-        times, res = measure(r, ps, izb.Settings(spp=spp), repeats)
-        row[f"spp{spp}"] = {"ms": times, "table1": res.table1, "counters": res.counters}
+        settings = izb.Settings(spp=spp)
+        times, res = measure(r, ps, settings, repeats)
+        # The list statistics read every texel's length back: from one more frame, untimed.
+        stats = r.render(ps.scene, ps.camera, ps.light, settings.replace(statistics=True)).statistics
+        row[f"spp{spp}"] = {
+            "ms": times,
+            "clock": res.clock,
+            "table1": res.table1,
+            "counters": res.counters,
+            "statistics": stats,
+        }
     return row
+
+
+def longest_lists(d: dict) -> str:
+    """Each frustum's longest list, 'a/b/c/d'."""
+    return "/".join(str(f["max"]) for f in d.get("statistics", {}).get("frusta", [])) or "-"
+
+
+CLOCKS = {"wall": "wall clock after `ctx.finish()` per pass", "gpu": "GL timer queries per pass"}
 
 
 def both(row: dict, key) -> str:
@@ -72,6 +89,8 @@ def write_docs(payload: dict) -> None:
             "vis tests (M)",
             "tests / frag",
             "tests / pixel",
+            "longest list per cascade",
+            "IZB nodes / valid px",
         ],
         [
             [f"{r['scene']}, {r['triangles']:,}"]
@@ -82,16 +101,21 @@ def write_docs(payload: dict) -> None:
                 both(r, lambda d: d["table1"]["visibility_tests"] / 1e6),
                 per(r, "tests_per_fragment"),
                 per(r, "tests_per_pixel"),
+                f"{longest_lists(r['spp32'])} ({longest_lists(r['spp1'])})",
+                both(r, lambda d: round(d.get("statistics", {}).get("nodes_per_pixel", 0.0), 2)),
             ]
             for r in rows
         ],
     )
     width, height = payload["size"]
+    clock = rows[0]["spp32"].get("clock", "wall") if rows else "wall"
     body = (
         f"## Table 1: per-step times and work, 32 spp (1 spp), {width}×{height}\n\n"
         f"{device_line(payload['device'])}\nCommand: `{payload['command']}`. Median of "
         f"{payload['repeats']} frames; default settings (4 cascades of 2048², approximate "
-        "insertion, every optimisation on). Times are wall clock after `ctx.finish()` per pass.\n\n"
+        f"insertion, every optimisation on). Times are {CLOCKS.get(clock, clock)}. List lengths "
+        "are as built, before node removal, from one more frame (`Settings(statistics=True)`; the "
+        "JSON holds each cascade's mean, standard deviation and histogram).\n\n"
         f"{table}\n\n![table 1](../bench/results/table1.png)\n"
     )
     update_docs_section("table1", body)

@@ -161,7 +161,6 @@ MULTI_SWITCHES = [
     {"pipelining": False},
     {"nl_culling": False},
     {"counters": False},
-    {"light_resolution": 200},
 ]
 
 
@@ -170,11 +169,32 @@ def test_switches_change_speed_not_mask(renderer, insertion) -> None:
     renderer.resize(96, 72)
     ps = scenes.get("hairball", triangles=10_000)
     base_settings = izb.Settings(spp=32, insertion=insertion, light_resolution=96)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IzbOverflowWarning)  # the same overflow every time
+        base = renderer.render(ps.scene, ps.camera, ps.light, base_settings)
+        for change in MULTI_SWITCHES:
+            res = renderer.render(ps.scene, ps.camera, ps.light, base_settings.replace(**change))
+            assert np.array_equal(res.visibility, base.visibility), change
+
+
+# With exact insertion every texel a footprint touches lists it, in every frustum it reaches:
+# where the cascades split, how fine the grids are and how far the raster dilates past exact
+# coverage change the work, never the mask (while no pixel overflows its eight nodes).
+# Approximate insertion's few leaking samples depend on the grids by design.
+EXACT_ONLY = [{"cascades": 1}, {"cascades": 2}, {"light_resolution": 20}, {"dilation": 1.0}]
+
+
+def test_exact_insertion_mask_is_independent_of_cascades_grids_and_dilation(renderer, report_rate) -> None:
+    renderer.resize(192, 144)
+    ps = scenes.get("wires")
+    base_settings = izb.Settings(spp=32, insertion="exact", light_resolution=24)  # 4 cascades
     base = renderer.render(ps.scene, ps.camera, ps.light, base_settings)
-    for change in MULTI_SWITCHES:
-        if insertion == "exact" and "light_resolution" in change:
-            continue  # exact coverage depends on the grid only through overflow
+    assert base.counters["overflow"] == 0
+    truth = reference.visibility(ps.scene, base, ps.light)
+    report_rate(
+        f"exact insertion, 4 cascades: {reference.agreement(base.visibility, truth, base.valid, spp=32):.5f}"
+    )
+    for change in EXACT_ONLY:
         res = renderer.render(ps.scene, ps.camera, ps.light, base_settings.replace(**change))
-        if insertion == "approximate" and "light_resolution" in change:
-            continue  # approximate insertion's leaks depend on the grid by design
+        assert res.counters["overflow"] == 0, change
         assert np.array_equal(res.visibility, base.visibility), change
