@@ -48,6 +48,12 @@ def settings_for(r: izb.ShadowRenderer, spp: int, res: int, light) -> izb.Settin
     return izb.Settings(spp=spp, light_resolution=res, cascades=cascades)
 
 
+def _spread(rows: list[dict], key: str) -> str:
+    """max ÷ min − 1 of ``key`` over ``rows``, as a percentage."""
+    values = [r[key] for r in rows if key in r]
+    return f"{(max(values) / min(values) - 1) * 100:.0f} %" if len(values) > 1 else "—"
+
+
 def write_docs(payload: dict) -> None:
     rows = payload["rows"]
     resolutions = payload["resolutions"]
@@ -56,22 +62,38 @@ def write_docs(payload: dict) -> None:
         for spp in (1, 32):
             sel = {r["resolution"]: r for r in rows if r["scene"] == name and r["spp"] == spp}
             cells = [
-                f"{sel[q]['raster_ms']:,.0f}" + ("¹" if sel[q]["cascades"] == 1 else "") if q in sel else "—"
+                f"{sel[q]['raster_ms']:,.0f}"
+                + ("¹" if sel[q]["cascades"] == 1 else "")
+                + ("²" if sel[q].get("walk_split") else "")
+                if q in sel
+                else "—"
                 for q in resolutions
             ]
-            band = [sel[q]["raster_ms"] for q in resolutions if q in sel and 1400 <= q <= 2500]
-            spread = f"{(max(band) / min(band) - 1) * 100:.0f} %" if len(band) > 1 else "—"
-            table_rows.append([name, spp, *cells, spread])
+            band = [sel[q] for q in resolutions if q in sel and 1400 <= q <= 2500]
+            table_rows.append([name, spp, *cells, _spread(band, "raster_ms"), _spread(band, "total_ms")])
     if any(r["cascades"] == 1 for r in rows):
         notes.append("¹ one cascade: four grids of that size exceed the device's storage-block limit.")
+    if any(r.get("walk_split") for r in rows):
+        notes.append(
+            "² rendered again over a finer grid: a list walk passed the driver's loop budget "
+            '(`extra["walk_split"]`).'
+        )
     table = markdown_table(
-        ["scene", "spp", *[f"{q}²" for q in resolutions], "spread 1400²–2500²"], table_rows
+        [
+            "scene",
+            "spp",
+            *[f"{q}²" for q in resolutions],
+            "light raster spread 1400²–2500²",
+            "frame spread 1400²–2500²",
+        ],
+        table_rows,
     )
     width, height = payload["size"]
     body = (
         f"## Light-grid resolution sweep (Figure 9), {width}×{height}\n\n{device_line(payload['device'])}\n"
-        f"Command: `{payload['command']}`. Light-raster pass only (ms, median of {payload['repeats']} "
-        "frames), as in the paper's figure; spread = max ÷ min − 1 over 1400²–2500².\n\n"
+        f"Command: `{payload['command']}`. Cells: the light-raster pass (ms, median of {payload['repeats']} "
+        "frames), as in the paper's figure; spread = max ÷ min − 1 over 1400²–2500², of the light "
+        "raster and of the whole frame (the goal is the 1-spp frame within ±20 %).\n\n"
         f"{table}\n\n{' '.join(notes)}\n\n"
         "![light resolution sweep](../bench/results/sweep_light_resolution.png)\n"
     )
@@ -132,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
                             "total_ms": times["total"],
                             "light_fragments": result.counters["light_fragments"],
                             "visibility_tests": result.counters["visibility_tests"],
+                            "walk_split": result.extra.get("walk_split"),
                         }
                     )
                     print(

@@ -124,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
                             "ms": times["total"],
                             "passes": times,
                             "bands": len(last.extra.get("bands", [None])),
+                            "walk_split": last.extra.get("walk_split"),
                         }
                     except IzbLimitError as exc:
                         row = {
