@@ -37,7 +37,8 @@ import izbshadow as izb
 from izbshadow import scenes
 
 SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain"]
-# (label, the change that turns it off, the paper's measured gain)
+# (label, the change that turns it off (or a function of the base settings giving it), the
+# paper's measured gain)
 SWITCHES = [
     ("z-cull prepass (5.4)", {"zcull": False}, "30-50 %"),
     ("N.L culling (6.5)", {"nl_culling": False}, "10-15 %"),
@@ -48,6 +49,9 @@ SWITCHES = [
     ("4 cascades -> 1 (6.4)", {"cascades": 1}, "(scene-dependent)"),
     ("turned cascade grids (1 spp)", {"rotate_cascades": False}, "(not in the paper)"),
     ("GPU counters", {"counters": False}, "-"),
+    # The dilation switch: half a texel more than the mode needs (1 spp: 0.5, approximate
+    # 32 spp: 1.0) costs fragments; at 1 spp it cannot change the mask.
+    ("dilation +0.5 texel (6.1)", lambda s: {"dilation": s.effective_dilation + 0.5}, "-"),
     # Not an optimisation but the other way to walk: positive = the raster walk is faster.
     ("raster walk -> compute walk (5.5)", {"light_walk": "compute"}, "(not in the paper)"),
 ]
@@ -62,6 +66,8 @@ def run_scene(r: izb.ShadowRenderer, name: str, spp: int, repeats: int) -> list[
     base_ms, base = measure(r, ps, base_settings, repeats)
     out = []
     for label, change, paper in SWITCHES:
+        if callable(change):
+            change = change(base_settings)
         ms, res = measure(r, ps, base_settings.replace(**change), repeats)
         out.append(
             {
@@ -121,8 +127,8 @@ def write_docs(payload: dict) -> None:
         f"over the scenes {', '.join(payload['scenes'])}. A negative gain means the optimisation "
         "costs more than it saves on this device. The mask column checks every scene's "
         "visibility bit for bit (at 32 spp, approximate insertion's coverage depends on the grids "
-        "and on which texels a footprint's edge reaches, so cascades change its few leaking "
-        "samples, and the compute walk a few in ten million).\n\n"
+        "and on which texels a footprint's edge reaches, so cascades and more dilation change "
+        "its few leaking samples, and the compute walk a few in ten million).\n\n"
         f"{table}\n\n![ablation](../bench/results/ablation.png)\n"
     )
     update_docs_section("ablation", body)
