@@ -187,6 +187,7 @@ def test_speed_of_light_measures_the_compute_walk(renderer) -> None:
     # Which nodes are already unlinked when a triangle comes depends on the walk's order,
     # which threads decide: the recorded frame and the timed ones differ a little.
     assert sol["tests"] > 0 and not sol["truncated"]
+    assert sol["mask_mismatches"] == 0  # the recorded tests give the compute walk's masks
     assert abs(sol["recorded_tests"] - sol["tests"]) <= 0.1 * sol["tests"]
     assert abs(sol["tests"] - raster["tests"]) <= 0.1 * raster["tests"]
 
