@@ -69,7 +69,12 @@ void main() {
             if (valid) ++valid_pixels;
             int f = frustum_of(o);
             vec4 lc = light_transform_in(f, o);
-            if (INSERT_NODES == 1 && (valid || NL_CULLING == 0) && lc.w > 0.0) {
+            // A pixel facing away lies off the grid when the grid was fitted to the samples
+            // facing the light only: leave it out rather than pile it onto a border texel
+            // (its mask is never read).
+            vec2 uv = lc.xy / lc.w;
+            bool on_grid = valid || all(lessThanEqual(abs(uv), vec2(1.0)));
+            if (INSERT_NODES == 1 && (valid || NL_CULLING == 0) && lc.w > 0.0 && on_grid) {
                 ivec2 texel2 = light_texel(lc);
                 uint texel = uint(f * u_light_res * u_light_res + texel2.y * u_light_res + texel2.x);
                 next_node[pixel] = atomicExchange(izb_heads[texel], node_handle(pixel));

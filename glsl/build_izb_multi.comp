@@ -70,14 +70,36 @@ void insert(uint pixel, uint texel, float depth) {
 #endif
 }
 
+// Clips the segment a + t (b - a), t in [t0, t1], to the box [lo, hi]; false when none is left.
+bool clip_segment(vec2 a, vec2 b, vec2 lo, vec2 hi, inout float t0, inout float t1) {
+    vec2 d = b - a;
+    for (int i = 0; i < 2; ++i) {
+        if (abs(d[i]) < 1e-12) {
+            if (a[i] < lo[i] || a[i] > hi[i]) return false;
+            continue;
+        }
+        float ta = (lo[i] - a[i]) / d[i], tb = (hi[i] - a[i]) / d[i];
+        t0 = max(t0, min(ta, tb));
+        t1 = min(t1, max(ta, tb));
+    }
+    return t0 <= t1;
+}
+
 // Approximate insertion (6.1): nodes along the footprint's longer light-space axis, one per
 // texel of its length, at most `budget` (the slots left for this frustum), so it never
-// overflows: a longer footprint gets its nodes spread further apart.
+// overflows: a longer footprint gets its nodes spread further apart. Only the part of the axis
+// within a texel of the grid gets nodes (the raster dilates by a texel): a footprint reaching
+// past a grid cut to the scene's outline (light_fit.clamp_to_scene), or a pixel facing away
+// that the grid was not fitted to, must not pile its nodes onto the border texels.
 void insert_along_axis(uint pixel, vec2 q[4], float depth, float res, uint grid, uint budget) {
     vec2 axis_x = 0.5 * ((q[1] + q[2]) - (q[0] + q[3]));
     vec2 axis_y = 0.5 * ((q[2] + q[3]) - (q[0] + q[1]));
     vec2 axis = dot(axis_x, axis_x) >= dot(axis_y, axis_y) ? axis_x : axis_y;
     vec2 centre = 0.25 * (q[0] + q[1] + q[2] + q[3]);
+    float t0 = -0.5, t1 = 0.5;      // the axis is centre + t * axis
+    if (!clip_segment(centre, centre + axis, vec2(-1.0), vec2(res + 1.0), t0, t1)) return;
+    centre += 0.5 * (t0 + t1) * axis;   // the clipped part's middle and length
+    axis *= t1 - t0;
     int count = clamp(int(ceil(length(axis))), 1, int(max(budget, 1u)));
     for (int k = 0; k < count; ++k) {
         vec2 p = clamp(centre + ((float(k) + 0.5) / float(count) - 0.5) * axis, vec2(0.0), vec2(res - 1.0));
@@ -155,8 +177,11 @@ void main() {
                 }
                 if (!in_front) continue;
 #if INSERTION_EXACT
-                vec2 lo = clamp(min(min(q[0], q[1]), min(q[2], q[3])), vec2(0.0), vec2(res - 1.0));
-                vec2 hi = clamp(max(max(q[0], q[1]), max(q[2], q[3])), vec2(0.0), vec2(res - 1.0));
+                vec2 box_lo = min(min(q[0], q[1]), min(q[2], q[3])), box_hi = max(max(q[0], q[1]), max(q[2], q[3]));
+                // Wholly off the grid: no texel to list it in (see insert_along_axis).
+                if (any(lessThan(box_hi, vec2(0.0))) || any(greaterThan(box_lo, vec2(res)))) continue;
+                vec2 lo = clamp(box_lo, vec2(0.0), vec2(res - 1.0));
+                vec2 hi = clamp(box_hi, vec2(0.0), vec2(res - 1.0));
                 ivec2 t0 = ivec2(floor(lo)), t1 = ivec2(floor(hi));
                 int area = (t1.x - t0.x + 1) * (t1.y - t0.y + 1);
                 if (area > MAX_SCAN) {

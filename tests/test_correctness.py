@@ -195,7 +195,9 @@ def test_counters_are_consistent(renderer) -> None:
     no_culling = renderer.render(
         ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=512, nl_culling=False)
     )
-    assert no_culling.counters["izb_nodes"] == c["pixels"]
+    # Without N.L culling every pixel is listed, but those facing away that lie off the grid
+    # (fitted to the lit samples): their masks are never read.
+    assert c["valid_pixels"] < no_culling.counters["izb_nodes"] <= c["pixels"]
     assert no_culling.counters["visibility_tests"] > c["visibility_tests"]
     t1 = res.table1
     assert t1["tests_per_fragment"] == pytest.approx(c["visibility_tests"] / c["light_fragments"])

@@ -198,3 +198,22 @@ def test_exact_insertion_mask_is_independent_of_cascades_grids_and_dilation(rend
         res = renderer.render(ps.scene, ps.camera, ps.light, base_settings.replace(**change))
         assert res.counters["overflow"] == 0, change
         assert np.array_equal(res.visibility, base.visibility), change
+
+
+@pytest.mark.parametrize("spp", [1, 32])
+def test_pixels_facing_away_off_the_grid_are_not_piled_onto_its_border(renderer, spp) -> None:
+    """Without N.L culling, pixels facing away are listed too, but the grid is fitted to the
+    lit samples: a wall facing away, off the grid, once went whole into one border texel (a
+    list no finer grid shortens, so the loop-budget check raised). Their masks are never read,
+    so they are left out, and the switch again changes the work only."""
+    verts = [[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3], [3, 0, -6], [3, 0, 6], [3, 8, 6], [3, 8, -6]]
+    scene = izb.Scene(verts, [[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7]])
+    cam = izb.Camera.look_at((-6, 2.5, 0), (3, 2, 0), fov_y=70)
+    light = izb.DirectionalLight((-1, -1, 0.1))  # the wall's camera side faces away from it
+    renderer.resize(128, 128)
+    settings = izb.Settings(spp=spp, insertion="exact", mask_test="exact", cascades=1, light_resolution=16)
+    culled = renderer.render(scene, cam, light, settings)
+    listed = renderer.render(scene, cam, light, settings.replace(nl_culling=False))
+    assert listed.counters["izb_nodes"] > culled.counters["izb_nodes"]
+    assert listed.counters["max_list_length"] <= 2 * culled.counters["max_list_length"]
+    assert np.array_equal(listed.visibility, culled.visibility)
