@@ -98,12 +98,13 @@ def ray_origins(res: Any, settings_ray_offset: float | None = None) -> np.ndarra
 
     The contract the GPU shares (float64 maths on the float32 inputs)::
 
-        O = P + n * bias
+        O = P + n * min(bias, 0.5 * n . (E - P))     # at most half-way to the camera's side
         bias = ray_offset * footprint + 1e-6 * max(|P.x|, |P.y|, |P.z|)
         footprint = eye_depth * 2 / (proj[1, 1] * H)      # world size of a pixel
         eye_depth = -(view[2, :3] @ P + view[2, :3] @ origin + view[2, 3])
 
-    with P = ``res.position_local``, n = ``res.normal`` (unit, facing the camera),
+    with P = ``res.position_local``, n = ``res.normal`` (unit, facing the camera), E the
+    camera's scene-local position,
     ``origin`` = ``res.origin``, H the image height and ``ray_offset`` from
     ``res.settings`` unless ``settings_ray_offset`` is given.
     """
@@ -123,6 +124,8 @@ def ray_origins(res: Any, settings_ray_offset: float | None = None) -> np.ndarra
     eye_depth = -(pos @ row + float(row @ origin) + view[2, 3])
     footprint = eye_depth * 2.0 / (proj[1, 1] * height)
     bias = offset * footprint + RELATIVE_BIAS * np.abs(pos).max(axis=-1)
+    eye = -view[:3, :3].T @ view[:3, 3] - origin
+    bias = np.minimum(bias, 0.5 * np.einsum("hwc,hwc->hw", nrm, eye - pos))
     out = pos + nrm * bias[..., None]
     out[~np.isfinite(pos).all(-1)] = np.nan
     return out

@@ -78,9 +78,11 @@ class Settings:
         Percentage-closer filter taps per side for the baseline: 1, 3 or 5.
     ray_offset
         How far each shadow ray's origin is moved off the surface along its normal, in
-        units of the pixel's footprint on the surface (eye depth x pixel angle). The
-        Embree reference uses the same origins. 0 is allowed, but at 8-32 spp a surface's own
-        triangle then shadows some of its samples (float ties on the plane); keep >= 0.01.
+        units of the pixel's footprint on the surface (eye depth x pixel angle), and at most
+        half-way to the camera's side of the surface (so the plane 8-32 samples lie on stays in
+        front of the camera). The Embree reference uses the same origins. 0 is allowed, but at
+        8-32 spp a surface's own triangle then shadows some of its samples (float ties on the
+        plane); keep >= 0.01.
     nl_culling
         Skip pixels facing away from the light when building the IZB (paper 6.5).
     zcull

@@ -217,3 +217,24 @@ def test_pixels_facing_away_off_the_grid_are_not_piled_onto_its_border(renderer,
     assert listed.counters["izb_nodes"] > culled.counters["izb_nodes"]
     assert listed.counters["max_list_length"] <= 2 * culled.counters["max_list_length"]
     assert np.array_equal(listed.visibility, culled.visibility)
+
+
+@pytest.mark.parametrize("spp", [8, 32])
+def test_a_large_ray_offset_never_raises_the_sample_plane_past_the_camera(renderer, spp) -> None:
+    """ray_offset is in pixel footprints, which grow with distance: on a far, grazing ground
+    ray_offset=1 once lifted the plane the 8-32 samples lie on above the camera, the footprint
+    went behind it and a point light's small, near occluder lost most of its shadow, silently
+    (fuzz round 3). The origin now moves at most half-way to the camera's side."""
+    g = 500.0
+    verts = [[-g, 0, -g], [g, 0, g], [g, 0, -g], [-g, 0, g]]
+    verts += [[2.827803, 0.387157, 2.100024], [1.907394, 0.904416, 1.455265], [2.35634, 0.666141, 1.542541]]
+    scene = izb.Scene(verts, [[0, 1, 2], [0, 3, 1], [4, 5, 6]])
+    cam = izb.Camera.look_at((-4.59939, 1.069449, 2.584423), (0.462246, 0.871501, -0.016665), fov_y=32.7645)
+    light = izb.PointLight((2.759329, 0.546973, 1.910471))  # 0.1 from the small triangle
+    renderer.resize(64, 64)
+    res = renderer.render(scene, cam, light, izb.Settings(spp=spp, ray_offset=1.0))
+    truth = reference.visibility(scene, res, light)
+    rate = reference.agreement(res.visibility, truth, res.valid, spp=spp)
+    shadowed = ((_popcount(truth) < spp) & res.valid).sum()
+    assert shadowed > 500  # the near occluder's shadow covers much of the ground
+    assert rate >= 0.999
