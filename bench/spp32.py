@@ -78,6 +78,14 @@ def embree_32(ps, res: izb.RenderResult) -> tuple[float, float, np.ndarray]:
     return bvh.build_seconds * 1e3, trace * 1e3, mask
 
 
+def coarse(row: dict) -> str:
+    """Approximate insertion's footprints wider than the raster's dilation covers, % of pixels."""
+    counters = row.get("approx_counters", {})
+    if "coarse_footprints" not in counters:
+        return "—"
+    return pct(counters["coarse_footprints"] / max(counters.get("valid_pixels", 0), 1))
+
+
 def run_scene(r: izb.ShadowRenderer, name: str, repeats: int, light_res: int, cascades: int) -> dict:
     ps = scenes.get(name)
     one_ms, _ = frame_ms(r, ps, izb.Settings(spp=1, light_resolution=light_res, cascades=cascades), repeats)
@@ -128,6 +136,7 @@ def write_docs(payload: dict) -> None:
             "32 spp exact ms",
             "approx. agree %",
             "approx. leak %",
+            "approx. coarse footprints %",
             "exact agree %",
             "exact leak %",
             "exact overflow",
@@ -145,6 +154,7 @@ def write_docs(payload: dict) -> None:
                 r["exact_ms"],
                 pct(r["approx_agreement"]),
                 pct(r["approx_leak"]),
+                coarse(r),
                 pct(r["exact_agreement"]),
                 pct(r["exact_leak"]),
                 r["exact_overflow"],
@@ -165,7 +175,9 @@ def write_docs(payload: dict) -> None:
         "edge-mask table 1024×1024. Agreement and leak "
         "are over the samples of valid pixels, against Embree casting 32 rays per pixel from the "
         "same sample points (leak = lit by the IZB, shadowed by Embree). Embree's trace time is "
-        "its occlusion queries alone. 32 ÷ 1 ranges "
+        "its occlusion queries alone. *Coarse footprints*: approximate insertion's pixel "
+        "footprints wider than the raster's dilation covers (`counters['coarse_footprints']`, "
+        "per frustum), as % of valid pixels. 32 ÷ 1 ranges "
         f"{min(ratios):.2f}–{max(ratios):.2f} (mean {np.mean(ratios):.2f}).\n\n{table}\n"
     )
     update_docs_section("spp32", body)

@@ -48,7 +48,8 @@ uniform ivec2 u_group_offset;
 // rest of the box as overflow (an upper bound).
 const int MAX_SCAN = 256;
 
-shared uint s_pixels, s_valid, s_nodes, s_max_length, s_overflow;
+shared uint s_pixels, s_valid, s_nodes, s_max_length, s_overflow, s_coarse;
+uniform float u_raster_dilation;    // texels the light raster dilates by (Settings.effective_dilation)
 
 uint inserted[NODES_PER_PIXEL];
 uint inserted_count;
@@ -108,6 +109,16 @@ void insert_along_axis(uint pixel, vec2 q[4], float depth, float res, uint grid,
     }
 }
 
+// Approximate insertion covers a band `u_raster_dilation` texels either side of the nodes it
+// puts along the footprint's long axis: is this footprint (corners in texels) wider than that,
+// or would its `budget` nodes lie further apart? Then some of its samples may miss an occluder.
+bool coarse_footprint(vec2 q[4], uint budget) {
+    float a = length(0.5 * ((q[1] + q[2]) - (q[0] + q[3])));
+    float b = length(0.5 * ((q[2] + q[3]) - (q[0] + q[1])));
+    float reach = 2.0 * u_raster_dilation;
+    return min(a, b) > reach || max(a, b) > reach * float(max(budget, 1u));
+}
+
 float cross2(vec2 a, vec2 b) { return a.x * b.y - a.y * b.x; }
 
 // Does the convex quad q (counter-clockwise or clockwise) overlap the unit square at t?
@@ -125,11 +136,11 @@ bool quad_touches_texel(vec2 q[4], vec2 t) {
 
 void main() {
     if (gl_LocalInvocationIndex == 0u) {
-        s_pixels = 0u; s_valid = 0u; s_nodes = 0u; s_max_length = 0u; s_overflow = 0u;
+        s_pixels = 0u; s_valid = 0u; s_nodes = 0u; s_max_length = 0u; s_overflow = 0u; s_coarse = 0u;
     }
     barrier();
     ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * 16 + ivec2(gl_LocalInvocationID.xy) * 2;
-    uint pixels = 0u, valid_pixels = 0u, nodes = 0u, overflow_total = 0u;
+    uint pixels = 0u, valid_pixels = 0u, nodes = 0u, overflow_total = 0u, coarse_total = 0u;
     longest = 0u;
     float res = float(u_light_res);
     for (int j = 0; j < 2; ++j) {
@@ -198,6 +209,7 @@ void main() {
                     }
                 }
 #else
+                if (coarse_footprint(q, budget)) ++coarse_total;
                 insert_along_axis(pixel, q, depth, res, grid, budget);
 #endif
             }
@@ -216,6 +228,7 @@ void main() {
     if (longest > 0u) atomicMax(s_max_length, longest);
 #endif
     if (overflow_total > 0u) atomicAdd(s_overflow, overflow_total);
+    if (coarse_total > 0u) atomicAdd(s_coarse, coarse_total);
     barrier();
     if (gl_LocalInvocationIndex == 0u) {
 #if COUNTERS
@@ -227,5 +240,6 @@ void main() {
         if (s_max_length > 0u) atomicMax(counters[CTR_MAX_LIST_LENGTH], s_max_length);
 #endif
         if (s_overflow > 0u) atomicAdd(counters[CTR_OVERFLOW], s_overflow);
+        if (s_coarse > 0u) atomicAdd(counters[CTR_COARSE_FOOTPRINTS], s_coarse);
     }
 }

@@ -96,15 +96,18 @@ def assemble_result(
     all_counters.update(
         {
             "valid_pixels": int(counters.get("valid_pixels", 0)),
+            "coarse_footprints": int(counters.get("coarse_footprints", 0)),
             "triangles": frame.scene.triangle_count,
             "dropped_degenerate": frame.scene.scene.dropped_degenerate,
             "light_resolution": frame.light_resolution,
         }
     )
     if not settings.counters:
-        # Only what the host knows; GPU counting was switched off.
+        # Only what the host knows; GPU counting was switched off (overflow is always
+        # counted: it says a mask may be wrong).
         for name in COUNTER_NAMES:
-            all_counters[name] = 0
+            if name != "overflow":
+                all_counters[name] = 0
         all_counters["pixels"] = int(surface.sum())
         all_counters["valid_pixels"] = int(valid.sum())
     if all_counters["overflow"]:

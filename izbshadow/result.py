@@ -50,7 +50,11 @@ class RenderResult:
     counters : dict[str, int]
         Work done, counted on the GPU: ``pixels`` (pixels with a surface), ``izb_nodes``,
         ``light_fragments`` (after z-cull), ``visibility_tests``, ``nodes_removed``,
-        ``mask_updates``, ``max_list_length``, ``overflow``, plus extras.
+        ``mask_updates``, ``max_list_length``, ``overflow``, plus extras, among them
+        ``coarse_footprints``: with approximate 8-32-spp insertion, the pixel footprints (per
+        frustum) wider, or with nodes further apart, than the raster's dilation covers, whose
+        samples may miss an occluder (a finer screen or a coarser light grid, or
+        ``insertion="exact"``, removes them).
     timings_ms : dict[str, float]
         Milliseconds per pass (a pass run once per light frustum: the sum of its runs) and
         ``"total"``, their sum, measured with ``clock``; plus ``"readback"``, the host's copy

@@ -238,3 +238,26 @@ def test_a_large_ray_offset_never_raises_the_sample_plane_past_the_camera(render
     shadowed = ((_popcount(truth) < spp) & res.valid).sum()
     assert shadowed > 500  # the near occluder's shadow covers much of the ground
     assert rate >= 0.999
+
+
+def test_footprints_approximate_insertion_cannot_cover_are_counted(renderer) -> None:
+    """Approximate insertion covers a band a dilation wide around nodes along the footprint's
+    long axis; footprints wider than that (a light grid much finer than the pixels) are
+    counted, so a leak it causes is never silent."""
+    renderer.resize(96, 72)
+    ps = scenes.get("wires")
+    coarse_grid = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(spp=32, light_resolution=64))
+    fine = izb.Settings(spp=32, light_resolution=2048, cascades=1)
+    fine_grid = renderer.render(ps.scene, ps.camera, ps.light, fine)
+    exact_settings = fine.replace(insertion="exact", light_resolution=64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IzbOverflowWarning)
+        exact = renderer.render(ps.scene, ps.camera, ps.light, exact_settings)
+    one = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(spp=1))
+    assert fine_grid.counters["coarse_footprints"] > 0.5 * fine_grid.counters["valid_pixels"]
+    assert coarse_grid.counters["coarse_footprints"] < 0.01 * coarse_grid.counters["valid_pixels"]
+    assert exact.counters["coarse_footprints"] == 0 and one.counters["coarse_footprints"] == 0
+    # What it warns of is real: the fine grid leaks where the coarse one does not.
+    truth = reference.visibility(ps.scene, fine_grid, ps.light)
+    rep = reference.mismatch_report(fine_grid.visibility, truth, fine_grid.valid, spp=32)
+    assert rep["leaks"] > 0

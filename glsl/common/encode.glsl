@@ -34,3 +34,4 @@ const int CTR_MAX_LIST_LENGTH = 6;
 const int CTR_OVERFLOW = 7;
 const int CTR_VALID_PIXELS = 8;
 const int CTR_LOOPS_CUT = 9;       // invocations whose loops a software driver cut short
+const int CTR_COARSE_FOOTPRINTS = 10;  // approximate 8-32 spp: footprints the dilation cannot cover

@@ -69,7 +69,8 @@ class BuildIzbPass:
             build = self.shaders.compute("build_izb_multi.comp", defines, label="izb.build_multi")
         else:
             build = self.shaders.compute("build_izb.comp", defines, label="izb.build")
-        set_uniforms(build, frame.uniforms)
+        # Approximate insertion counts the footprints the raster's dilation cannot cover.
+        set_uniforms(build, {**frame.uniforms, "u_raster_dilation": settings.effective_dilation})
         screen = frame.screen
         screen.position.use(0)
         screen.normal.use(1)

@@ -24,6 +24,7 @@ COUNTER_SLOTS = (
     "overflow",
     "valid_pixels",
     "loops_cut",  # internal: glsl/common/loop_budget.glsl
+    "coarse_footprints",
 )
 COUNTER_COUNT = 16
 
