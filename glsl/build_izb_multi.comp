@@ -71,6 +71,12 @@ void insert(uint pixel, uint texel, float depth) {
 #endif
 }
 
+// The footprint's two axes in texels (corner q[0] to q[1] is its x, q[1] to q[2] its y).
+void footprint_axes(vec2 q[4], out vec2 axis_x, out vec2 axis_y) {
+    axis_x = 0.5 * ((q[1] + q[2]) - (q[0] + q[3]));
+    axis_y = 0.5 * ((q[2] + q[3]) - (q[0] + q[1]));
+}
+
 // Clips the segment a + t (b - a), t in [t0, t1], to the box [lo, hi]; false when none is left.
 bool clip_segment(vec2 a, vec2 b, vec2 lo, vec2 hi, inout float t0, inout float t1) {
     vec2 d = b - a;
@@ -93,8 +99,8 @@ bool clip_segment(vec2 a, vec2 b, vec2 lo, vec2 hi, inout float t0, inout float 
 // past a grid cut to the scene's outline (light_fit.clamp_to_scene), or a pixel facing away
 // that the grid was not fitted to, must not pile its nodes onto the border texels.
 void insert_along_axis(uint pixel, vec2 q[4], float depth, float res, uint grid, uint budget) {
-    vec2 axis_x = 0.5 * ((q[1] + q[2]) - (q[0] + q[3]));
-    vec2 axis_y = 0.5 * ((q[2] + q[3]) - (q[0] + q[1]));
+    vec2 axis_x, axis_y;
+    footprint_axes(q, axis_x, axis_y);
     vec2 axis = dot(axis_x, axis_x) >= dot(axis_y, axis_y) ? axis_x : axis_y;
     vec2 centre = 0.25 * (q[0] + q[1] + q[2] + q[3]);
     float t0 = -0.5, t1 = 0.5;      // the axis is centre + t * axis
@@ -113,8 +119,9 @@ void insert_along_axis(uint pixel, vec2 q[4], float depth, float res, uint grid,
 // puts along the footprint's long axis: is this footprint (corners in texels) wider than that,
 // or would its `budget` nodes lie further apart? Then some of its samples may miss an occluder.
 bool coarse_footprint(vec2 q[4], uint budget) {
-    float a = length(0.5 * ((q[1] + q[2]) - (q[0] + q[3])));
-    float b = length(0.5 * ((q[2] + q[3]) - (q[0] + q[1])));
+    vec2 axis_x, axis_y;
+    footprint_axes(q, axis_x, axis_y);
+    float a = length(axis_x), b = length(axis_y);
     float reach = 2.0 * u_raster_dilation;
     return min(a, b) > reach || max(a, b) > reach * float(max(budget, 1u));
 }

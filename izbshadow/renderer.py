@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from dataclasses import replace
 from typing import Any
 
 import moderngl
@@ -295,7 +294,7 @@ class ShadowRenderer:
         settings = settings if settings is not None else self.settings
         if settings.method != "izb":
             raise IzbValueError("speed_of_light measures the IZB; use method='izb'")
-        settings = replace(settings, clock=self._clock(settings))  # one clock for both sides
+        settings = settings.replace(clock=self._clock(settings))  # one clock for both sides
         if band_rows(self._limits, self.width, self.height, settings, light) < self.height:
             raise IzbLimitError(
                 f"speed_of_light records one whole {self.width}x{self.height} frame, which passes this "
