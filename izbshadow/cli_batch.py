@@ -27,6 +27,7 @@ BENCHES = (
     "animation",
     "scale",
     "cascade_splits",
+    "cascades",
 )
 QUICK = {
     "sweep_resolution": ["--sizes", "160x90,320x180", "--scenes", "wires"],
@@ -34,6 +35,7 @@ QUICK = {
     "animation": ["--size", "160x90", "--frames", "8"],
     "scale": ["--size", "160x90", "--cases", "tentacles:5000", "--repeats", "1"],
     "cascade_splits": ["--size", "160x90", "--grid", "3", "--refine", "0", "--spps", "1", "--repeats", "1"],
+    "cascades": ["--size", "160x90", "--spps", "1", "--repeats", "1"],
 }
 
 

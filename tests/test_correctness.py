@@ -44,6 +44,24 @@ def test_procedural_scene_matches_embree(renderer, name, report_rate) -> None:
     assert shadowed > 0.01 * rep["valid_pixels"]
 
 
+def test_cascades_cut_the_ground_views_lists_and_keep_the_mask(renderer, report_rate) -> None:
+    """Seen from the city's edge (distances spread 8x), four cascades cut the longest list
+    several times over against one frustum (bench/cascades.py measures 5-7.5x at 1080p), and
+    both agree with Embree."""
+    renderer.resize(256, 144)
+    ps = scenes.sunset_city(view="ground")
+    longest = {}
+    for cascades in (1, 4):
+        settings = izb.Settings(light_resolution=LIGHT_RES, cascades=cascades)
+        res, _, rep = _agreement(
+            renderer, ps, settings, report_rate, f"sunset ground view, {cascades} cascades"
+        )
+        assert 1 - rep["rate"] >= THRESHOLD
+        longest[cascades] = res.counters["max_list_length"]
+    report_rate(f"sunset ground view: longest list {longest[1]} -> {longest[4]} with 4 cascades")
+    assert longest[4] * 2 <= longest[1]
+
+
 @pytest.mark.parametrize("name", ["wires", "grass", "sunset_city"])
 def test_shadow_map_is_clearly_worse(renderer, name, report_rate) -> None:
     """Same light frustum and resolution: the shadow map aliases, the IZB does not."""

@@ -135,6 +135,18 @@ def test_get_errors() -> None:
             get("sunset_city", triangles=2000, sun_elevation=bad)
 
 
+def test_sunset_city_views() -> None:
+    """The ground view sees the same city from its edge, distances spreading far wider."""
+    aerial = get("sunset_city", triangles=2000)
+    ground = get("sunset_city", triangles=2000, view="ground")
+    assert aerial.params["view"] == "aerial" and ground.params["view"] == "ground"
+    assert np.array_equal(aerial.scene.vertices, ground.scene.vertices)
+    assert ground.camera.eye[1] < aerial.camera.eye[1] / 4
+    for bad in ("top", "", None, 1):
+        with pytest.raises(ValueError, match="view must be one of 'aerial', 'ground'"):
+            get("sunset_city", triangles=2000, view=bad)
+
+
 def test_sun_elevation() -> None:
     for elevation in (1.0, 4.0, 30.0, 90.0):
         ps = get("sunset_city", triangles=2000, sun_elevation=elevation)

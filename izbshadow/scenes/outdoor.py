@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..camera import Camera
 from ..errors import IzbValueError
 from ._base import ProceduralScene, check_seed, check_triangles, orbit_camera, sun
 from ._geometry import MeshBuilder, blades, boxes, face_normals, quad_patches
@@ -52,13 +53,31 @@ def grass(triangles: int = 50_000, seed: int = 0) -> ProceduralScene:
     return ProceduralScene(b.build("grass"), camera, light, "grass", {"triangles": triangles, "seed": seed})
 
 
-def sunset_city(triangles: int = 50_000, seed: int = 0, sun_elevation: float = 4.0) -> ProceduralScene:
+# Where the sunset city is seen from: eye and target (the city spans x, z in [-30, 30]).
+SUNSET_VIEWS = {
+    # From above, 56 units out at 42 degrees: every visible point is 34-99 units away (2.9x).
+    "aerial": None,
+    # A viewer 7 units up at the city's edge, looking across it: 11-87 units away (8x), the
+    # spread of distances that cascades exist for (paper 6.4).
+    "ground": ((4.0, 7.0, 42.0), (0.0, 0.0, -5.0)),
+}
+
+
+def sunset_city(
+    triangles: int = 50_000, seed: int = 0, sun_elevation: float = 4.0, view: str = "aerial"
+) -> ProceduralScene:
     """A grid of buildings of random heights under a grazing sun ``sun_elevation`` degrees up.
 
-    Long shadows across many streets make long per-texel lists for the IZB.
+    Long shadows across many streets make long per-texel lists for the IZB. ``view`` picks the
+    camera: ``"aerial"`` (from above) or ``"ground"`` (from the city's edge, 7 units up, so
+    visible distances span 8x, where cascades cut the lists most).
     """
     triangles = check_triangles(triangles, "sunset_city")
     seed = check_seed(seed, "sunset_city")
+    if not isinstance(view, str) or view not in SUNSET_VIEWS:
+        raise IzbValueError(
+            f"sunset_city: view must be one of {', '.join(map(repr, SUNSET_VIEWS))}, got {view!r}"
+        )
     try:
         elevation = float(sun_elevation)
     except (TypeError, ValueError):
@@ -111,13 +130,17 @@ def sunset_city(triangles: int = 50_000, seed: int = 0, sun_elevation: float = 4
         contrast=0.1,
     )
     light = sun(elevation, 195.0)
-    camera = orbit_camera((-2.0, 0.0, 6.0), 56.0, 100.0, 42.0, fov_y=50.0)
+    if view == "aerial":
+        camera = orbit_camera((-2.0, 0.0, 6.0), 56.0, 100.0, 42.0, fov_y=50.0)
+    else:
+        eye, target = SUNSET_VIEWS[view]
+        camera = Camera.look_at(eye, target, fov_y=55.0)
     return ProceduralScene(
         b.build("sunset_city"),
         camera,
         light,
         "sunset_city",
-        {"triangles": triangles, "seed": seed, "sun_elevation": elevation},
+        {"triangles": triangles, "seed": seed, "sun_elevation": elevation, "view": view},
     )
 
 

@@ -1,0 +1,189 @@
+"""Where cascades pay: the longest list against the cascade count, by view (paper 6.4).
+
+Cascades split the visible depth range, so what they can cut depends on how far that range
+spreads. This runs 1-4 cascades over the sunset city from above (its default view, distances
+spanning 2.9x), from the ground at four sides of the city (its ``view="ground"`` camera turned
+about the city's centre, distances spanning 8x, with the sun behind, beside and ahead of the
+viewer), and the terrain; 1 spp and 32 spp at 1920x1080. Reports the longest list, the tests
+per pixel, the frame time and the visible distances' spread. Writes bench/results/cascades.json,
+a plot and the "cascades" section of docs/benchmarks.md.
+
+    python bench/cascades.py
+    python bench/cascades.py --size 320x180 --repeats 1 --no-docs     # quick look
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np
+from _common import (
+    bench_parser,
+    device_line,
+    device_summary,
+    make_payload,
+    markdown_table,
+    measure,
+    parse_size,
+    publish,
+    pyplot,
+    republish,
+    save_figure,
+    update_docs_section,
+)
+
+import izbshadow as izb
+from izbshadow import scenes
+
+CASCADES = (1, 2, 3, 4)
+
+
+def turned(ps: scenes.ProceduralScene, degrees: float, label: str) -> scenes.ProceduralScene:
+    """``ps`` with its camera turned ``degrees`` about the vertical axis through the origin."""
+    a = np.radians(degrees)
+    turn = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
+    cam = ps.camera
+    camera = izb.Camera.look_at(turn @ cam.eye, turn @ cam.target, fov_y=cam.fov_y)
+    return scenes.ProceduralScene(ps.scene, camera, ps.light, label, {**ps.params, "turn": degrees})
+
+
+def cases() -> list[scenes.ProceduralScene]:
+    ground = scenes.sunset_city(view="ground")
+    aerial = scenes.sunset_city()
+    return [
+        scenes.ProceduralScene(
+            aerial.scene, aerial.camera, aerial.light, "sunset_city aerial", aerial.params
+        ),
+        *(turned(ground, deg, f"sunset_city ground {deg}°") for deg in (0, 90, 180, 270)),
+        scenes.get("terrain"),
+    ]
+
+
+def eye_depths(res: izb.RenderResult) -> tuple[float, float]:
+    """Nearest and furthest eye distance along the view axis over the valid pixels."""
+    points = res.position[res.valid].astype(np.float64)
+    depth = -(points @ res.view[2, :3] + res.view[2, 3])
+    return float(depth.min()), float(depth.max())
+
+
+def write_docs(payload: dict) -> None:
+    rows = payload["rows"]
+    width, height = payload["size"]
+    table_rows = []
+    for case in payload["cases"]:
+        for spp in (1, 32):
+            sel = {r["cascades"]: r for r in rows if r["case"] == case and r["spp"] == spp}
+            if not sel:
+                continue
+            one, four = sel[1], sel[max(sel)]
+            near, far = one["eye_depths"]
+            table_rows.append(
+                [
+                    case,
+                    spp,
+                    f"{near:.1f}–{far:.1f} ({far / near:.1f}×)",
+                    " / ".join(str(sel[c]["max_list_length"]) for c in sorted(sel)),
+                    f"{one['max_list_length'] / four['max_list_length']:.2f}×",
+                    " / ".join(f"{sel[c]['tests_per_pixel']:.1f}" for c in sorted(sel)),
+                    " / ".join(f"{sel[c]['ms']:,.0f}" for c in sorted(sel)),
+                ]
+            )
+    table = markdown_table(
+        [
+            "view",
+            "spp",
+            "visible distances (far ÷ near)",
+            "longest list, 1 / 2 / 3 / 4 cascades",
+            "1 ÷ 4",
+            "tests per pixel",
+            "frame ms",
+        ],
+        table_rows,
+    )
+    update_docs_section(
+        "cascades",
+        (
+            f"## Where cascades pay, {width}×{height}\n\n{device_line(payload['device'])}\n"
+            f"Command: `{payload['command']}`. Median of {payload['repeats']} frames; default "
+            "settings but the cascade count. The longest list (which sets a GPU's divergence) and "
+            "the tests do not depend on the device; the frame times here are llvmpipe's, where "
+            "each cascade rasterises the scene again and divergence costs little.\n\n"
+            f"![cascades](../bench/results/cascades.png)\n\n{table}\n"
+        ),
+    )
+
+
+def plot(payload: dict) -> Path:
+    plt = pyplot()
+    from matplotlib import ticker
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for ax, spp in zip(axes, (1, 32), strict=True):
+        for case in payload["cases"]:
+            pts = sorted(
+                (r["cascades"], r["max_list_length"])
+                for r in payload["rows"]
+                if r["case"] == case and r["spp"] == spp
+            )
+            if pts:
+                ax.plot(*zip(*pts, strict=True), marker="o", label=case)
+        ax.set_yscale("log")
+        ax.set_yticks([2, 5, 10, 20, 50, 100, 200])
+        ax.yaxis.set_major_formatter(ticker.ScalarFormatter())
+        ax.yaxis.set_minor_formatter(ticker.NullFormatter())
+        ax.set_xticks(CASCADES)
+        ax.set_xlabel("cascades")
+        ax.set_ylabel("longest list")
+        ax.set_title(f"{spp} spp")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(plt, fig, "cascades")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = bench_parser(__doc__, repeats=2)
+    parser.add_argument("--spps", default="1,32", help="comma-separated samples per pixel")
+    args = parser.parse_args(argv)
+    if args.docs_only:
+        return republish("cascades", plot, write_docs)
+    width, height = parse_size(args.size)
+    spps = [int(s) for s in args.spps.split(",")]
+    rows, labels = [], []
+    with izb.ShadowRenderer(width, height) as r:
+        device = device_summary(r.device_info)
+        for ps in cases():
+            labels.append(ps.name)
+            for spp in spps:
+                for cascades in CASCADES:
+                    times, res = measure(r, ps, izb.Settings(spp=spp, cascades=cascades), args.repeats)
+                    rows.append(
+                        {
+                            "case": ps.name,
+                            "spp": spp,
+                            "cascades": cascades,
+                            "ms": times["total"],
+                            "raster_ms": times.get("light_raster", 0.0),
+                            "max_list_length": res.counters["max_list_length"],
+                            "visibility_tests": res.counters["visibility_tests"],
+                            "tests_per_pixel": res.table1["tests_per_pixel"],
+                            "overflow": res.counters["overflow"],
+                            "eye_depths": eye_depths(res),
+                        }
+                    )
+                    print(
+                        f"{ps.name:26s} {spp:2d} spp {cascades} cascades: {times['total']:8.1f} ms, "
+                        f"longest list {res.counters['max_list_length']}",
+                        flush=True,
+                    )
+    payload = make_payload(
+        "cascades", argv, device, size=[width, height], repeats=args.repeats, cases=labels, rows=rows
+    )
+    return publish("cascades", payload, args.no_docs, plot, write_docs)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
