@@ -49,6 +49,9 @@ SWITCHES = [
     ("4 cascades -> 1 (6.4)", {"cascades": 1}, "(scene-dependent)"),
     ("turned cascade grids (1 spp)", {"rotate_cascades": False}, "(not in the paper)"),
     ("GPU counters", {"counters": False}, "-"),
+    # Paper 6.4: "culling geometry separately for each light frustum ... would improve
+    # performance"; named there, not measured.
+    ("per-frustum triangle cull (6.4)", {"frustum_culling": False}, "(suggested)"),
     # The dilation switch: half a texel more than the mode needs (1 spp: 0.5, approximate
     # 32 spp: 1.0) costs fragments; at 1 spp it cannot change the mask.
     ("dilation +0.5 texel (6.1)", lambda s: {"dilation": s.effective_dilation + 0.5}, "-"),

@@ -9,6 +9,10 @@
 // z-cull buffer drops fragments behind every sample of their texel.
 layout(triangles) in;
 layout(triangle_strip, max_vertices = 7) out;
+#ifndef CULLED
+#error "CULLED must be defined (1: drawn from glsl/triangle_cull.comp's list of kept triangles)"
+#endif
+#include "common/buffers.glsl"
 #include "common/light.glsl"
 #include "common/light_space.glsl"
 #include "common/occluder_planes.glsl"
@@ -25,6 +29,10 @@ flat out uint g_triangle;       // the triangle's index (for the speed-of-light 
 // Texels the rasteriser itself dilates by (GL_NV_conservative_raster: 0.5; else 0), which
 // the fragment stage's box test must allow for.
 uniform float u_hardware_dilation;
+#if CULLED
+// The scene index of each kept triangle: gl_PrimitiveIDIn then counts the kept ones only.
+layout(std430, binding = BINDING_CULL_TRIANGLES) readonly buffer KeptTriangles { uint kept_triangles[]; };
+#endif
 
 const int MAX_POLY = 7;
 vec2 poly[MAX_POLY];
@@ -48,15 +56,22 @@ void clip_polygon(vec2 n, float c) {
     for (int i = 0; i < count; ++i) poly[i] = result[i];
 }
 
+uint triangle_id;   // this triangle's index in the scene
+
 void emit_vertex(Footprint fp, vec2 ndc, float z, vec4 bounds) {
     g_edge0 = fp.edge0; g_edge1 = fp.edge1; g_edge2 = fp.edge2; g_plane = fp.plane;
     g_bounds = bounds;
-    g_triangle = uint(gl_PrimitiveIDIn);
+    g_triangle = triangle_id;
     gl_Position = vec4(ndc, z, 1.0);
     EmitVertex();
 }
 
 void main() {
+#if CULLED
+    triangle_id = kept_triangles[gl_PrimitiveIDIn];
+#else
+    triangle_id = uint(gl_PrimitiveIDIn);
+#endif
     Footprint fp;
     if (!light_footprint(v_local[0], v_local[1], v_local[2], fp)) return;
     float z = 2.0 * max(fp.depth_min - 1e-6, 0.0) - 1.0;

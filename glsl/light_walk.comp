@@ -40,6 +40,8 @@ layout(local_size_x = 64) in;
 #include "common/light_space.glsl"
 #include "common/occluder_planes.glsl"
 #include "common/light_footprint.glsl"
+#include "common/scene_triangles.glsl"
+#include "common/dispatch.glsl"
 #include "common/visibility_test.glsl"
 HEADS_BUFFER();
 NEXT_NODES_BUFFER();
@@ -53,8 +55,6 @@ uniform uint u_record_capacity;
 #include "common/list_walk.glsl"
 #include "common/loop_budget.glsl"
 
-layout(std430, binding = BINDING_WALK_INDICES) readonly buffer Indices { uint indices[]; };
-layout(std430, binding = BINDING_WALK_POSITIONS) readonly buffer Positions { float positions[]; };
 // (large footprint, tile y << 16 | tile x) of every large footprint's tiles.
 layout(std430, binding = BINDING_WALK_TILES) buffer Tiles { uint tile_count; uint large_count; uvec2 tiles[]; };
 // Each large footprint, stored once by stage 0 so stage 1's invocations need not rebuild it.
@@ -77,15 +77,6 @@ uniform uint u_first_large;     // stage 3 lists the tiles of footprints [u_firs
 uniform uint u_large_end;
 uniform uint u_tiles;           // tiles listed (stage 1)
 uniform int u_inline_texels;    // footprints of at most this many texels are walked in stage 0
-uniform ivec2 u_group_offset;
-uniform int u_groups_x;
-
-vec3 vertex(uint i) { return vec3(positions[3u * i], positions[3u * i + 1u], positions[3u * i + 2u]); }
-
-bool triangle_footprint(uint t, out Footprint fp) {
-    return light_footprint(vertex(indices[3u * t]), vertex(indices[3u * t + 1u]),
-                           vertex(indices[3u * t + 2u]), fp);
-}
 
 // The grid texels whose centres lie in the footprint's box, (first.xy, last.xy).
 ivec4 texel_range(Footprint fp) {
@@ -175,14 +166,9 @@ Footprint stored_footprint(uint record, out uint triangle) {
     return fp;
 }
 
-uint group_index() {
-    return (gl_WorkGroupID.y + uint(u_group_offset.y)) * uint(u_groups_x) + gl_WorkGroupID.x
-        + uint(u_group_offset.x);
-}
-
 #if STAGE == 0
 void run_stage() {
-    uint t = u_first_listed + group_index() * 64u + gl_LocalInvocationIndex;
+    uint t = u_first_listed + linear_group_index() * 64u + gl_LocalInvocationIndex;
     if (t >= u_triangles) return;
     Footprint fp;
     if (!triangle_footprint(t, fp)) return;
@@ -215,7 +201,7 @@ void run_stage() {
 }
 #elif STAGE == 3
 void run_stage() {
-    uint record = u_first_large + group_index();
+    uint record = u_first_large + linear_group_index();
     if (record >= u_large_end) return;
     uint triangle;
     Footprint fp = stored_footprint(record, triangle);
@@ -240,7 +226,7 @@ void run_stage() {
 #elif STAGE == 2
 void run_stage() {
     int tiles_per_side = (u_light_res + TILE - 1) / TILE;
-    uint tile = group_index() * 64u + gl_LocalInvocationIndex;
+    uint tile = linear_group_index() * 64u + gl_LocalInvocationIndex;
     if (tile >= uint(tiles_per_side * tiles_per_side)) return;
     ivec2 first = ivec2(int(tile) % tiles_per_side, int(tile) / tiles_per_side) * TILE;
     ivec2 last = min(first + TILE, ivec2(u_light_res)) - 1;
@@ -253,7 +239,7 @@ void run_stage() {
 }
 #else
 void run_stage() {
-    uint item = group_index();
+    uint item = linear_group_index();
     if (item >= u_tiles) return;
     uvec2 listed = tiles[item];
     uint triangle;

@@ -5,17 +5,15 @@ layout(local_size_x = 64) in;
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
 #include "common/visibility_test.glsl"
+#include "common/dispatch.glsl"
 
 TEST_RECORDS_BUFFER;
 OCCLUDER_PLANES_BUFFER(readonly);
 OCCLUDED_BUFFER();
 uniform uint u_tests;
-uniform ivec2 u_group_offset;
-uniform int u_groups_x;
 
 void main() {
-    uint group = (gl_WorkGroupID.y + uint(u_group_offset.y)) * uint(u_groups_x) + gl_WorkGroupID.x + uint(u_group_offset.x);
-    uint i = group * 64u + gl_LocalInvocationIndex;
+    uint i = linear_group_index() * 64u + gl_LocalInvocationIndex;
     if (i >= u_tests) return;
     uvec2 test = records[i];
     uint t = test.y;

@@ -97,6 +97,7 @@ def assemble_result(
         {
             "valid_pixels": int(counters.get("valid_pixels", 0)),
             "coarse_footprints": int(counters.get("coarse_footprints", 0)),
+            "light_triangles": int(frame.extra.get("light_triangles", 0)),
             "triangles": frame.scene.triangle_count,
             "dropped_degenerate": frame.scene.scene.dropped_degenerate,
             "light_resolution": frame.light_resolution,
@@ -105,7 +106,7 @@ def assemble_result(
     if not settings.counters:
         # Only what the host knows; GPU counting was switched off (overflow is always
         # counted: it says a mask may be wrong).
-        for name in COUNTER_NAMES:
+        for name in (*COUNTER_NAMES, "light_triangles"):
             if name != "overflow":
                 all_counters[name] = 0
         all_counters["pixels"] = int(surface.sum())
@@ -152,7 +153,11 @@ def assemble_result(
         extra={
             "camera": camera,
             "plan": frame.plan,
-            **{k: frame.extra[k] for k in ("frustum_turns_deg", "light_walk_tiles") if k in frame.extra},
+            **{
+                k: frame.extra[k]
+                for k in ("frustum_turns_deg", "light_walk_tiles", "frustum_culling")
+                if k in frame.extra
+            },
         }
         | ({"list_lengths": lengths} if lengths is not None else {}),
     )

@@ -54,7 +54,9 @@ class RenderResult:
         ``coarse_footprints``: with approximate 8-32-spp insertion, the pixel footprints (per
         frustum) wider, or with nodes further apart, than the raster's dilation covers, whose
         samples may miss an occluder (a finer screen or a coarser light grid, or
-        ``insertion="exact"``, removes them).
+        ``insertion="exact"``, removes them), and ``light_triangles``: the triangles the light
+        raster drew, summed over the light frusta (``Settings.frustum_culling`` keeps only those
+        that reach a frustum's grid).
     timings_ms : dict[str, float]
         Milliseconds per pass (a pass run once per light frustum: the sum of its runs) and
         ``"total"``, their sum, measured with ``clock``; plus ``"readback"``, the host's copy

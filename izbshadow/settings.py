@@ -94,6 +94,13 @@ class Settings:
         Only write a pixel's mask when a test adds occluded samples (paper 6.7).
     pipelining
         Load the next list node before testing the current one (paper 6.8).
+    frustum_culling
+        Before each light frustum's raster, a compute pass keeps only the triangles whose
+        conservative footprint reaches its grid (the geometry stage's own test) and draws them
+        indirectly, so cascades do not each run the vertex and geometry stages over the whole
+        scene (the improvement paper 6.4 names). ``counters["light_triangles"]`` counts the
+        triangles drawn, over all frusta. Raster walk only; drawn whole when the scene's
+        positions pass one storage block (``RenderResult.extra["frustum_culling"]`` says why).
     light_walk
         How the light-space pass (5) visits each triangle's conservative footprint:
         ``"raster"`` (the paper: a conservative rasterisation whose fragments walk the lists)
@@ -146,6 +153,7 @@ class Settings:
     node_removal: bool = True
     skip_unchanged_masks: bool = True
     pipelining: bool = True
+    frustum_culling: bool = True
     light_walk: LightWalk = "raster"
     conservative: Conservative = "auto"
     dilation: float | None = None

@@ -146,6 +146,7 @@ SWITCHES = [
     {"node_removal": False},
     {"skip_unchanged_masks": False},
     {"pipelining": False},
+    {"frustum_culling": False},
     {"nl_culling": False},
     {"counters": False},
     {"light_resolution": 256},

@@ -159,6 +159,7 @@ MULTI_SWITCHES = [
     {"node_removal": False},
     {"skip_unchanged_masks": False},
     {"pipelining": False},
+    {"frustum_culling": False},
     {"nl_culling": False},
     {"counters": False},
 ]

@@ -4,6 +4,8 @@
 // bounding box cut by up to three offset edge lines. A texel is visited when its centre lies in
 // the footprint. Requires common/light.glsl, common/light_space.glsl, common/occluder_planes.glsl.
 
+#define HAS_LIGHT_FOOTPRINT 1   // common/scene_triangles.glsl then adds triangle_footprint()
+
 uniform float u_dilation;       // texels
 uniform float u_clip_w;         // positional lights: geometry with w below this is clipped
 
@@ -17,17 +19,18 @@ struct Footprint {
 
 float cross2(vec2 a, vec2 b) { return a.x * b.y - a.y * b.x; }
 
-// False when the triangle can shadow nothing in this frustum: beyond its furthest sample,
-// outside its grid, or edge-on to the light.
-bool light_footprint(vec3 a, vec3 b, vec3 c, out Footprint fp) {
+// The footprint's cheap first part: the corners in light NDC (`p`; clamped to the light plane
+// for a clipped positional triangle), the nearest linear depth, and the NDC box grown by `h`.
+// False when the triangle lies beyond the frustum's furthest sample or off its grid; the
+// per-frustum triangle cull (glsl/triangle_cull.comp) needs no more than this.
+bool footprint_box(vec3 a, vec3 b, vec3 c, float h, out vec2 p[3], out vec2 lo, out vec2 hi,
+                   out float depth_min, out bool exact_triangle) {
     vec4 lc[3] = vec4[3](light_transform(a), light_transform(b), light_transform(c));
-    fp.depth_min = min(lc[0].z, min(lc[1].z, lc[2].z));
-    if (fp.depth_min > 1.0 + 1e-5) return false;     // behind the furthest sample of the frame
-
-    float h = u_dilation * 2.0 / float(u_light_res) * (1.0 + 1e-4) + 1e-6;
-    vec2 p[3];
-    bool exact_triangle = true;
-    vec2 lo = vec2(1e30), hi = vec2(-1e30);
+    depth_min = min(lc[0].z, min(lc[1].z, lc[2].z));
+    exact_triangle = true;
+    lo = vec2(1e30);
+    hi = vec2(-1e30);
+    if (depth_min > 1.0 + 1e-5) return false;     // behind the furthest sample of the frame
 #if LIGHT_POSITIONAL
     // Clip against w >= u_clip_w first; a clipped triangle is covered by its bounding box.
     vec3 q[3] = vec3[3](lc[0].xyw, lc[1].xyw, lc[2].xyw);
@@ -41,15 +44,27 @@ bool light_footprint(vec3 a, vec3 b, vec3 c, out Footprint fp) {
             vec2 s = x.xy / x.z; lo = min(lo, s); hi = max(hi, s);
         }
     }
+    for (int i = 0; i < 3; ++i) p[i] = lc[i].xy / max(lc[i].w, u_clip_w);
     if (kept == 0) return false;
     exact_triangle = kept == 3;
-    for (int i = 0; i < 3; ++i) p[i] = lc[i].xy / max(lc[i].w, u_clip_w);
 #else
     for (int i = 0; i < 3; ++i) { p[i] = lc[i].xy; lo = min(lo, p[i]); hi = max(hi, p[i]); }
 #endif
     lo -= vec2(h);
     hi += vec2(h);
-    if (any(greaterThan(lo, vec2(1.0))) || any(lessThan(hi, vec2(-1.0)))) return false;
+    return !(any(greaterThan(lo, vec2(1.0))) || any(lessThan(hi, vec2(-1.0))));
+}
+
+// The dilation margin of footprint_box, NDC units.
+float footprint_margin() { return u_dilation * 2.0 / float(u_light_res) * (1.0 + 1e-4) + 1e-6; }
+
+// False when the triangle can shadow nothing in this frustum: beyond its furthest sample,
+// outside its grid, or edge-on to the light.
+bool light_footprint(vec3 a, vec3 b, vec3 c, out Footprint fp) {
+    float h = footprint_margin();
+    vec2 p[3], lo, hi;
+    bool exact_triangle;
+    if (!footprint_box(a, b, c, h, p, lo, hi, fp.depth_min, exact_triangle)) return false;
     fp.bounds = vec4(max(lo, vec2(-1.0 - h)), min(hi, vec2(1.0 + h)));
     // Planes last: most triangles of a cascade fall outside its frustum and leave above.
     if (!occluder_planes(a, b, c, fp.edge0, fp.edge1, fp.edge2, fp.plane)) return false;

@@ -21,6 +21,7 @@ from .common import (
     BINDING_TEST_RECORDS,
     set_uniforms,
 )
+from .triangle_cull import TriangleCullPass, culling_unavailable
 
 if TYPE_CHECKING:
     from ..frame import Frame
@@ -99,15 +100,19 @@ class LightRasterPass:
         # One query, reused every frame: moderngl queries cannot be released individually.
         self.fragment_query = ctx.query(samples=True)
         self._tables: dict[tuple, moderngl.Buffer] = {}
+        self.cull = TriangleCullPass(ctx, shaders, int(ctx.info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"]))
 
     def execute(self, frame: Frame, frustum: int, record: moderngl.Buffer | None = None) -> None:
         """Rasterise the scene over one light frustum's grid; with ``record`` (a test-record
         buffer), also list every visibility test for the speed-of-light pass."""
         settings = frame.settings
         mode = conservative_mode(settings.conservative, set(self.ctx.extensions))
+        no_culling = culling_unavailable(frame, self.cull.max_block_bytes)
+        frame.extra["frustum_culling"] = no_culling or "on"
         defines = {
             **walk_defines(frame, record),
             "PROFILE_STAGE": self.PROFILE_STAGES.index(self.profile_stage),
+            "CULLED": int(no_culling is None),
         }
         program = self.shaders.program(
             "light_raster.vert",
@@ -118,6 +123,7 @@ class LightRasterPass:
         )
         lights = frame.lights
         uniforms = frustum_walk_uniforms(frame, frustum)
+        cull_uniforms = dict(uniforms)  # the cull keeps what the full dilation may cover
         if mode == "nv":
             # The hardware covers every texel the emitted shape touches, i.e. it adds half a
             # texel: the geometry stage dilates by the rest, and the fragment stage's box
@@ -140,16 +146,25 @@ class LightRasterPass:
         self.ctx.disable(moderngl.CULL_FACE)
         if mode == "nv":
             self.ctx.enable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)
+
+        def draw() -> None:
+            if no_culling is None:
+                drawn = self.cull.draw(frame, cull_uniforms, program)
+            else:
+                frame.scene.draw(program)
+                drawn = frame.scene.triangle_count
+            frame.extra["light_triangles"] = frame.extra.get("light_triangles", 0) + drawn
+
         try:
             if settings.counters:
                 # Fragments that survive early-z: the paper's "light-space fragments".
                 with self.fragment_query:
-                    frame.scene.draw(program)
+                    draw()
                 frame.extra["light_fragments"] = frame.extra.get("light_fragments", 0) + int(
                     self.fragment_query.samples
                 )
             else:
-                frame.scene.draw(program)
+                draw()
         finally:
             if mode == "nv":
                 self.ctx.disable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)
@@ -191,6 +206,7 @@ class LightRasterPass:
         return self._tables[key]
 
     def release(self) -> None:
+        self.cull.release()
         for table in self._tables.values():
             table.release()
         self._tables.clear()

@@ -20,9 +20,9 @@ import numpy as np
 from ..errors import IzbLimitError
 from ..shaders import ShaderLibrary
 from .common import (
-    BINDING_WALK_INDICES,
+    BINDING_SCENE_INDICES,
+    BINDING_SCENE_POSITIONS,
     BINDING_WALK_LARGE,
-    BINDING_WALK_POSITIONS,
     BINDING_WALK_TILE_DEPTHS,
     BINDING_WALK_TILES,
     BINDING_ZMAX,
@@ -111,7 +111,7 @@ class LightWalkPass:
             set_uniforms(shader, uniforms)
             raster.bind_walk_inputs(shader, frame, record)  # buffers (bound again: cheap) and uniforms
         lights.zmax.bind_to_storage_buffer(BINDING_ZMAX)
-        frame.scene.vertices.bind_to_storage_buffer(BINDING_WALK_POSITIONS)
+        frame.scene.vertices.bind_to_storage_buffer(BINDING_SCENE_POSITIONS)
 
         if settings.zcull:
             # Each tile's furthest node first, so stage 0 lists no tile z-cull would empty.
@@ -125,7 +125,7 @@ class LightWalkPass:
         for first in range(0, count, step):
             triangles = min(step, count - first)
             frame.scene.indices.bind_to_storage_buffer(
-                BINDING_WALK_INDICES, offset=INDEX_BYTES * first, size=INDEX_BYTES * triangles
+                BINDING_SCENE_INDICES, offset=INDEX_BYTES * first, size=INDEX_BYTES * triangles
             )
             listed = self._walk_chunk(stages, first, triangles)
             frame.extra["light_walk_tiles"] = frame.extra.get("light_walk_tiles", 0) + listed

@@ -20,6 +20,8 @@ from .common import (
     BINDING_OCCLUDED,
     BINDING_OCCLUDER_PLANES,
     BINDING_SAMPLES,
+    BINDING_SCENE_INDICES,
+    BINDING_SCENE_POSITIONS,
     BINDING_TEST_RECORDS,
     dispatch_linear,
     set_uniforms,
@@ -91,8 +93,8 @@ class SpeedOfLightPass:
             self.planes = self.ctx.buffer(reserve=plane_bytes)
         planes = self.shaders.compute("sol_planes.comp", frame.light_defines, label="izb.sol_planes")
         set_uniforms(planes, {**frame.uniforms, "u_triangles": scene.triangle_count})
-        scene.indices.bind_to_storage_buffer(0)
-        scene.vertices.bind_to_storage_buffer(1)
+        scene.indices.bind_to_storage_buffer(BINDING_SCENE_INDICES)
+        scene.vertices.bind_to_storage_buffer(BINDING_SCENE_POSITIONS)
         self.planes.bind_to_storage_buffer(BINDING_OCCLUDER_PLANES)
         dispatch_linear(planes, scene.triangle_count, 64)
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)

@@ -1,0 +1,141 @@
+"""Pass 5's triangle cull: each light frustum draws only the triangles that reach its grid
+(``Settings.frustum_culling``; paper 6.4 names it as the way to make cascades cheaper).
+
+glsl/triangle_cull.comp tests every triangle of a chunk with the raster's own footprint test
+and lists the kept ones' indices; the light raster then draws that list with one indirect
+draw. Chunks keep each storage block under GL_MAX_SHADER_STORAGE_BLOCK_SIZE.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+import moderngl
+import numpy as np
+
+from ..shaders import ShaderLibrary
+from .common import (
+    BINDING_CULL_COMMAND,
+    BINDING_CULL_KEPT,
+    BINDING_CULL_TRIANGLES,
+    BINDING_SCENE_INDICES,
+    BINDING_SCENE_POSITIONS,
+    dispatch_linear,
+    set_uniforms,
+)
+
+if TYPE_CHECKING:
+    from ..frame import Frame
+
+INDEX_BYTES = 12  # three uint32 a triangle
+CHUNK_ALIGN = 1024  # triangles: chunk offsets stay far above any storage-offset alignment
+# DrawElementsIndirectCommand before a chunk: no indices yet, one instance.
+EMPTY_COMMAND = np.array([0, 1, 0, 0, 0], np.uint32).tobytes()
+
+
+def culling_unavailable(frame: Frame, max_block_bytes: int) -> str | None:
+    """Why this frame's light raster cannot cull per frustum (None when it can)."""
+    settings = frame.settings
+    if not settings.frustum_culling:
+        return "off"
+    if frame.scene.vertices.size > max_block_bytes:
+        # The positions are one storage block; the whole scene is drawn instead (same mask).
+        return "the scene's positions exceed one storage block"
+    return None
+
+
+class TriangleCullPass:
+    """Lists, per light frustum, the triangles whose conservative footprint reaches its grid,
+    and draws them with the light raster's program.
+
+    Reads: the scene's indices and positions, the frustum's uniforms. Writes: its own kept
+    index list, kept-triangle ids and draw command (it owns and releases them).
+    """
+
+    name = "triangle_cull"
+
+    def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary, max_block_bytes: int) -> None:
+        self.ctx = ctx
+        self.shaders = shaders
+        self.max_block_bytes = max_block_bytes
+        self.chunk_triangles = max(CHUNK_ALIGN, max_block_bytes // INDEX_BYTES // CHUNK_ALIGN * CHUNK_ALIGN)
+        self.command = ctx.buffer(reserve=len(EMPTY_COMMAND))
+        self.kept: moderngl.Buffer | None = None
+        self.kept_triangles: moderngl.Buffer | None = None
+        # Per program: the scene buffers and kept list its vertex array reads, and the array.
+        self._vaos: dict[int, tuple[object, moderngl.Buffer, moderngl.VertexArray]] = {}
+
+    def chunks(self, triangles: int) -> Iterator[tuple[int, int]]:
+        """(first triangle, triangles) of each chunk of a scene."""
+        for first in range(0, triangles, self.chunk_triangles):
+            yield first, min(self.chunk_triangles, triangles - first)
+
+    def draw(self, frame: Frame, uniforms: dict, program: moderngl.Program) -> int:
+        """Cull the scene against the frustum whose ``uniforms`` (frustum_walk_uniforms) are
+        given and draw the kept triangles with ``program``; returns how many were drawn (read
+        back only with ``counters``, else 0)."""
+        scene = frame.scene
+        if not scene.triangle_count:
+            return 0
+        cull = self.shaders.compute("triangle_cull.comp", frame.light_defines, label="izb.triangle_cull")
+        set_uniforms(cull, uniforms)
+        self._reserve(min(self.chunk_triangles, scene.triangle_count))
+        assert self.kept is not None and self.kept_triangles is not None
+        scene.vertices.bind_to_storage_buffer(BINDING_SCENE_POSITIONS)
+        vao = self._vertex_array(frame, program)
+        drawn = 0
+        for first, triangles in self.chunks(scene.triangle_count):
+            self.command.write(EMPTY_COMMAND)
+            self.command.bind_to_storage_buffer(BINDING_CULL_COMMAND)
+            self.kept.bind_to_storage_buffer(BINDING_CULL_KEPT)
+            self.kept_triangles.bind_to_storage_buffer(BINDING_CULL_TRIANGLES)
+            scene.indices.bind_to_storage_buffer(
+                BINDING_SCENE_INDICES, offset=INDEX_BYTES * first, size=INDEX_BYTES * triangles
+            )
+            set_uniforms(cull, {"u_triangles": triangles, "u_first_triangle": first})
+            dispatch_linear(cull, triangles, 64)
+            self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+            vao.render_indirect(self.command, moderngl.TRIANGLES, count=1)
+            if frame.settings.counters:
+                drawn += int(np.frombuffer(self.command.read(4), np.uint32)[0]) // 3
+        return drawn
+
+    def _reserve(self, triangles: int) -> None:
+        """Kept-index and kept-id lists for a chunk of ``triangles``."""
+        if self.kept is not None and self.kept.size >= INDEX_BYTES * triangles:
+            return
+        self._release_lists()
+        self.kept = self.ctx.buffer(reserve=INDEX_BYTES * triangles)
+        self.kept_triangles = self.ctx.buffer(reserve=4 * triangles)
+
+    def _vertex_array(self, frame: Frame, program: moderngl.Program) -> moderngl.VertexArray:
+        """The scene's positions indexed by the kept list, for ``program`` (cached)."""
+        assert self.kept is not None
+        cached = self._vaos.get(program.glo)
+        # GL names are reused after release: know the scene and list by object, not name.
+        if cached is not None and cached[0] is frame.scene and cached[1] is self.kept:
+            return cached[2]
+        if cached is not None:
+            cached[2].release()
+        vao = self.ctx.vertex_array(
+            program,
+            [(frame.scene.vertices, "3f", "in_position")],
+            index_buffer=self.kept,
+            index_element_size=4,
+        )
+        self._vaos[program.glo] = (frame.scene, self.kept, vao)
+        return vao
+
+    def _release_lists(self) -> None:
+        for _, _, vao in self._vaos.values():
+            vao.release()
+        self._vaos.clear()
+        for buffer in (self.kept, self.kept_triangles):
+            if buffer is not None:
+                buffer.release()
+        self.kept = self.kept_triangles = None
+
+    def release(self) -> None:
+        self._release_lists()
+        self.command.release()

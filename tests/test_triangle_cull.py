@@ -1,0 +1,64 @@
+"""The per-frustum triangle cull (``Settings.frustum_culling``, glsl/triangle_cull.comp).
+
+It may only leave out triangles that the raster's geometry stage would drop itself, so the mask
+must not change, for every light kind; the triangles it keeps are counted, and a scene drawn
+in several chunks (one storage block each) keeps the same triangles and their scene indices.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import izbshadow as izb
+from izbshadow import scenes
+
+pytestmark = [pytest.mark.gl]
+
+LIGHTS = {
+    "sun": None,
+    "spot": izb.SpotLight(position=(6.0, 14.0, 4.0), direction=(-6.0, -14.0, -4.0), angle=70.0),
+    "point, six frusta": izb.PointLight(position=(0.5, 1.2, 0.3)),
+}
+
+
+@pytest.mark.parametrize("spp", [1, 32])
+@pytest.mark.parametrize("light_name", list(LIGHTS))
+def test_culling_changes_what_is_drawn_not_the_mask(renderer, light_name, spp) -> None:
+    renderer.resize(96, 72)
+    ps = scenes.get("ground_sphere", triangles=4000)
+    light = LIGHTS[light_name] or ps.light
+    settings = izb.Settings(spp=spp, light_resolution=256)
+    culled = renderer.render(ps.scene, ps.camera, light, settings)
+    whole = renderer.render(ps.scene, ps.camera, light, settings.replace(frustum_culling=False))
+    assert np.array_equal(culled.visibility, whole.visibility)
+    assert culled.extra["frustum_culling"] == "on" and whole.extra["frustum_culling"] == "off"
+    drawn, frusta = whole.counters["light_triangles"], sum(f is not None for f in whole.frusta)
+    assert drawn == frusta * ps.scene.triangle_count
+    assert 0 < culled.counters["light_triangles"] < drawn
+    # (Test counts may differ a little: the kept triangles are drawn in the order the cull's
+    # threads listed them, which moves when node removal unlinks a shadowed pixel.)
+
+
+def test_a_scene_culled_in_chunks_keeps_the_same_triangles(renderer, monkeypatch) -> None:
+    """Chunks of 1024 triangles: the same triangles are kept, the same mask comes out, and the
+    speed-of-light recording (which names each tested triangle by its scene index, through the
+    kept-triangle list) reproduces the walk's masks."""
+    renderer.resize(96, 64)
+    ps = scenes.get("wires", triangles=5000)
+    settings = izb.Settings(light_resolution=256)
+    whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    monkeypatch.setattr(renderer.light_raster.cull, "chunk_triangles", 1024)
+    assert ps.scene.triangle_count > 3 * 1024
+    chunked = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    assert np.array_equal(chunked.visibility, whole.visibility)
+    assert chunked.counters["light_triangles"] == whole.counters["light_triangles"]
+    out = renderer.speed_of_light(ps.scene, ps.camera, ps.light, settings, repeats=1)
+    assert out["tests"] > 0 and out["mask_mismatches"] == 0
+
+
+def test_counters_off_counts_no_triangles(renderer) -> None:
+    renderer.resize(64, 48)
+    ps = scenes.get("wires", triangles=2000)
+    res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(counters=False, light_resolution=128))
+    assert res.counters["light_triangles"] == 0
