@@ -74,6 +74,8 @@ def measure_case(r: izb.ShadowRenderer, name: str, triangles: int, repeats: int)
             r.render(ps.scene, ps.camera, ps.light, settings)  # uploads the scene the first time
         first_ms = (time.perf_counter() - start) * 1e3
         times, res = measure(r, ps, settings, repeats)
+        # The same frames with every frustum drawing the whole scene: what the cull gains.
+        whole_times, whole = measure(r, ps, settings.replace(frustum_culling=False), repeats)
         truth = reference.visibility(ps.scene, res, ps.light, embree=embree)
         row[f"spp{spp}"] = {
             "first_frame_ms": first_ms,
@@ -86,9 +88,23 @@ def measure_case(r: izb.ShadowRenderer, name: str, triangles: int, repeats: int)
             "max_list_length": res.counters["max_list_length"],
             "overflow": res.counters["overflow"],
             "memory_bytes": r.memory_bytes(),
+            "light_triangles": res.counters["light_triangles"],
+            "unculled_light_triangles": whole.counters["light_triangles"],
+            "unculled_ms": whole_times["total"],
+            "unculled_light_raster_ms": whole_times.get("light_raster", 0.0),
+            "cull_mask_same": bool((whole.visibility == res.visibility).all()),
         }
     row["peak_rss_mib"] = peak_rss_mib()
     return row
+
+
+def _cull_cell(d: dict) -> str:
+    """'0.41× (+16 %)': the share of triangles the cull kept, and the frame's gain."""
+    if "light_triangles" not in d:
+        return "—"
+    share = d["light_triangles"] / max(d["unculled_light_triangles"], 1)
+    gain = (d["unculled_ms"] / d["ms"] - 1) * 100
+    return f"{share:.2f}× ({gain:+.0f} %)" + ("" if d["cull_mask_same"] else " ✗")
 
 
 def write_docs(payload: dict) -> None:
@@ -105,6 +121,7 @@ def write_docs(payload: dict) -> None:
                 f"{one['agreement'] * 100:.3f}",
                 f"{many['ms']:,.0f} ({many['light_raster_ms'] / many['ms'] * 100:.0f} %)",
                 f"{many['agreement'] * 100:.3f}",
+                _cull_cell(one) + " / " + _cull_cell(many),
                 f"{mem['scenes'] / MIB:,.0f}",
                 f"{mem['total'] / MIB:,.0f}",
                 f"{r['peak_rss_mib'] / 1024:.1f}",
@@ -119,6 +136,7 @@ def write_docs(payload: dict) -> None:
             "1 spp agree %",
             "32 spp ms (raster share)",
             "32 spp agree %",
+            "triangle cull, 1 / 32 spp: drawn (frame gain)",
             "scene GPU MiB",
             "GPU MiB, all",
             "peak RSS GiB",
@@ -135,7 +153,10 @@ def write_docs(payload: dict) -> None:
         "approximate insertion, whose few leaks `bench/spp32.py` measures). GPU memory is "
         "`ShadowRenderer.memory_bytes()` at 32 spp, each scene in a renderer of its own: the "
         "scene's buffers, then everything the renderer holds (screen targets, light grids, the "
-        "scene). Peak RSS is the whole process so far, Embree's BVH included.\n\n"
+        "scene). Peak RSS is the whole process so far, Embree's BVH included. *Triangle cull*: "
+        "the triangles the light raster drew over all frusta, as a share of drawing the whole "
+        "scene per frustum (`Settings.frustum_culling=False`), and the frame time without the "
+        "cull ÷ with it − 1, both in the same run (✗: the masks differed).\n\n"
         f"{table}\n\n![scale](../bench/results/scale.png)\n"
     )
     update_docs_section("scale", body)
