@@ -9,6 +9,7 @@
 // only on triangles that may shadow a sample of this frustum, and make the rest of the test
 // themselves; the mask cannot change.
 layout(local_size_x = 64) in;
+#include "common/encode.glsl"
 #include "common/buffers.glsl"
 #include "common/light.glsl"
 #include "common/light_space.glsl"
@@ -24,21 +25,41 @@ layout(std430, binding = BINDING_CULL_KEPT) writeonly buffer KeptIndices { uint 
 // Each kept triangle's index in the scene: the raster's gl_PrimitiveID counts kept triangles.
 layout(std430, binding = BINDING_CULL_TRIANGLES) writeonly buffer KeptTriangles { uint kept_triangles[]; };
 
+COUNTERS_BUFFER;
 uniform uint u_triangles;       // in this chunk
 uniform uint u_first_triangle;  // the chunk's first triangle in the scene
 
+// The group's kept triangles are counted here first, so one invocation a group, not every
+// kept triangle, takes places in the list (and counts them) with a global atomic.
+shared uint group_kept;
+shared uint group_first;
+
 void main() {
+    if (gl_LocalInvocationIndex == 0u) group_kept = 0u;
+    barrier();
     uint t = linear_group_index() * 64u + gl_LocalInvocationIndex;
-    if (t >= u_triangles) return;
-    vec3 a, b, c;
-    triangle_corners(t, a, b, c);
-    vec2 p[3], lo, hi;
-    float depth_min;
-    bool exact_triangle;
-    if (!footprint_box(a, b, c, footprint_margin(), p, lo, hi, depth_min, exact_triangle)) return;
-    uint slot = atomicAdd(kept_index_count, 3u);
-    kept_indices[slot] = indices[3u * t];
-    kept_indices[slot + 1u] = indices[3u * t + 1u];
-    kept_indices[slot + 2u] = indices[3u * t + 2u];
-    kept_triangles[slot / 3u] = u_first_triangle + t;
+    bool keep = false;
+    if (t < u_triangles) {
+        vec3 a, b, c;
+        triangle_corners(t, a, b, c);
+        vec2 p[3], lo, hi;
+        float depth_min;
+        bool exact_triangle;
+        keep = footprint_box(a, b, c, footprint_margin(), p, lo, hi, depth_min, exact_triangle);
+    }
+    uint rank = keep ? atomicAdd(group_kept, 1u) : 0u;
+    barrier();
+    if (gl_LocalInvocationIndex == 0u && group_kept > 0u) {
+        group_first = atomicAdd(kept_index_count, 3u * group_kept) / 3u;
+#if COUNTERS
+        atomicAdd(counters[CTR_LIGHT_TRIANGLES], group_kept);
+#endif
+    }
+    barrier();
+    if (!keep) return;
+    uint slot = group_first + rank;
+    kept_indices[3u * slot] = indices[3u * t];
+    kept_indices[3u * slot + 1u] = indices[3u * t + 1u];
+    kept_indices[3u * slot + 2u] = indices[3u * t + 2u];
+    kept_triangles[slot] = u_first_triangle + t;
 }

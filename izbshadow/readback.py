@@ -97,7 +97,8 @@ def assemble_result(
         {
             "valid_pixels": int(counters.get("valid_pixels", 0)),
             "coarse_footprints": int(counters.get("coarse_footprints", 0)),
-            "light_triangles": int(frame.extra.get("light_triangles", 0)),
+            "light_triangles": int(counters.get("light_triangles", 0))
+            + int(frame.extra.get("light_triangles", 0)),
             "triangles": frame.scene.triangle_count,
             "dropped_degenerate": frame.scene.scene.dropped_degenerate,
             "light_resolution": frame.light_resolution,

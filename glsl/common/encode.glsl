@@ -35,3 +35,4 @@ const int CTR_OVERFLOW = 7;
 const int CTR_VALID_PIXELS = 8;
 const int CTR_LOOPS_CUT = 9;       // invocations whose loops a software driver cut short
 const int CTR_COARSE_FOOTPRINTS = 10;  // approximate 8-32 spp: footprints the dilation cannot cover
+const int CTR_LIGHT_TRIANGLES = 11;    // triangles the per-frustum cull kept for the light raster

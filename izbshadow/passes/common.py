@@ -25,6 +25,7 @@ COUNTER_SLOTS = (
     "valid_pixels",
     "loops_cut",  # internal: glsl/common/loop_budget.glsl
     "coarse_footprints",
+    "light_triangles",  # kept by glsl/triangle_cull.comp (the host adds unculled draws)
 )
 COUNTER_COUNT = 16
 

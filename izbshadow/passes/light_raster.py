@@ -149,11 +149,12 @@ class LightRasterPass:
 
         def draw() -> None:
             if no_culling is None:
-                drawn = self.cull.draw(frame, cull_uniforms, program)
+                self.cull.draw(frame, cull_uniforms, program)  # counts what it keeps on the GPU
             else:
                 frame.scene.draw(program)
-                drawn = frame.scene.triangle_count
-            frame.extra["light_triangles"] = frame.extra.get("light_triangles", 0) + drawn
+                frame.extra["light_triangles"] = (
+                    frame.extra.get("light_triangles", 0) + frame.scene.triangle_count
+                )
 
         try:
             if settings.counters:

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..shaders import ShaderLibrary
 from .common import (
+    BINDING_COUNTERS,
     BINDING_CULL_COMMAND,
     BINDING_CULL_KEPT,
     BINDING_CULL_TRIANGLES,
@@ -71,20 +72,21 @@ class TriangleCullPass:
         for first in range(0, triangles, self.chunk_triangles):
             yield first, min(self.chunk_triangles, triangles - first)
 
-    def draw(self, frame: Frame, uniforms: dict, program: moderngl.Program) -> int:
+    def draw(self, frame: Frame, uniforms: dict, program: moderngl.Program) -> None:
         """Cull the scene against the frustum whose ``uniforms`` (frustum_walk_uniforms) are
-        given and draw the kept triangles with ``program``; returns how many were drawn (read
-        back only with ``counters``, else 0)."""
+        given and draw the kept triangles with ``program``; with ``counters`` the GPU counts
+        them (``counters["light_triangles"]``), with no read back here."""
         scene = frame.scene
         if not scene.triangle_count:
-            return 0
-        cull = self.shaders.compute("triangle_cull.comp", frame.light_defines, label="izb.triangle_cull")
+            return
+        defines = {**frame.light_defines, "COUNTERS": int(frame.settings.counters)}
+        cull = self.shaders.compute("triangle_cull.comp", defines, label="izb.triangle_cull")
         set_uniforms(cull, uniforms)
         self._reserve(min(self.chunk_triangles, scene.triangle_count))
         assert self.kept is not None and self.kept_triangles is not None
         scene.vertices.bind_to_storage_buffer(BINDING_SCENE_POSITIONS)
+        frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
         vao = self._vertex_array(frame, program)
-        drawn = 0
         for first, triangles in self.chunks(scene.triangle_count):
             self.command.write(EMPTY_COMMAND)
             self.command.bind_to_storage_buffer(BINDING_CULL_COMMAND)
@@ -97,9 +99,6 @@ class TriangleCullPass:
             dispatch_linear(cull, triangles, 64)
             self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
             vao.render_indirect(self.command, moderngl.TRIANGLES, count=1)
-            if frame.settings.counters:
-                drawn += int(np.frombuffer(self.command.read(4), np.uint32)[0]) // 3
-        return drawn
 
     def _reserve(self, triangles: int) -> None:
         """Kept-index and kept-id lists for a chunk of ``triangles``."""
