@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The GPU check: one command that, on an NVIDIA machine with a bare Python and no network,
 # installs izbshadow's wheel and what it needs, sets up headless EGL, checks the masks against
-# Embree, and runs Table 1, Table 2 and a two-scene ablation at 1920x1080, printing the results.
+# Embree, and runs Table 1, Table 2, a two-scene ablation and the cascade views at 1920x1080,
+# printing the results.
 #
 #   bench/gpu_check.sh prepare    # here, with the package registries: fills .whl/ and .gl/
 #   bench/gpu_check.sh run        # there (the device tool, carry [".whl", ".gl"]); results
@@ -78,7 +79,7 @@ run() {
     # `import izbshadow` finds the installed wheel and not the source tree.
     (cd /tmp && python3 -m pytest -q -p no:cacheprovider -o pythonpath= --rootdir "$repo" "$repo/tests/test_correctness.py" \
         "$repo/tests/test_multisample.py" "$repo/tests/test_renderer.py" "$repo/tests/test_light_walk.py" \
-        "$repo/tests/test_speed_of_light.py") > "$work/gpu_tests.log" 2>&1 || echo "gpu_check: tests failed (see gpu_tests.log)"
+        "$repo/tests/test_speed_of_light.py" "$repo/tests/test_triangle_cull.py") > "$work/gpu_tests.log" 2>&1 || echo "gpu_check: tests failed (see gpu_tests.log)"
     tail -n 40 "$work/gpu_tests.log"
     pack
     # --no-docs with IZBSHADOW_BENCH_RESULTS: the JSON and plots land in gpu/ of the tarball.
@@ -96,6 +97,9 @@ run() {
     # the raster walk: on GPUs whose graphics pipeline is a small part of the chip (the device
     # notes saw fragment arithmetic 30x slower than compute there) the compute walk may win.
     step gpu_ablation.log bench/ablation.py --scenes sunset_city,terrain
+    # Last: where cascades cut the longest list most (the city from the ground), whether the
+    # frame follows on a GPU, where divergence costs.
+    step gpu_cascades.log bench/cascades.py
     echo "gpu_check: results in $out/gpu_results.tar.gz"
 }
 
