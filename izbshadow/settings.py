@@ -100,7 +100,8 @@ class Settings:
         indirectly, so cascades do not each run the vertex and geometry stages over the whole
         scene (the improvement paper 6.4 names). ``counters["light_triangles"]`` counts the
         triangles drawn, over all frusta. Raster walk only; drawn whole when the scene's
-        positions pass one storage block (``RenderResult.extra["frustum_culling"]`` says why).
+        positions pass one storage block. ``RenderResult.extra["frustum_culling"]`` says what a
+        frame did: ``"on"``, ``"off"``, or why not.
     light_walk
         How the light-space pass (5) visits each triangle's conservative footprint:
         ``"raster"`` (the paper: a conservative rasterisation whose fragments walk the lists)

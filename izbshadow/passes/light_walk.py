@@ -96,6 +96,8 @@ class LightWalkPass:
         """Walk one light frustum's grid; with ``record``, also list every visibility test."""
         settings = frame.settings
         self.check_fits(frame)
+        # Its thread per triangle makes the footprint test itself: nothing to cull before it.
+        frame.extra["frustum_culling"] = "not used by light_walk='compute'"
         defines = {**walk_defines(frame, record), "ZCULL": int(settings.zcull)}
         lights = frame.lights
         uniforms = {**frustum_walk_uniforms(frame, frustum), "u_inline_texels": INLINE_TEXELS}
