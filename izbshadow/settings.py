@@ -96,8 +96,8 @@ class Settings:
         Load the next list node before testing the current one (paper 6.8).
     frustum_culling
         Before each light frustum's raster, a compute pass keeps only the triangles whose
-        conservative footprint reaches its grid (the geometry stage's own test) and draws them
-        indirectly, so cascades do not each run the vertex and geometry stages over the whole
+        conservative footprint's box reaches its grid (the first part of the geometry stage's
+        own test) and draws them indirectly, so cascades do not each run the vertex and geometry stages over the whole
         scene (the improvement paper 6.4 names). ``counters["light_triangles"]`` counts the
         triangles drawn, over all frusta. Raster walk only; drawn whole when the scene's
         positions pass one storage block. ``RenderResult.extra["frustum_culling"]`` says what a
