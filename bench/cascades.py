@@ -64,7 +64,7 @@ def cases() -> list[scenes.ProceduralScene]:
 
 def eye_depths(res: izb.RenderResult) -> tuple[float, float]:
     """Nearest and furthest eye distance along the view axis over the valid pixels."""
-    points = res.position[res.valid].astype(np.float64)
+    points = res.position_local[res.valid].astype(np.float64) + res.origin
     depth = -(points @ res.view[2, :3] + res.view[2, 3])
     return float(depth.min()), float(depth.max())
 
@@ -73,8 +73,9 @@ def write_docs(payload: dict) -> None:
     rows = payload["rows"]
     width, height = payload["size"]
     table_rows = []
+    spps = sorted({r["spp"] for r in rows})
     for case in payload["cases"]:
-        for spp in (1, 32):
+        for spp in spps:
             sel = {r["cascades"]: r for r in rows if r["case"] == case and r["spp"] == spp}
             if not sel:
                 continue
@@ -120,8 +121,10 @@ def plot(payload: dict) -> Path:
     plt = pyplot()
     from matplotlib import ticker
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for ax, spp in zip(axes, (1, 32), strict=True):
+    spps = sorted({r["spp"] for r in payload["rows"]})
+    fig, axes = plt.subplots(1, len(spps), figsize=(5.5 * len(spps), 4), squeeze=False)
+    axes = axes[0]
+    for ax, spp in zip(axes, spps, strict=True):
         for case in payload["cases"]:
             pts = sorted(
                 (r["cascades"], r["max_list_length"])

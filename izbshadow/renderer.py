@@ -171,6 +171,7 @@ class ShadowRenderer:
             "light_grid": self._targets.lights.nbytes if self._targets.lights else 0,
             "shadow_map": self.shadow_map.targets.nbytes if self.shadow_map.targets else 0,
             "scenes": self._scenes.nbytes,
+            "triangle_cull": self.light_raster.cull.nbytes,
         }
         out["total"] = sum(out.values())
         return out

@@ -56,7 +56,7 @@ class RenderResult:
         samples may miss an occluder (a finer screen or a coarser light grid, or
         ``insertion="exact"``, removes them), and ``light_triangles``: the triangles the light
         raster drew, summed over the light frusta (``Settings.frustum_culling`` keeps only those
-        that reach a frustum's grid).
+        that reach a frustum's grid; 0 with ``light_walk="compute"``, which draws none).
     timings_ms : dict[str, float]
         Milliseconds per pass (a pass run once per light frustum: the sum of its runs) and
         ``"total"``, their sum, measured with ``clock``; plus ``"readback"``, the host's copy

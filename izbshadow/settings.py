@@ -97,11 +97,12 @@ class Settings:
     frustum_culling
         Before each light frustum's raster, a compute pass keeps only the triangles whose
         conservative footprint's box reaches its grid (the first part of the geometry stage's
-        own test) and draws them indirectly, so cascades do not each run the vertex and geometry stages over the whole
-        scene (the improvement paper 6.4 names). ``counters["light_triangles"]`` counts the
-        triangles drawn, over all frusta. Raster walk only; drawn whole when the scene's
-        positions pass one storage block. ``RenderResult.extra["frustum_culling"]`` says what a
-        frame did: ``"on"``, ``"off"``, or why not.
+        own test) and draws them indirectly, so cascades do not each run the vertex and
+        geometry stages over the whole scene (the improvement paper 6.4 names).
+        ``counters["light_triangles"]`` counts the triangles drawn, over all frusta. Raster
+        walk only; the whole scene is drawn when its positions pass one storage block or the
+        GL has too few storage-block bindings. ``RenderResult.extra["frustum_culling"]`` says
+        what a frame did: ``"on"``, ``"off"``, or why not.
     light_walk
         How the light-space pass (5) visits each triangle's conservative footprint:
         ``"raster"`` (the paper: a conservative rasterisation whose fragments walk the lists)

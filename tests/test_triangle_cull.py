@@ -62,3 +62,39 @@ def test_counters_off_counts_no_triangles(renderer) -> None:
     ps = scenes.get("wires", triangles=2000)
     res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(counters=False, light_resolution=128))
     assert res.counters["light_triangles"] == 0
+
+
+@pytest.mark.parametrize(
+    "limits, reason",
+    [
+        ((1 << 27, 16, 16), "storage-block bindings"),
+        ((1 << 27, 80, 0), "storage-block bindings"),
+        ((1024, 80, 16), "positions exceed one storage block"),
+    ],
+)
+def test_a_gl_or_scene_the_cull_cannot_take_draws_the_whole_scene(
+    renderer, monkeypatch, limits, reason
+) -> None:
+    """Too few storage-block bindings (or none in the geometry stage), or positions past one
+    block: the whole scene is drawn, with the same mask, and the frame says why."""
+    from izbshadow.passes.triangle_cull import GLLimits
+
+    renderer.resize(64, 48)
+    ps = scenes.get("wires", triangles=2000)
+    settings = izb.Settings(light_resolution=128)
+    culled = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    monkeypatch.setattr(renderer.light_raster.cull, "limits", GLLimits(*limits))
+    whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    assert reason in whole.extra["frustum_culling"]
+    assert np.array_equal(whole.visibility, culled.visibility)
+    frusta = sum(f is not None for f in whole.frusta)
+    assert whole.counters["light_triangles"] == frusta * ps.scene.triangle_count
+
+
+def test_the_kept_lists_are_counted_in_memory(renderer) -> None:
+    renderer.resize(64, 48)
+    ps = scenes.get("wires", triangles=2000)
+    renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=128))
+    memory = renderer.memory_bytes()
+    assert memory["triangle_cull"] >= 16 * ps.scene.triangle_count
+    assert memory["total"] == sum(v for k, v in memory.items() if k != "total")

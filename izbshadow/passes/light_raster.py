@@ -100,14 +100,14 @@ class LightRasterPass:
         # One query, reused every frame: moderngl queries cannot be released individually.
         self.fragment_query = ctx.query(samples=True)
         self._tables: dict[tuple, moderngl.Buffer] = {}
-        self.cull = TriangleCullPass(ctx, shaders, int(ctx.info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"]))
+        self.cull = TriangleCullPass(ctx, shaders)
 
     def execute(self, frame: Frame, frustum: int, record: moderngl.Buffer | None = None) -> None:
         """Rasterise the scene over one light frustum's grid; with ``record`` (a test-record
         buffer), also list every visibility test for the speed-of-light pass."""
         settings = frame.settings
         mode = conservative_mode(settings.conservative, set(self.ctx.extensions))
-        no_culling = culling_unavailable(frame, self.cull.max_block_bytes)
+        no_culling = culling_unavailable(frame, self.cull.limits)
         frame.extra["frustum_culling"] = no_culling or "on"
         defines = {
             **walk_defines(frame, record),

@@ -9,6 +9,7 @@ draw. Chunks keep each storage block under GL_MAX_SHADER_STORAGE_BLOCK_SIZE.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import moderngl
@@ -35,15 +36,39 @@ CHUNK_ALIGN = 1024  # triangles: chunk offsets stay far above any storage-offset
 EMPTY_COMMAND = np.array([0, 1, 0, 0, 0], np.uint32).tobytes()
 
 
-def culling_unavailable(frame: Frame, max_block_bytes: int) -> str | None:
-    """Why this frame's light raster cannot cull per frustum (None when it can)."""
-    settings = frame.settings
-    if not settings.frustum_culling:
+def culling_unavailable(frame: Frame, limits: GLLimits) -> str | None:
+    """Why this frame's light raster cannot cull per frustum (None when it can); the whole
+    scene is then drawn instead, with the same mask."""
+    if not frame.settings.frustum_culling:
         return "off"
-    if frame.scene.vertices.size > max_block_bytes:
-        # The positions are one storage block; the whole scene is drawn instead (same mask).
+    if limits.bindings <= BINDING_CULL_TRIANGLES or limits.geometry_blocks < 1:
+        return (
+            f"this GL has {limits.bindings} storage-block bindings and {limits.geometry_blocks} in "
+            f"the geometry stage; the cull needs {BINDING_CULL_TRIANGLES + 1} and 1"
+        )
+    if frame.scene.vertices.size > limits.max_block_bytes:
         return "the scene's positions exceed one storage block"
     return None
+
+
+@dataclass(frozen=True)
+class GLLimits:
+    """What the cull needs of the GL: one storage block's size, the storage-block bindings, and
+    storage blocks in the geometry stage (which reads the kept triangles' scene indices)."""
+
+    max_block_bytes: int
+    bindings: int
+    geometry_blocks: int
+
+    @classmethod
+    def of(cls, ctx: moderngl.Context) -> GLLimits:
+        info = ctx.info
+        # Missing from this moderngl's info: assume what every GL 4.5 driver we know has.
+        return cls(
+            int(info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"]),
+            int(info.get("GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS", BINDING_CULL_TRIANGLES + 1)),
+            int(info.get("GL_MAX_GEOMETRY_SHADER_STORAGE_BLOCKS", 1)),
+        )
 
 
 class TriangleCullPass:
@@ -56,10 +81,11 @@ class TriangleCullPass:
 
     name = "triangle_cull"
 
-    def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary, max_block_bytes: int) -> None:
+    def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary) -> None:
         self.ctx = ctx
         self.shaders = shaders
-        self.max_block_bytes = max_block_bytes
+        self.limits = GLLimits.of(ctx)
+        max_block_bytes = self.limits.max_block_bytes
         self.chunk_triangles = max(CHUNK_ALIGN, max_block_bytes // INDEX_BYTES // CHUNK_ALIGN * CHUNK_ALIGN)
         self.command = ctx.buffer(reserve=len(EMPTY_COMMAND))
         self.kept: moderngl.Buffer | None = None
@@ -88,6 +114,9 @@ class TriangleCullPass:
         frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
         vao = self._vertex_array(frame, program)
         for first, triangles in self.chunks(scene.triangle_count):
+            if first:
+                # The last chunk's draw reads the lists this dispatch overwrites.
+                self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
             self.command.write(EMPTY_COMMAND)
             self.command.bind_to_storage_buffer(BINDING_CULL_COMMAND)
             self.kept.bind_to_storage_buffer(BINDING_CULL_KEPT)
@@ -100,9 +129,16 @@ class TriangleCullPass:
             self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
             vao.render_indirect(self.command, moderngl.TRIANGLES, count=1)
 
+    @property
+    def nbytes(self) -> int:
+        """GPU memory of the kept lists and the draw command."""
+        lists = sum(b.size for b in (self.kept, self.kept_triangles) if b is not None)
+        return lists + self.command.size
+
     def _reserve(self, triangles: int) -> None:
-        """Kept-index and kept-id lists for a chunk of ``triangles``."""
-        if self.kept is not None and self.kept.size >= INDEX_BYTES * triangles:
+        """Kept-index and kept-id lists for a chunk of ``triangles`` (made again when much
+        larger than needed, so one huge scene does not hold them for good)."""
+        if self.kept is not None and INDEX_BYTES * triangles <= self.kept.size <= 4 * INDEX_BYTES * triangles:
             return
         self._release_lists()
         self.kept = self.ctx.buffer(reserve=INDEX_BYTES * triangles)
@@ -112,7 +148,8 @@ class TriangleCullPass:
         """The scene's positions indexed by the kept list, for ``program`` (cached)."""
         assert self.kept is not None
         cached = self._vaos.get(program.glo)
-        # GL names are reused after release: know the scene and list by object, not name.
+        # A scene's buffers and the kept list may be made again under a released one's GL
+        # name: know them by object (programs live as long as the renderer).
         if cached is not None and cached[0] is frame.scene and cached[1] is self.kept:
             return cached[2]
         if cached is not None:
