@@ -230,3 +230,19 @@ def save_figure(plt: Any, fig: Any, name: str) -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def scene_from_spec(spec: str) -> Any:
+    """A built-in scene from ``"name"`` or ``"name:key=value,..."`` with ``;`` between pairs
+    (``"sunset_city:view=ground"``); values are numbers where they parse as one."""
+    from izbshadow import scenes
+
+    name, _, rest = spec.partition(":")
+    params: dict[str, Any] = {}
+    for pair in filter(None, rest.split(";")):
+        key, _, value = pair.partition("=")
+        try:
+            params[key] = float(value) if "." in value else int(value)
+        except ValueError:
+            params[key] = value
+    return scenes.get(name, **params)

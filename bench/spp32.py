@@ -28,14 +28,16 @@ from _common import (
     median,
     publish,
     republish,
+    scene_from_spec,
     update_docs_section,
 )
 
 import izbshadow as izb
-from izbshadow import reference, scenes
+from izbshadow import reference
 from izbshadow.errors import IzbOverflowWarning
 
-SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain"]
+# A scene name, or name:key=value (bench/_common.scene_from_spec): the city from the ground too.
+SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "sunset_city:view=ground", "terrain"]
 
 
 def frame_ms(r: izb.ShadowRenderer, ps, settings: izb.Settings, repeats: int):
@@ -87,7 +89,7 @@ def coarse(row: dict) -> str:
 
 
 def run_scene(r: izb.ShadowRenderer, name: str, repeats: int, light_res: int, cascades: int) -> dict:
-    ps = scenes.get(name)
+    ps = scene_from_spec(name)
     one_ms, _ = frame_ms(r, ps, izb.Settings(spp=1, light_resolution=light_res, cascades=cascades), repeats)
     approx_ms, approx = frame_ms(
         r, ps, izb.Settings(spp=32, light_resolution=light_res, cascades=cascades), repeats
