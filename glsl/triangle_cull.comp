@@ -7,8 +7,21 @@
 // footprint_box: in front of the frustum's furthest sample, its dilated box on the grid), and
 // lists their corners' indices for one indirect draw. The vertex and geometry stages then run
 // only on triangles that may shadow a sample of this frustum, and make the rest of the test
-// themselves; the mask cannot change.
+// themselves; the mask cannot change. The list keeps the scene's order, so the draw (and with
+// node removal the test counts) is the same every frame:
+//  STAGE 0, a thread per triangle: each group of 64 marks its kept triangles in a 64-bit mask;
+//  STAGE 1, one group: the groups' kept counts become their first places in the list (a scan);
+//  STAGE 2, a thread per triangle: each kept triangle writes itself at its group's first place
+//           plus the kept triangles before it in the group.
+#ifndef STAGE
+#error "STAGE must be defined (0: mark, 1: scan, 2: write)"
+#endif
+#if STAGE == 1
+#define SCANNERS 1024
+layout(local_size_x = SCANNERS) in;
+#else
 layout(local_size_x = 64) in;
+#endif
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
 #include "common/light.glsl"
@@ -19,47 +32,94 @@ layout(local_size_x = 64) in;
 #include "common/dispatch.glsl"
 
 // DrawElementsIndirectCommand: index count (3 a kept triangle), instance count, first index,
-// base vertex, base instance; the host writes (0, 1, 0, 0, 0) before each chunk.
+// base vertex, base instance; the host writes (0, 1, 0, 0, 0) before each chunk, stage 1 the count.
 layout(std430, binding = BINDING_CULL_COMMAND) buffer DrawCommand { uint kept_index_count; uint command_rest[4]; };
 layout(std430, binding = BINDING_CULL_KEPT) writeonly buffer KeptIndices { uint kept_indices[]; };
 // Each kept triangle's index in the scene: the raster's gl_PrimitiveID counts kept triangles.
 layout(std430, binding = BINDING_CULL_TRIANGLES) writeonly buffer KeptTriangles { uint kept_triangles[]; };
+// Per group of 64 triangles: which it keeps (bit i: its triangle i), and how many (stage 0),
+// then its first place in the kept list (stage 1).
+struct CullGroup { uvec2 kept; uint count; uint first; };
+layout(std430, binding = BINDING_CULL_GROUPS) buffer CullGroups { CullGroup cull_groups[]; };
 
 COUNTERS_BUFFER;
 uniform uint u_triangles;       // in this chunk
 uniform uint u_first_triangle;  // the chunk's first triangle in the scene
+uniform uint u_groups;          // groups of 64 triangles in this chunk
 
-// The group's kept triangles are counted here first, so one invocation a group, not every
-// kept triangle, takes places in the list (and counts them) with a global atomic.
-shared uint group_kept;
-shared uint group_first;
+#if STAGE == 0
+shared uint group_mask[2];
 
 void main() {
-    if (gl_LocalInvocationIndex == 0u) group_kept = 0u;
+    uint lid = gl_LocalInvocationIndex;
+    if (lid < 2u) group_mask[lid] = 0u;
     barrier();
-    uint t = linear_group_index() * 64u + gl_LocalInvocationIndex;
-    bool keep = false;
+    uint group = linear_group_index();
+    uint t = group * 64u + lid;
     if (t < u_triangles) {
         vec3 a, b, c;
         triangle_corners(t, a, b, c);
         vec2 p[3], lo, hi;
         float depth_min;
         bool exact_triangle;
-        keep = footprint_box(a, b, c, footprint_margin(), p, lo, hi, depth_min, exact_triangle);
+        if (footprint_box(a, b, c, footprint_margin(), p, lo, hi, depth_min, exact_triangle)) {
+            atomicOr(group_mask[lid >> 5u], 1u << (lid & 31u));
+        }
     }
-    uint rank = keep ? atomicAdd(group_kept, 1u) : 0u;
     barrier();
-    if (gl_LocalInvocationIndex == 0u && group_kept > 0u) {
-        group_first = atomicAdd(kept_index_count, 3u * group_kept) / 3u;
+    if (lid == 0u && group < u_groups) {
+        uvec2 mask = uvec2(group_mask[0], group_mask[1]);
+        cull_groups[group] = CullGroup(mask, uint(bitCount(mask.x) + bitCount(mask.y)), 0u);
+    }
+}
+#elif STAGE == 1
+shared uint partial[SCANNERS];
+
+void main() {
+    // Each invocation sums a run of groups, one invocation scans the runs' sums, and each then
+    // hands out its run's places: at most u_groups / SCANNERS + 1 steps per invocation (well
+    // inside a software driver's loop budget for any chunk one storage block holds).
+    uint lid = gl_LocalInvocationIndex;
+    uint run = (u_groups + SCANNERS - 1u) / SCANNERS;
+    uint begin = min(lid * run, u_groups), end = min(begin + run, u_groups);
+    uint sum = 0u;
+    for (uint g = begin; g < end; ++g) sum += cull_groups[g].count;
+    partial[lid] = sum;
+    barrier();
+    if (lid == 0u) {
+        uint total = 0u;
+        for (uint i = 0u; i < SCANNERS; ++i) {
+            uint here = partial[i];
+            partial[i] = total;
+            total += here;
+        }
+        kept_index_count = 3u * total;
 #if COUNTERS
-        atomicAdd(counters[CTR_LIGHT_TRIANGLES], group_kept);
+        atomicAdd(counters[CTR_LIGHT_TRIANGLES], total);
 #endif
     }
     barrier();
-    if (!keep) return;
-    uint slot = group_first + rank;
+    uint first = partial[lid];
+    for (uint g = begin; g < end; ++g) {
+        cull_groups[g].first = first;
+        first += cull_groups[g].count;
+    }
+}
+#else
+void main() {
+    uint lid = gl_LocalInvocationIndex;
+    uint group = linear_group_index();
+    uint t = group * 64u + lid;
+    if (t >= u_triangles) return;
+    CullGroup g = cull_groups[group];
+    uint word = lid >> 5u, bit = lid & 31u;
+    if ((g.kept[word] & (1u << bit)) == 0u) return;
+    // Kept triangles of the group before this one: the low words, then this word's lower bits.
+    uint before = (word == 1u ? uint(bitCount(g.kept.x)) : 0u) + uint(bitCount(g.kept[word] & ((1u << bit) - 1u)));
+    uint slot = g.first + before;
     kept_indices[3u * slot] = indices[3u * t];
     kept_indices[3u * slot + 1u] = indices[3u * t + 1u];
     kept_indices[3u * slot + 2u] = indices[3u * t + 2u];
     kept_triangles[slot] = u_first_triangle + t;
 }
+#endif

@@ -1,8 +1,9 @@
 """The per-frustum triangle cull (``Settings.frustum_culling``, glsl/triangle_cull.comp).
 
-It may only leave out triangles that the raster's geometry stage would drop itself, so the mask
-must not change, for every light kind; the triangles it keeps are counted, and a scene drawn
-in several chunks (one storage block each) keeps the same triangles and their scene indices.
+It may only leave out triangles that the raster's geometry stage would drop itself, and keeps
+the others in the scene's order, so the mask and the work counts must not change, for every
+light kind; the triangles it keeps are counted, and a scene drawn in several chunks (one
+storage block each) keeps the same triangles and their scene indices.
 """
 
 from __future__ import annotations
@@ -36,8 +37,13 @@ def test_culling_changes_what_is_drawn_not_the_mask(renderer, light_name, spp) -
     drawn, frusta = whole.counters["light_triangles"], sum(f is not None for f in whole.frusta)
     assert drawn == frusta * ps.scene.triangle_count
     assert 0 < culled.counters["light_triangles"] < drawn
-    # (Test counts may differ a little: the kept triangles are drawn in the order the cull's
-    # threads listed them, which moves when node removal unlinks a shadowed pixel.)
+    # The kept triangles keep the scene's order, so the fragments are the whole draw's and, at
+    # 1 spp (a pixel in one list), node removal unlinks the same nodes at the same point: the
+    # same tests. (At 32 spp a pixel's nodes sit in several texels, which a multi-threaded
+    # rasteriser may walk in any order, so its test counts vary from frame to frame anyway.)
+    names = ["light_fragments"] + (["visibility_tests", "nodes_removed", "mask_updates"] if spp == 1 else [])
+    for name in names:
+        assert culled.counters[name] == whole.counters[name], name
 
 
 def test_a_scene_culled_in_chunks_keeps_the_same_triangles(renderer, monkeypatch) -> None:

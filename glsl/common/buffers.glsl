@@ -20,6 +20,7 @@
 #define BINDING_CULL_COMMAND 17
 #define BINDING_CULL_KEPT 18
 #define BINDING_CULL_TRIANGLES 19
+#define BINDING_CULL_GROUPS 20
 
 // Multi-sample IZB: up to this many list nodes per pixel; node handle = pixel * 8 + slot + 1.
 #define NODES_PER_PIXEL 8u

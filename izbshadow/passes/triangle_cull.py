@@ -1,9 +1,10 @@
 """Pass 5's triangle cull: each light frustum draws only the triangles that reach its grid
 (``Settings.frustum_culling``; paper 6.4 names it as the way to make cascades cheaper).
 
-glsl/triangle_cull.comp tests every triangle of a chunk with the raster's own footprint test
-and lists the kept ones' indices; the light raster then draws that list with one indirect
-draw. Chunks keep each storage block under GL_MAX_SHADER_STORAGE_BLOCK_SIZE.
+glsl/triangle_cull.comp tests every triangle of a chunk with the box part of the raster's own
+footprint test and lists the kept ones' indices in the scene's order (mark, scan, write); the
+light raster then draws that list with one indirect draw. Chunks keep each storage block under
+GL_MAX_SHADER_STORAGE_BLOCK_SIZE.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from ..shaders import ShaderLibrary
 from .common import (
     BINDING_COUNTERS,
     BINDING_CULL_COMMAND,
+    BINDING_CULL_GROUPS,
     BINDING_CULL_KEPT,
     BINDING_CULL_TRIANGLES,
     BINDING_SCENE_INDICES,
@@ -31,6 +33,8 @@ if TYPE_CHECKING:
     from ..frame import Frame
 
 INDEX_BYTES = 12  # three uint32 a triangle
+GROUP = 64  # triangles per work group (glsl/triangle_cull.comp)
+GROUP_BYTES = 16  # struct CullGroup
 CHUNK_ALIGN = 1024  # triangles: chunk offsets stay far above any storage-offset alignment
 # DrawElementsIndirectCommand before a chunk: no indices yet, one instance.
 EMPTY_COMMAND = np.array([0, 1, 0, 0, 0], np.uint32).tobytes()
@@ -41,10 +45,10 @@ def culling_unavailable(frame: Frame, limits: GLLimits) -> str | None:
     scene is then drawn instead, with the same mask."""
     if not frame.settings.frustum_culling:
         return "off"
-    if limits.bindings <= BINDING_CULL_TRIANGLES or limits.geometry_blocks < 1:
+    if limits.bindings <= BINDING_CULL_GROUPS or limits.geometry_blocks < 1:
         return (
             f"this GL has {limits.bindings} storage-block bindings and {limits.geometry_blocks} in "
-            f"the geometry stage; the cull needs {BINDING_CULL_TRIANGLES + 1} and 1"
+            f"the geometry stage; the cull needs {BINDING_CULL_GROUPS + 1} and 1"
         )
     if frame.scene.vertices.size > limits.max_block_bytes:
         return "the scene's positions exceed one storage block"
@@ -66,7 +70,7 @@ class GLLimits:
         # Missing from this moderngl's info: assume what every GL 4.5 driver we know has.
         return cls(
             int(info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"]),
-            int(info.get("GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS", BINDING_CULL_TRIANGLES + 1)),
+            int(info.get("GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS", BINDING_CULL_GROUPS + 1)),
             int(info.get("GL_MAX_GEOMETRY_SHADER_STORAGE_BLOCKS", 1)),
         )
 
@@ -90,6 +94,7 @@ class TriangleCullPass:
         self.command = ctx.buffer(reserve=len(EMPTY_COMMAND))
         self.kept: moderngl.Buffer | None = None
         self.kept_triangles: moderngl.Buffer | None = None
+        self.groups: moderngl.Buffer | None = None
         # Per program: the scene buffers and kept list its vertex array reads, and the array.
         self._vaos: dict[int, tuple[object, moderngl.Buffer, moderngl.VertexArray]] = {}
 
@@ -106,10 +111,14 @@ class TriangleCullPass:
         if not scene.triangle_count:
             return
         defines = {**frame.light_defines, "COUNTERS": int(frame.settings.counters)}
-        cull = self.shaders.compute("triangle_cull.comp", defines, label="izb.triangle_cull")
-        set_uniforms(cull, uniforms)
+        stages = [
+            self.shaders.compute("triangle_cull.comp", {**defines, "STAGE": k}, label="izb.triangle_cull")
+            for k in range(3)
+        ]
+        for stage in stages:
+            set_uniforms(stage, uniforms)
         self._reserve(min(self.chunk_triangles, scene.triangle_count))
-        assert self.kept is not None and self.kept_triangles is not None
+        assert self.kept is not None and self.kept_triangles is not None and self.groups is not None
         scene.vertices.bind_to_storage_buffer(BINDING_SCENE_POSITIONS)
         frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
         vao = self._vertex_array(frame, program)
@@ -121,18 +130,24 @@ class TriangleCullPass:
             self.command.bind_to_storage_buffer(BINDING_CULL_COMMAND)
             self.kept.bind_to_storage_buffer(BINDING_CULL_KEPT)
             self.kept_triangles.bind_to_storage_buffer(BINDING_CULL_TRIANGLES)
+            self.groups.bind_to_storage_buffer(BINDING_CULL_GROUPS)
             scene.indices.bind_to_storage_buffer(
                 BINDING_SCENE_INDICES, offset=INDEX_BYTES * first, size=INDEX_BYTES * triangles
             )
-            set_uniforms(cull, {"u_triangles": triangles, "u_first_triangle": first})
-            dispatch_linear(cull, triangles, 64)
-            self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+            chunk = {"u_triangles": triangles, "u_first_triangle": first, "u_groups": -(-triangles // GROUP)}
+            for k, stage in enumerate(stages):
+                set_uniforms(stage, chunk)
+                if k == 1:
+                    stage.run(1, 1, 1)
+                else:
+                    dispatch_linear(stage, triangles, GROUP)
+                self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
             vao.render_indirect(self.command, moderngl.TRIANGLES, count=1)
 
     @property
     def nbytes(self) -> int:
         """GPU memory of the kept lists and the draw command."""
-        lists = sum(b.size for b in (self.kept, self.kept_triangles) if b is not None)
+        lists = sum(b.size for b in (self.kept, self.kept_triangles, self.groups) if b is not None)
         return lists + self.command.size
 
     def _reserve(self, triangles: int) -> None:
@@ -143,6 +158,7 @@ class TriangleCullPass:
         self._release_lists()
         self.kept = self.ctx.buffer(reserve=INDEX_BYTES * triangles)
         self.kept_triangles = self.ctx.buffer(reserve=4 * triangles)
+        self.groups = self.ctx.buffer(reserve=GROUP_BYTES * -(-triangles // GROUP))
 
     def _vertex_array(self, frame: Frame, program: moderngl.Program) -> moderngl.VertexArray:
         """The scene's positions indexed by the kept list, for ``program`` (cached)."""
@@ -167,10 +183,10 @@ class TriangleCullPass:
         for _, _, vao in self._vaos.values():
             vao.release()
         self._vaos.clear()
-        for buffer in (self.kept, self.kept_triangles):
+        for buffer in (self.kept, self.kept_triangles, self.groups):
             if buffer is not None:
                 buffer.release()
-        self.kept = self.kept_triangles = None
+        self.kept = self.kept_triangles = self.groups = None
 
     def release(self) -> None:
         self._release_lists()
