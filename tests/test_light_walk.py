@@ -14,6 +14,7 @@ import izbshadow as izb
 from izbshadow import reference, scenes
 from izbshadow.errors import EmptySceneWarning, IzbLimitError, IzbValueError
 from izbshadow.passes import light_walk
+from izbshadow.passes.common import CHUNK_ALIGN
 
 pytestmark = [pytest.mark.gl]
 
@@ -114,8 +115,8 @@ def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, 
     walk = renderer.light_walk
     walk.release()  # the next frame starts from a fresh, tiny tile list
     monkeypatch.setattr(light_walk, "FIRST_TILE_CAPACITY", 4)
-    monkeypatch.setattr(walk, "chunk_triangles", light_walk.CHUNK_ALIGN)
-    assert ps.scene.triangle_count > 3 * light_walk.CHUNK_ALIGN
+    monkeypatch.setattr(walk, "chunk_triangles", CHUNK_ALIGN)
+    assert ps.scene.triangle_count > 3 * CHUNK_ALIGN
     before = walk.tile_overflows
     res = renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
     assert walk.tile_overflows > before and res.extra["light_walk_tiles"] > 4

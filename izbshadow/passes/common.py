@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import moderngl
@@ -111,6 +112,49 @@ def dispatch_linear(shader: moderngl.ComputeShader, items: int, group_size: int)
     groups_x = min(groups, 4096)
     shader["u_groups_x"].value = groups_x
     return dispatch_2d(shader, groups_x, groups_for(groups, groups_x))
+
+
+# The scene's indices are bound to compute passes a chunk of triangles at a time (one storage
+# block each; glsl/common/scene_triangles.glsl).
+INDEX_BYTES = 12  # three uint32 per triangle
+CHUNK_ALIGN = 1024  # triangles: chunk offsets stay far above any storage-offset alignment
+
+
+@dataclass(frozen=True)
+class GLLimits:
+    """The GL limits the storage-block passes check: one block's size, the storage-block
+    bindings (the cull and the compute walk bind up to 20 and 16), and storage blocks in the
+    geometry stage (the cull's kept triangles are read there)."""
+
+    max_block_bytes: int
+    bindings: int
+    geometry_blocks: int
+
+    @classmethod
+    def of(cls, ctx: moderngl.Context) -> GLLimits:
+        info = ctx.info
+        # Missing from this moderngl's info: assume what every GL 4.5 driver we know has.
+        return cls(
+            int(info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"]),
+            int(info.get("GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS", BINDING_CULL_GROUPS + 1)),
+            int(info.get("GL_MAX_GEOMETRY_SHADER_STORAGE_BLOCKS", 1)),
+        )
+
+
+def triangles_per_chunk(max_block_bytes: int) -> int:
+    """The most triangles whose indices one storage block holds, a multiple of CHUNK_ALIGN."""
+    return max(CHUNK_ALIGN, max_block_bytes // INDEX_BYTES // CHUNK_ALIGN * CHUNK_ALIGN)
+
+
+def bind_index_chunks(indices: moderngl.Buffer, triangles: int, per_chunk: int) -> Iterator[tuple[int, int]]:
+    """Bind each chunk's indices at BINDING_SCENE_INDICES in turn, yielding (first triangle,
+    triangles) while it is bound."""
+    for first in range(0, triangles, per_chunk):
+        count = min(per_chunk, triangles - first)
+        indices.bind_to_storage_buffer(
+            BINDING_SCENE_INDICES, offset=INDEX_BYTES * first, size=INDEX_BYTES * count
+        )
+        yield first, count
 
 
 def groups_for(size: int, tile: int = 16) -> int:

@@ -20,14 +20,16 @@ import numpy as np
 from ..errors import IzbLimitError
 from ..shaders import ShaderLibrary
 from .common import (
-    BINDING_SCENE_INDICES,
     BINDING_SCENE_POSITIONS,
     BINDING_WALK_LARGE,
     BINDING_WALK_TILE_DEPTHS,
     BINDING_WALK_TILES,
     BINDING_ZMAX,
+    GLLimits,
+    bind_index_chunks,
     dispatch_linear,
     set_uniforms,
+    triangles_per_chunk,
 )
 from .light_raster import LightRasterPass, frustum_walk_uniforms, walk_defines
 
@@ -40,8 +42,6 @@ TILE = 16  # texels per tile side (glsl/light_walk.comp)
 TILE_BYTES = 8  # (large footprint, tile) per listed tile
 LARGE_BYTES = 144  # struct LargeFootprint: eight vec4 and a uvec4
 FIRST_TILE_CAPACITY = 1 << 16
-INDEX_BYTES = 12  # three uint32 per triangle
-CHUNK_ALIGN = 1024  # triangles: chunk offsets stay far above any storage-offset alignment
 
 
 class LightWalkPass:
@@ -59,10 +59,9 @@ class LightWalkPass:
         self.ctx = ctx
         self.shaders = shaders
         self.max_block_bytes = max_block_bytes
-        # Unknown (not in this moderngl's info): assume enough; the spec's minimum is 8.
-        self.max_bindings = int(ctx.info.get("GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS", BINDING_WALK_LARGE + 1))
+        self.max_bindings = GLLimits.of(ctx).bindings
         # Indices are bound a chunk of triangles at a time, each chunk one storage block.
-        self.chunk_triangles = max(CHUNK_ALIGN, max_block_bytes // INDEX_BYTES // CHUNK_ALIGN * CHUNK_ALIGN)
+        self.chunk_triangles = triangles_per_chunk(max_block_bytes)
         # The tile list is one storage block too: (count, pad) and 8 bytes a tile.
         self.max_tiles = (max_block_bytes - 8) // TILE_BYTES
         self.max_large = max_block_bytes // LARGE_BYTES
@@ -122,13 +121,8 @@ class LightWalkPass:
             dispatch_linear(stages[(2, 1)], grid_tiles, 64)
             self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
-        count = frame.scene.triangle_count
-        step = self.chunk_triangles
-        for first in range(0, count, step):
-            triangles = min(step, count - first)
-            frame.scene.indices.bind_to_storage_buffer(
-                BINDING_SCENE_INDICES, offset=INDEX_BYTES * first, size=INDEX_BYTES * triangles
-            )
+        scene = frame.scene
+        for first, triangles in bind_index_chunks(scene.indices, scene.triangle_count, self.chunk_triangles):
             listed = self._walk_chunk(stages, first, triangles)
             frame.extra["light_walk_tiles"] = frame.extra.get("light_walk_tiles", 0) + listed
 

@@ -9,8 +9,6 @@ GL_MAX_SHADER_STORAGE_BLOCK_SIZE.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import moderngl
@@ -23,19 +21,20 @@ from .common import (
     BINDING_CULL_GROUPS,
     BINDING_CULL_KEPT,
     BINDING_CULL_TRIANGLES,
-    BINDING_SCENE_INDICES,
     BINDING_SCENE_POSITIONS,
+    INDEX_BYTES,
+    GLLimits,
+    bind_index_chunks,
     dispatch_linear,
     set_uniforms,
+    triangles_per_chunk,
 )
 
 if TYPE_CHECKING:
     from ..frame import Frame
 
-INDEX_BYTES = 12  # three uint32 a triangle
 GROUP = 64  # triangles per work group (glsl/triangle_cull.comp)
 GROUP_BYTES = 16  # struct CullGroup
-CHUNK_ALIGN = 1024  # triangles: chunk offsets stay far above any storage-offset alignment
 # DrawElementsIndirectCommand before a chunk: no indices yet, one instance.
 EMPTY_COMMAND = np.array([0, 1, 0, 0, 0], np.uint32).tobytes()
 
@@ -55,26 +54,6 @@ def culling_unavailable(frame: Frame, limits: GLLimits) -> str | None:
     return None
 
 
-@dataclass(frozen=True)
-class GLLimits:
-    """What the cull needs of the GL: one storage block's size, the storage-block bindings, and
-    storage blocks in the geometry stage (which reads the kept triangles' scene indices)."""
-
-    max_block_bytes: int
-    bindings: int
-    geometry_blocks: int
-
-    @classmethod
-    def of(cls, ctx: moderngl.Context) -> GLLimits:
-        info = ctx.info
-        # Missing from this moderngl's info: assume what every GL 4.5 driver we know has.
-        return cls(
-            int(info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"]),
-            int(info.get("GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS", BINDING_CULL_GROUPS + 1)),
-            int(info.get("GL_MAX_GEOMETRY_SHADER_STORAGE_BLOCKS", 1)),
-        )
-
-
 class TriangleCullPass:
     """Lists, per light frustum, the triangles whose conservative footprint reaches its grid,
     and draws them with the light raster's program.
@@ -89,19 +68,13 @@ class TriangleCullPass:
         self.ctx = ctx
         self.shaders = shaders
         self.limits = GLLimits.of(ctx)
-        max_block_bytes = self.limits.max_block_bytes
-        self.chunk_triangles = max(CHUNK_ALIGN, max_block_bytes // INDEX_BYTES // CHUNK_ALIGN * CHUNK_ALIGN)
+        self.chunk_triangles = triangles_per_chunk(self.limits.max_block_bytes)
         self.command = ctx.buffer(reserve=len(EMPTY_COMMAND))
         self.kept: moderngl.Buffer | None = None
         self.kept_triangles: moderngl.Buffer | None = None
         self.groups: moderngl.Buffer | None = None
         # Per program: the scene buffers and kept list its vertex array reads, and the array.
         self._vaos: dict[int, tuple[object, moderngl.Buffer, moderngl.VertexArray]] = {}
-
-    def chunks(self, triangles: int) -> Iterator[tuple[int, int]]:
-        """(first triangle, triangles) of each chunk of a scene."""
-        for first in range(0, triangles, self.chunk_triangles):
-            yield first, min(self.chunk_triangles, triangles - first)
 
     def draw(self, frame: Frame, uniforms: dict, program: moderngl.Program) -> None:
         """Cull the scene against the frustum whose ``uniforms`` (frustum_walk_uniforms) are
@@ -122,7 +95,7 @@ class TriangleCullPass:
         scene.vertices.bind_to_storage_buffer(BINDING_SCENE_POSITIONS)
         frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
         vao = self._vertex_array(frame, program)
-        for first, triangles in self.chunks(scene.triangle_count):
+        for first, triangles in bind_index_chunks(scene.indices, scene.triangle_count, self.chunk_triangles):
             if first:
                 # The last chunk's draw reads the lists this dispatch overwrites.
                 self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
@@ -131,9 +104,6 @@ class TriangleCullPass:
             self.kept.bind_to_storage_buffer(BINDING_CULL_KEPT)
             self.kept_triangles.bind_to_storage_buffer(BINDING_CULL_TRIANGLES)
             self.groups.bind_to_storage_buffer(BINDING_CULL_GROUPS)
-            scene.indices.bind_to_storage_buffer(
-                BINDING_SCENE_INDICES, offset=INDEX_BYTES * first, size=INDEX_BYTES * triangles
-            )
             chunk = {"u_triangles": triangles, "u_first_triangle": first, "u_groups": -(-triangles // GROUP)}
             for k, stage in enumerate(stages):
                 set_uniforms(stage, chunk)
