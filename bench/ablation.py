@@ -52,6 +52,8 @@ SWITCHES = [
     # Paper 6.4: "culling geometry separately for each light frustum ... would improve
     # performance"; named there, not measured.
     ("per-frustum triangle cull (6.4)", {"frustum_culling": False}, "(suggested)"),
+    # Occluders with every sample of the frustum on their light side (a ground plane).
+    ("plane cull", {"plane_culling": False}, "(not in the paper)"),
     # The dilation switch: half a texel more than the mode needs (1 spp: 0.5, approximate
     # 32 spp: 1.0) costs fragments; at 1 spp it cannot change the mask.
     ("dilation +0.5 texel (6.1)", lambda s: {"dilation": s.effective_dilation + 0.5}, "-"),

@@ -7,6 +7,8 @@
 //                positional ones, and how many lie behind the light's plane.
 // Multi-sample pixels contribute their footprint's four corners, each footprint to every
 // frustum it touches (so each frustum holds its footprints whole: the cascades' overlap).
+//                Also each frustum's scene-local box of the same points (values 12-14), for
+//                the raster's plane cull (common/light_footprint.glsl's samples_in_front).
 // ROTATED_FIT 1 (cascades): also each frustum's extents along six more directions in the
 // light's image plane, at multiples of 22.5 degrees, so the host can turn each cascade's grid
 // to its samples' smallest bounding rectangle (light_fit.rotated_extents).
@@ -42,8 +44,10 @@ uniform mat4 u_light_views[MAX_FRUSTA];
 uniform ivec2 u_group_offset;
 
 // Per value: x, y, depth, (unused), then the directions at 22.5, 45, 67.5, 112.5, 135 and
-// 157.5 degrees (and two unused): see SLOT_UINTS in passes/bounds.py.
-struct Slot { uint lo[12]; uint hi[12]; uint count; uint behind; uint pad0; uint pad1; };
+// 157.5 degrees (and two unused), then the scene-local box x, y, z (and one unused): see
+// SLOT_VALUES in passes/common.py.
+const int BOX_VALUE = 12;
+struct Slot { uint lo[16]; uint hi[16]; uint count; uint behind; uint pad0; uint pad1; };
 layout(std430, binding = 0) buffer Bounds { Slot slots[MAX_FRUSTA]; };
 
 #ifndef FRUSTA
@@ -52,6 +56,7 @@ layout(std430, binding = 0) buffer Bounds { Slot slots[MAX_FRUSTA]; };
 const int SLOTS = BOUNDS_MODE == 0 ? 1 : FRUSTA;
 const int VECS = ROTATED_FIT == 1 && BOUNDS_MODE == 1 ? 3 : 1;  // vec4s of values per slot
 shared uint s_lo[SLOTS * VECS * 4], s_hi[SLOTS * VECS * 4], s_count[SLOTS], s_behind[SLOTS];
+shared uint s_box_lo[SLOTS * 3], s_box_hi[SLOTS * 3];
 
 // Unit directions in the light's image plane at 22.5-degree steps, less x and y themselves.
 const vec4 ROT_X = vec4(0.92387953, 0.70710678, 0.38268343, -0.38268343);
@@ -69,6 +74,7 @@ bool unused_value(int v, int c) {
     return BOUNDS_MODE == 1 && ((v == 0 && c == 3) || (v == 2 && c >= 2));
 }
 uint count[SLOTS], behind[SLOTS];
+vec3 box_lo[SLOTS], box_hi[SLOTS];   // mode 1: scene-local box of each frustum's points
 
 // A point's extents value in frustum f's view space: (x, y, depth) for directional lights,
 // (x/depth, y/depth, depth) for positional ones; w = 1 when it is at or behind the light.
@@ -96,6 +102,9 @@ void add_point(vec3 p, uint mask) {
 #endif
     for (int f = 0; f < SLOTS; ++f) {
         if ((mask & (1u << uint(f))) == 0u) continue;
+        // Points behind a positional light's plane too: the box bounds every tested point.
+        box_lo[f] = min(box_lo[f], p);
+        box_hi[f] = max(box_hi[f], p);
 #if FRUSTUM_LAYOUT == 0
         vec4 value = shared_value;
 #else
@@ -132,11 +141,20 @@ void main() {
             s_lo[s * uint(VECS * 4) + uint(c)] = 0xffffffffu;
             s_hi[s * uint(VECS * 4) + uint(c)] = 0u;
         }
+        for (int c = 0; c < 3; ++c) {
+            s_box_lo[s * 3u + uint(c)] = 0xffffffffu;
+            s_box_hi[s * 3u + uint(c)] = 0u;
+        }
         s_count[s] = 0u;
         s_behind[s] = 0u;
     }
     for (int s = 0; s < SLOTS * VECS; ++s) { lo[s] = vec4(3.0e38); hi[s] = vec4(-3.0e38); }
-    for (int s = 0; s < SLOTS; ++s) { count[s] = 0u; behind[s] = 0u; }
+    for (int s = 0; s < SLOTS; ++s) {
+        count[s] = 0u;
+        behind[s] = 0u;
+        box_lo[s] = vec3(3.0e38);
+        box_hi[s] = vec3(-3.0e38);
+    }
     barrier();
     ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * GROUP_PIXELS
         + ivec2(gl_LocalInvocationID.xy) * (PIXELS_PER_SIDE * STRIDE);
@@ -177,6 +195,12 @@ void main() {
                 atomicMax(s_hi[(s * VECS + v) * 4 + c], float_to_ordered(hi[s * VECS + v][c]));
             }
         }
+#if BOUNDS_MODE == 1
+        for (int c = 0; c < 3; ++c) {
+            atomicMin(s_box_lo[s * 3 + c], float_to_ordered(box_lo[s][c]));
+            atomicMax(s_box_hi[s * 3 + c], float_to_ordered(box_hi[s][c]));
+        }
+#endif
         atomicAdd(s_count[s], count[s]);
         atomicAdd(s_behind[s], behind[s]);
     }
@@ -189,6 +213,12 @@ void main() {
                 atomicMin(slots[s].lo[c], s_lo[s * uint(VECS * 4) + uint(c)]);
                 atomicMax(slots[s].hi[c], s_hi[s * uint(VECS * 4) + uint(c)]);
             }
+#if BOUNDS_MODE == 1
+            for (int c = 0; c < 3; ++c) {
+                atomicMin(slots[s].lo[BOX_VALUE + c], s_box_lo[s * 3u + uint(c)]);
+                atomicMax(slots[s].hi[BOX_VALUE + c], s_box_hi[s * 3u + uint(c)]);
+            }
+#endif
             atomicAdd(slots[s].count, s_count[s]);
             atomicAdd(slots[s].behind, s_behind[s]);
         }

@@ -7,7 +7,8 @@
 // footprint_box: in front of the frustum's furthest sample, its dilated box on the grid), and
 // lists their corners' indices for one indirect draw. The vertex and geometry stages then run
 // only on triangles that may shadow a sample of this frustum, and make the rest of the test
-// themselves; the mask cannot change. The list keeps the scene's order, so the draw (and with
+// themselves; the mask cannot change. With PLANE_CULLING it also drops the triangles the
+// geometry stage would drop next: edge-on to the light, or with every sample in front. The list keeps the scene's order, so the draw (and with
 // node removal the test counts) is the same every frame:
 //  STAGE 0, a thread per triangle: each group of 64 marks its kept triangles in a 64-bit mask;
 //  STAGE 1, one group: the groups' kept counts become their first places in the list (a scan);
@@ -62,9 +63,14 @@ void main() {
         vec2 p[3], lo, hi;
         float depth_min;
         bool exact_triangle;
-        if (footprint_box(a, b, c, footprint_margin(), p, lo, hi, depth_min, exact_triangle)) {
-            atomicOr(group_mask[lid >> 5u], 1u << (lid & 31u));
-        }
+        bool keep = footprint_box(a, b, c, footprint_margin(), p, lo, hi, depth_min, exact_triangle);
+#if PLANE_CULLING
+        // The geometry stage's next tests, for the triangles that pass: edge-on to the light,
+        // or with every sample of the frustum in front of their plane.
+        vec4 edge0, edge1, edge2, plane;
+        keep = keep && occluder_planes(a, b, c, edge0, edge1, edge2, plane) && !samples_in_front(plane);
+#endif
+        if (keep) atomicOr(group_mask[lid >> 5u], 1u << (lid & 31u));
     }
     barrier();
     if (lid == 0u && group < u_groups) {

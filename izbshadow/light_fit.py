@@ -49,6 +49,10 @@ class LightFrustum:
     clip_w : float
         Positional lights: geometry closer than this to the light plane is clipped.
     positional : bool
+    sample_box : (2, 3) float64 or None
+        Scene-local (min, max) corners of the points this frustum tests (shadow-ray origins,
+        or footprint corners at 8-32 spp), from the bounds pass; the raster's plane cull
+        (``Settings.plane_culling``) drops occluders with the whole box on their light side.
     """
 
     view: np.ndarray
@@ -58,6 +62,7 @@ class LightFrustum:
     depth_range: np.ndarray
     clip_w: float
     positional: bool
+    sample_box: np.ndarray | None = None
 
     def texel_depth(self, resolution: int) -> float:
         """One texel's width in linear-depth units (per unit distance for positional lights)."""

@@ -103,6 +103,13 @@ class Settings:
         walk only; the whole scene is drawn when its positions pass one storage block or the
         GL has too few storage-block bindings. ``RenderResult.extra["frustum_culling"]`` says
         what a frame did: ``"on"``, ``"off"``, or why not.
+    plane_culling
+        Skip occluder triangles that have every point the light frustum tests on the light's
+        side of their plane (bounded by the frustum's box of sample points, from the bounds
+        pass): a shadow ray from there never crosses the plane, so they shadow nothing. A
+        ground plane under the scene is the common case: it covers the light's whole grid, its
+        grazing depth passes the z-cull, and its tests all miss. Exact: a sample within a few
+        millionths of the scene's size of a plane keeps that plane's triangles.
     light_walk
         How the light-space pass (5) visits each triangle's conservative footprint:
         ``"raster"`` (the paper: a conservative rasterisation whose fragments walk the lists)
@@ -156,6 +163,7 @@ class Settings:
     skip_unchanged_masks: bool = True
     pipelining: bool = True
     frustum_culling: bool = True
+    plane_culling: bool = True
     light_walk: LightWalk = "raster"
     conservative: Conservative = "auto"
     dilation: float | None = None

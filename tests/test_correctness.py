@@ -147,6 +147,7 @@ SWITCHES = [
     {"skip_unchanged_masks": False},
     {"pipelining": False},
     {"frustum_culling": False},
+    {"plane_culling": False},
     {"nl_culling": False},
     {"counters": False},
     {"light_resolution": 256},

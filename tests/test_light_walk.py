@@ -111,27 +111,29 @@ def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, 
     and lists the tiles again (the small footprints are not walked twice)."""
     renderer.resize(96, 96)
     ps = scenes.get("ground_sphere")
-    base = renderer.render(ps.scene, ps.camera, ps.light, RASTER)
+    # The ground's footprints are the large ones that need tiles: keep it (no plane cull).
+    raster, compute = RASTER.replace(plane_culling=False), COMPUTE.replace(plane_culling=False)
+    base = renderer.render(ps.scene, ps.camera, ps.light, raster)
     walk = renderer.light_walk
     walk.release()  # the next frame starts from a fresh, tiny tile list
     monkeypatch.setattr(light_walk, "FIRST_TILE_CAPACITY", 4)
     monkeypatch.setattr(walk, "chunk_triangles", CHUNK_ALIGN)
     assert ps.scene.triangle_count > 3 * CHUNK_ALIGN
     before = walk.tile_overflows
-    res = renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
+    res = renderer.render(ps.scene, ps.camera, ps.light, compute)
     assert walk.tile_overflows > before and res.extra["light_walk_tiles"] > 4
     assert np.array_equal(res.visibility, base.visibility)
     assert res.counters["visibility_tests"] <= 1.01 * base.counters["visibility_tests"] + 8
     # A tile list that one storage block cannot hold: the chunk is listed in parts.
     walk.release()
     monkeypatch.setattr(walk, "max_tiles", 16)
-    res = renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
+    res = renderer.render(ps.scene, ps.camera, ps.light, compute)
     assert res.extra["light_walk_tiles"] > 16 and walk.tile_capacity <= 16
     assert np.array_equal(res.visibility, base.visibility)
     # A footprint list that one storage block cannot hold: the triangles are stored in parts.
     walk.release()
     monkeypatch.setattr(walk, "max_large", 3)
-    res = renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
+    res = renderer.render(ps.scene, ps.camera, ps.light, compute)
     assert walk.large_capacity <= 3
     assert np.array_equal(res.visibility, base.visibility)
     walk.release()
@@ -186,11 +188,13 @@ def test_speed_of_light_measures_the_compute_walk(renderer) -> None:
     sol = renderer.speed_of_light(ps.scene, ps.camera, ps.light, COMPUTE, repeats=1)
     raster = renderer.speed_of_light(ps.scene, ps.camera, ps.light, RASTER, repeats=1)
     # Which nodes are already unlinked when a triangle comes depends on the walk's order,
-    # which threads decide: the recorded frame and the timed ones differ a little.
+    # which threads decide: the recorded frame and the timed ones differ a little. The compute
+    # walk tests about 140 more here (1,460 against 1,320 with the plane cull, which leaves out
+    # the ground's 2,000 tests that missed; 3,445 against 3,286 without it).
     assert sol["tests"] > 0 and not sol["truncated"]
     assert sol["mask_mismatches"] == 0  # the recorded tests give the compute walk's masks
     assert abs(sol["recorded_tests"] - sol["tests"]) <= 0.1 * sol["tests"]
-    assert abs(sol["tests"] - raster["tests"]) <= 0.1 * raster["tests"]
+    assert abs(sol["tests"] - raster["tests"]) <= 0.15 * raster["tests"]
 
 
 def test_a_gl_with_too_few_storage_bindings_is_refused_clearly(renderer, monkeypatch) -> None:

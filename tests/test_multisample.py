@@ -160,6 +160,7 @@ MULTI_SWITCHES = [
     {"skip_unchanged_masks": False},
     {"pipelining": False},
     {"frustum_culling": False},
+    {"plane_culling": False},
     {"nl_culling": False},
     {"counters": False},
 ]

@@ -29,7 +29,9 @@ def test_culling_changes_what_is_drawn_not_the_mask(renderer, light_name, spp) -
     renderer.resize(96, 72)
     ps = scenes.get("ground_sphere", triangles=4000)
     light = LIGHTS[light_name] or ps.light
-    settings = izb.Settings(spp=spp, light_resolution=256)
+    # Without the plane cull, which drops every triangle under the point light (nothing there
+    # can shadow a sample) and has its own tests (tests/test_plane_culling.py).
+    settings = izb.Settings(spp=spp, light_resolution=256, plane_culling=False)
     culled = renderer.render(ps.scene, ps.camera, light, settings)
     whole = renderer.render(ps.scene, ps.camera, light, settings.replace(frustum_culling=False))
     assert np.array_equal(culled.visibility, whole.visibility)

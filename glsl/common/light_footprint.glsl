@@ -2,12 +2,19 @@
 // light raster's geometry stage and the compute walk (glsl/light_walk.comp): the triangle
 // dilated by a square of `u_dilation` texels (Hasselgren et al., GPU Gems 2, ch. 42), as a
 // bounding box cut by up to three offset edge lines. A texel is visited when its centre lies in
-// the footprint. Requires common/light.glsl, common/light_space.glsl, common/occluder_planes.glsl.
+// the footprint. Requires common/light.glsl, common/light_space.glsl, common/occluder_planes.glsl,
+// and PLANE_CULLING (1: Settings.plane_culling).
+#ifndef PLANE_CULLING
+#error "PLANE_CULLING must be defined (1: skip occluders with every sample on their light side)"
+#endif
 
 #define HAS_LIGHT_FOOTPRINT 1   // common/scene_triangles.glsl then adds triangle_footprint()
 
 uniform float u_dilation;       // texels
 uniform float u_clip_w;         // positional lights: geometry with w below this is clipped
+uniform vec3 u_sample_box_lo;   // scene-local box of the points this frustum tests
+uniform vec3 u_sample_box_hi;
+uniform vec3 u_sample_extent;   // per axis, the largest |coordinate| a test evaluates there
 
 struct Footprint {
     vec4 edge0, edge1, edge2, plane;    // the occluder's planes (common/occluder_planes.glsl)
@@ -58,8 +65,20 @@ bool footprint_box(vec3 a, vec3 b, vec3 c, float h, out vec2 p[3], out vec2 lo, 
 // The dilation margin of footprint_box, NDC units.
 float footprint_margin() { return u_dilation * 2.0 / float(u_light_res) * (1.0 + 1e-4) + 1e-6; }
 
+// True when every point of the frustum's sample box lies on the light's side of `plane` (the
+// occluder's plane, light side positive, common/occluder_planes.glsl), by more than rounding:
+// a shadow ray from there moves away from the plane (a positional light: the segment to it
+// stays on one side), so this occluder shadows none of the frustum's samples. The slack covers
+// the rounding of this sum and of the visibility test's own (each under 6 eps of the sum of
+// the terms' sizes, bounded per axis by u_sample_extent).
+bool samples_in_front(vec4 plane) {
+    vec3 nearest = mix(u_sample_box_hi, u_sample_box_lo, step(0.0, plane.xyz));
+    float slack = 1e-6 * (dot(abs(plane.xyz), u_sample_extent) + abs(plane.w));
+    return dot(plane.xyz, nearest) + plane.w > slack;
+}
+
 // False when the triangle can shadow nothing in this frustum: beyond its furthest sample,
-// outside its grid, or edge-on to the light.
+// outside its grid, edge-on to the light, or (PLANE_CULLING) with every sample in front of it.
 bool light_footprint(vec3 a, vec3 b, vec3 c, out Footprint fp) {
     float h = footprint_margin();
     vec2 p[3], lo, hi;
@@ -68,6 +87,9 @@ bool light_footprint(vec3 a, vec3 b, vec3 c, out Footprint fp) {
     fp.bounds = vec4(max(lo, vec2(-1.0 - h)), min(hi, vec2(1.0 + h)));
     // Planes last: most triangles of a cascade fall outside its frustum and leave above.
     if (!occluder_planes(a, b, c, fp.edge0, fp.edge1, fp.edge2, fp.plane)) return false;
+#if PLANE_CULLING
+    if (samples_in_front(fp.plane)) return false;
+#endif
 
     fp.line_count = 0;
     if (!exact_triangle) return true;

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import moderngl
@@ -18,7 +19,7 @@ from ..light_fit import (
 )
 from ..lights import PointLight
 from ..shaders import ShaderLibrary
-from .common import SLOT_UINTS, SLOT_VALUES, dispatch_2d, groups_for, set_uniforms
+from .common import SLOT_BOX, SLOT_UINTS, SLOT_VALUES, dispatch_2d, groups_for, set_uniforms
 
 if TYPE_CHECKING:
     from ..frame import Frame
@@ -160,20 +161,20 @@ class BoundsPass:
                 sample_min, sample_max = clamp_to_scene(
                     light, view, sample_min, sample_max, scene.bounds - origin
                 )
-            fitted.append(
-                fit_light_frustum(
-                    light,
-                    view,
-                    sample_min,
-                    sample_max,
-                    behind,
-                    scene.bounds - origin,
-                    frame.light_resolution,
-                    check_width=not cube,
-                )
-                if count
-                else None
+            if not count:
+                fitted.append(None)
+                continue
+            fit = fit_light_frustum(
+                light,
+                view,
+                sample_min,
+                sample_max,
+                behind,
+                scene.bounds - origin,
+                frame.light_resolution,
+                check_width=not cube,
             )
+            fitted.append(replace(fit, sample_box=np.stack([lo[SLOT_BOX], hi[SLOT_BOX]])))
         frame.frusta = tuple(fitted)
         if rotated:
             frame.extra["frustum_turns_deg"] = turns

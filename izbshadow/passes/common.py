@@ -10,8 +10,9 @@ import moderngl
 import numpy as np
 
 # Counter slots; the GLSL side is glsl/common/encode.glsl (CTR_*).
-# struct Slot in glsl/bounds.comp: lo[12], hi[12], count, behind, 2 pad (one per light frustum).
-SLOT_VALUES = 12
+# struct Slot in glsl/bounds.comp: lo[16], hi[16], count, behind, 2 pad (one per light frustum).
+SLOT_VALUES = 16
+SLOT_BOX = slice(12, 15)  # a slot's scene-local box of its frustum's points (mode 1)
 SLOT_UINTS = 2 * SLOT_VALUES + 4
 
 COUNTER_SLOTS = (

@@ -57,6 +57,7 @@ def walk_defines(frame: Frame, record: moderngl.Buffer | None = None) -> dict[st
         "NODE_REMOVAL": int(settings.node_removal),
         "SKIP_UNCHANGED": int(settings.skip_unchanged_masks),
         "PIPELINED": int(settings.pipelining),
+        "PLANE_CULLING": int(settings.plane_culling),
         "COUNTERS": int(settings.counters),
         "SPP": settings.spp,
         "RECORD_TESTS": int(record is not None),
@@ -77,7 +78,24 @@ def frustum_walk_uniforms(frame: Frame, frustum: int) -> dict:
         "u_light_matrix": fitted.matrix,
         "u_clip_w": fitted.clip_w,
         "u_grid_offset": frame.lights.grid_offset(frustum),
+        **sample_box_uniforms(fitted.sample_box, frame.uniforms["u_eye_local"], frame.settings.spp),
     }
+
+
+# A box no plane has in front of it (common/light_footprint.glsl's samples_in_front).
+_NO_BOX = (np.full(3, -1e30), np.full(3, 1e30))
+
+
+def sample_box_uniforms(box: np.ndarray | None, eye_local: object, spp: int) -> dict:
+    """The plane cull's uniforms (common/light_footprint.glsl's samples_in_front): the
+    frustum's (2, 3) box of tested points, scene-local, and per axis the largest |coordinate|
+    its visibility tests evaluate a plane at: the box's, and at 8-32 spp also the camera's
+    (those tests start from its position)."""
+    lo, hi = _NO_BOX if box is None else (np.asarray(box[0]), np.asarray(box[1]))
+    extent = np.maximum(np.abs(lo), np.abs(hi))
+    if spp > 1:
+        extent = np.maximum(extent, np.abs(np.asarray(eye_local, np.float64)))
+    return {"u_sample_box_lo": tuple(lo), "u_sample_box_hi": tuple(hi), "u_sample_extent": tuple(extent)}
 
 
 class LightRasterPass:

@@ -83,7 +83,11 @@ class TriangleCullPass:
         scene = frame.scene
         if not scene.triangle_count:
             return
-        defines = {**frame.light_defines, "COUNTERS": int(frame.settings.counters)}
+        defines = {
+            **frame.light_defines,
+            "COUNTERS": int(frame.settings.counters),
+            "PLANE_CULLING": int(frame.settings.plane_culling),
+        }
         stages = [
             self.shaders.compute("triangle_cull.comp", {**defines, "STAGE": k}, label="izb.triangle_cull")
             for k in range(3)
