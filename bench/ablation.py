@@ -41,6 +41,8 @@ SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain
 # paper's measured gain)
 SWITCHES = [
     ("z-cull prepass (5.4)", {"zcull": False}, "30-50 %"),
+    # Fragments at the occluder's own depth less its slope, not its nearest (1 spp, sun only).
+    ("sloped z-cull depth", {"sloped_zcull": False}, "(not in the paper)"),
     ("N.L culling (6.5)", {"nl_culling": False}, "10-15 %"),
     ("node removal (6.6)", {"node_removal": False}, "10-15 %"),
     ("unchanged masks (6.7)", {"skip_unchanged_masks": False}, "up to 14 %"),

@@ -5,8 +5,9 @@
 // fragment stage discarding what falls outside the dilated bounding box; for needle-sharp
 // corners (long spikes), collinear or clipped triangles it is the bounding box cut by the
 // footprint's lines, computed exactly, which keeps every coordinate bounded.
-// Each fragment gets the triangle's nearest light depth as a flat z, so early-z against the
-// z-cull buffer drops fragments behind every sample of their texel.
+// Each fragment gets the triangle's nearest light depth as a flat z (or with SLOPED_ZCULL its
+// own depth less its slope over half a texel), so early-z against the z-cull buffer drops
+// fragments behind every sample of their texel.
 layout(triangles) in;
 layout(triangle_strip, max_vertices = 7) out;
 #ifndef CULLED
@@ -58,11 +59,12 @@ void clip_polygon(vec2 n, float c) {
 
 uint triangle_id;   // this triangle's index in the scene
 
-void emit_vertex(Footprint fp, vec2 ndc, float z, vec4 bounds) {
+void emit_vertex(Footprint fp, vec2 ndc, vec4 bounds) {
     g_edge0 = fp.edge0; g_edge1 = fp.edge1; g_edge2 = fp.edge2; g_plane = fp.plane;
     g_bounds = bounds;
     g_triangle = triangle_id;
-    gl_Position = vec4(ndc, z, 1.0);
+    // Affine in NDC, so interpolated exactly; depth clamping keeps what leaves [0, 1].
+    gl_Position = vec4(ndc, 2.0 * footprint_depth(fp, ndc) - 1.0, 1.0);
     EmitVertex();
 }
 
@@ -74,7 +76,6 @@ void main() {
 #endif
     Footprint fp;
     if (!light_footprint(v_local[0], v_local[1], v_local[2], fp)) return;
-    float z = 2.0 * max(fp.depth_min - 1e-6, 0.0) - 1.0;
     if (fp.line_count == 3) {
         // Offset-edge triangle: cheap, unless a corner is so sharp that its spike would
         // raster far outside the bounding box (then the clipped polygon below is used).
@@ -91,7 +92,7 @@ void main() {
         if (!sharp) {
             float grow = u_hardware_dilation * 2.0 / float(u_light_res);
             vec4 bounds = fp.bounds + vec4(-grow, -grow, grow, grow);
-            for (int i = 0; i < 3; ++i) emit_vertex(fp, corner[i], z, bounds);
+            for (int i = 0; i < 3; ++i) emit_vertex(fp, corner[i], bounds);
             EndPrimitive();
             return;
         }
@@ -107,7 +108,7 @@ void main() {
     int front = 1, back = poly_count - 1;
     for (int i = 0; i < poly_count; ++i) {
         int idx = i == 0 ? 0 : ((i & 1) == 1 ? front++ : back--);
-        emit_vertex(fp, poly[idx], z, vec4(-4.0, -4.0, 4.0, 4.0));     // already clipped
+        emit_vertex(fp, poly[idx], vec4(-4.0, -4.0, 4.0, 4.0));     // already clipped
     }
     EndPrimitive();
 }

@@ -89,10 +89,10 @@ ivec4 texel_range(Footprint fp) {
 // What one invocation did, for the counters: fragments are the texels that passed z-cull.
 uint g_fragments = 0u;
 
-// The z-cull prepass's test on a furthest-node depth (float bits, 0 = no node): may the
-// triangle lie in front of some node?
-bool may_shadow(Footprint fp, uint furthest) {
-    return furthest != 0u && max(fp.depth_min - 1e-6, 0.0) < uintBitsToFloat(furthest) + 1e-6;
+// The z-cull prepass's test on a furthest-node depth (float bits, 0 = no node) against the
+// footprint's depth `depth` there: may the triangle lie in front of some node?
+bool may_shadow(float depth, uint furthest) {
+    return furthest != 0u && max(depth, 0.0) < uintBitsToFloat(furthest) + 1e-6;
 }
 
 void visit(Footprint fp, Occluder occluder, uint triangle, ivec2 t, inout WalkCounts counts) {
@@ -100,7 +100,7 @@ void visit(Footprint fp, Occluder occluder, uint triangle, ivec2 t, inout WalkCo
     if (!in_footprint(fp, x, SNAP_TEXELS * 2.0 / float(u_light_res))) return;
     uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
 #if ZCULL
-    if (!may_shadow(fp, furthest_depth[texel])) return;
+    if (!may_shadow(footprint_depth(fp, x), furthest_depth[texel])) return;  // the raster's
 #endif
     ++g_fragments;
     walk_list(texel, occluder, triangle, counts);
@@ -138,7 +138,8 @@ ivec2 row_span(Footprint fp, int y, ivec2 columns) {
 bool touches_tile(Footprint fp, ivec2 tile) {
 #if ZCULL
     int tiles_per_side = (u_light_res + TILE - 1) / TILE;
-    if (!may_shadow(fp, tile_furthest[tile.y * tiles_per_side + tile.x])) return false;
+    // The nearest depth: no more than the footprint's z-cull depth at any texel of the tile.
+    if (!may_shadow(fp.depth_min - 1e-6, tile_furthest[tile.y * tiles_per_side + tile.x])) return false;
 #endif
     vec2 scale = vec2(2.0 / float(u_light_res));
     vec2 lo = (vec2(tile * TILE) + 0.5) * scale - 1.0;
@@ -160,6 +161,7 @@ Footprint stored_footprint(uint record, out uint triangle) {
     fp.edge0 = stored.edge0; fp.edge1 = stored.edge1; fp.edge2 = stored.edge2; fp.plane = stored.plane;
     fp.bounds = stored.bounds;
     for (int i = 0; i < 3; ++i) fp.lines[i] = stored.lines[i].xyz;
+    fp.depth_plane = vec3(stored.lines[0].w, stored.lines[1].w, stored.lines[2].w);
     fp.depth_min = uintBitsToFloat(stored.info.x);
     fp.line_count = int(stored.info.y);
     triangle = stored.info.z;
@@ -193,9 +195,11 @@ void run_stage() {
     // A large footprint: stored, for stage 3 to list its tiles.
     uint record = atomicAdd(large_count, 1u);
     if (record < u_large_capacity) {
-        // info: nearest depth, line count, the triangle's index in the scene (test records).
+        // The lines' w: the z-cull depth plane. info: nearest depth, line count, the
+        // triangle's index in the scene (test records).
         large[record] = LargeFootprint(fp.edge0, fp.edge1, fp.edge2, fp.plane, fp.bounds,
-            vec4[3](vec4(fp.lines[0], 0.0), vec4(fp.lines[1], 0.0), vec4(fp.lines[2], 0.0)),
+            vec4[3](vec4(fp.lines[0], fp.depth_plane.x), vec4(fp.lines[1], fp.depth_plane.y),
+                    vec4(fp.lines[2], fp.depth_plane.z)),
             uvec4(floatBitsToUint(fp.depth_min), uint(fp.line_count), u_first_triangle + t, 0u));
     }
 }

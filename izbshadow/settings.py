@@ -88,6 +88,11 @@ class Settings:
     zcull
         Light-space z-cull prepass so early-z drops fragments over empty or nearer texels
         (paper 5.4).
+    sloped_zcull
+        With the z-cull, at 1 spp under a directional light: each texel is z-culled against the
+        occluder's own depth there, less the depth's change over half a texel, instead of the
+        occluder's nearest depth, so early-z (or the compute walk's test) also drops a grazing
+        triangle's texels where it lies behind their samples. Elsewhere the nearest depth stays.
     node_removal
         Unlink fully shadowed pixels from their lists (paper 6.6).
     skip_unchanged_masks
@@ -159,6 +164,7 @@ class Settings:
     ray_offset: float = 0.1
     nl_culling: bool = True
     zcull: bool = True
+    sloped_zcull: bool = True
     node_removal: bool = True
     skip_unchanged_masks: bool = True
     pipelining: bool = True

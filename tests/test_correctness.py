@@ -143,6 +143,7 @@ SWITCHES = [
     {"rotate_cascades": False},
     {"cascade_splits": (0.05, 0.1, 0.9)},
     {"zcull": False},
+    {"sloped_zcull": False},
     {"node_removal": False},
     {"skip_unchanged_masks": False},
     {"pipelining": False},

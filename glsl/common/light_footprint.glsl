@@ -3,9 +3,12 @@
 // dilated by a square of `u_dilation` texels (Hasselgren et al., GPU Gems 2, ch. 42), as a
 // bounding box cut by up to three offset edge lines. A texel is visited when its centre lies in
 // the footprint. Requires common/light.glsl, common/light_space.glsl, common/occluder_planes.glsl,
-// and PLANE_CULLING (1: Settings.plane_culling).
+// PLANE_CULLING (1: Settings.plane_culling) and SLOPED_ZCULL (1: Settings.sloped_zcull applies).
 #ifndef PLANE_CULLING
 #error "PLANE_CULLING must be defined (1: skip occluders with every sample on their light side)"
+#endif
+#ifndef SLOPED_ZCULL
+#error "SLOPED_ZCULL must be defined (1: the z-cull depth follows the occluder's slope)"
 #endif
 
 #define HAS_LIGHT_FOOTPRINT 1   // common/scene_triangles.glsl then adds triangle_footprint()
@@ -22,6 +25,10 @@ struct Footprint {
     vec3 lines[3];      // (n.xy, c): inside where dot(n, x) <= c; n is a unit vector
     int line_count;     // 3: offset edges (counter-clockwise); 2: a strip (collinear); 0: the box
     float depth_min;    // the triangle's nearest linear light depth
+    // What the z-cull compares with a texel's furthest node: dot(depth_plane, (x, y, 1)) at the
+    // texel centre's NDC (x, y) (footprint_depth). (0, 0, depth_min), or with SLOPED_ZCULL the
+    // occluder's own sloped depth less its change over half a texel.
+    vec3 depth_plane;
 };
 
 float cross2(vec2 a, vec2 b) { return a.x * b.y - a.y * b.x; }
@@ -77,6 +84,34 @@ bool samples_in_front(vec4 plane) {
     return dot(plane.xyz, nearest) + plane.w > slack;
 }
 
+#if SLOPED_ZCULL
+// The occluder's own linear light depth over NDC, less its change over half a texel either
+// way: at a texel centre, no more than the triangle's depth anywhere in that texel, where the
+// texel's one sample lies (1 spp: a node in the texel its origin falls in; a directional
+// light's depth is affine in NDC). False when the triangle is too thin in the light's view for
+// its slope to be well conditioned; the nearest depth then stays.
+bool sloped_depth(vec3 a, vec3 b, vec3 c, out vec3 plane) {
+    vec3 p0 = light_transform(a).xyz, p1 = light_transform(b).xyz, p2 = light_transform(c).xyz;
+    vec2 d1 = p1.xy - p0.xy, d2 = p2.xy - p0.xy;
+    float det = cross2(d1, d2);
+    float perimeter = length(d1) + length(d2) + distance(p1.xy, p2.xy);
+    if (!(abs(det) > 1e-4 * perimeter * perimeter)) return false;
+    float e1 = p1.z - p0.z, e2 = p2.z - p0.z;
+    vec2 slope = vec2(e1 * d2.y - e2 * d1.y, d1.x * e2 - d2.x * e1) / det;
+    float half_texel = (1.0 + 1e-3) / float(u_light_res);
+    plane = vec3(slope, p0.z - dot(slope, p0.xy) - (abs(slope.x) + abs(slope.y)) * half_texel);
+    return true;
+}
+#endif
+
+// The z-cull's depth for the footprint at NDC `x`, lowered by the rounding of this sum (and
+// of the raster's interpolation of it): may the occluder lie in front of a node there deeper
+// than this?
+float footprint_depth(Footprint fp, vec2 x) {
+    float depth = dot(fp.depth_plane, vec3(x, 1.0));
+    return depth - 1e-6 * (1.0 + dot(abs(fp.depth_plane), vec3(abs(x), 1.0)));
+}
+
 // False when the triangle can shadow nothing in this frustum: beyond its furthest sample,
 // outside its grid, edge-on to the light, or (PLANE_CULLING) with every sample in front of it.
 bool light_footprint(vec3 a, vec3 b, vec3 c, out Footprint fp) {
@@ -89,6 +124,11 @@ bool light_footprint(vec3 a, vec3 b, vec3 c, out Footprint fp) {
     if (!occluder_planes(a, b, c, fp.edge0, fp.edge1, fp.edge2, fp.plane)) return false;
 #if PLANE_CULLING
     if (samples_in_front(fp.plane)) return false;
+#endif
+    fp.depth_plane = vec3(0.0, 0.0, max(fp.depth_min, 0.0));
+#if SLOPED_ZCULL
+    vec3 sloped;
+    if (sloped_depth(a, b, c, sloped)) fp.depth_plane = sloped;
 #endif
 
     fp.line_count = 0;

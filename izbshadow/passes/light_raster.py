@@ -27,6 +27,16 @@ if TYPE_CHECKING:
     from ..frame import Frame
 
 GL_CONSERVATIVE_RASTERIZATION_NV = 0x9346
+GL_DEPTH_CLAMP = 0x864F
+
+
+def sloped_zcull(frame: Frame) -> bool:
+    """Whether the z-cull compares each texel with the occluder's own sloped depth
+    (``Settings.sloped_zcull``; common/light_footprint.glsl): 1 spp, directional lights, with
+    the z-cull on. Elsewhere it compares the occluder's nearest depth."""
+    settings = frame.settings
+    directional = not frame.light_defines["LIGHT_POSITIONAL"]
+    return settings.sloped_zcull and settings.zcull and settings.spp == 1 and directional
 
 
 def conservative_mode(setting: str, extensions: set[str]) -> str:
@@ -58,6 +68,7 @@ def walk_defines(frame: Frame, record: moderngl.Buffer | None = None) -> dict[st
         "SKIP_UNCHANGED": int(settings.skip_unchanged_masks),
         "PIPELINED": int(settings.pipelining),
         "PLANE_CULLING": int(settings.plane_culling),
+        "SLOPED_ZCULL": int(sloped_zcull(frame)),
         "COUNTERS": int(settings.counters),
         "SPP": settings.spp,
         "RECORD_TESTS": int(record is not None),
@@ -158,6 +169,8 @@ class LightRasterPass:
         if settings.zcull:
             self.ctx.enable(moderngl.DEPTH_TEST)
             self.ctx.depth_func = "<"
+            # Sloped depths leave [0, 1] past the samples' range: clamp them, never clip.
+            self.ctx.enable_direct(GL_DEPTH_CLAMP)
         else:
             self.ctx.disable(moderngl.DEPTH_TEST)
         fbo.depth_mask = False
@@ -187,6 +200,7 @@ class LightRasterPass:
         finally:
             if mode == "nv":
                 self.ctx.disable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)
+            self.ctx.disable_direct(GL_DEPTH_CLAMP)
             fbo.depth_mask = True
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 

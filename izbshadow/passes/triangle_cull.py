@@ -87,6 +87,7 @@ class TriangleCullPass:
             **frame.light_defines,
             "COUNTERS": int(frame.settings.counters),
             "PLANE_CULLING": int(frame.settings.plane_culling),
+            "SLOPED_ZCULL": 0,  # depths are the raster's business
         }
         stages = [
             self.shaders.compute("triangle_cull.comp", {**defines, "STAGE": k}, label="izb.triangle_cull")
