@@ -5,10 +5,10 @@
 // BOUNDS_MODE 1: per light frustum, the samples' extents in that frustum's view space:
 //                (x, y, depth) for directional lights, (x/depth, y/depth, depth) for
 //                positional ones, and how many lie behind the light's plane.
+//                Also each frustum's scene-local box of the same points, for the raster's
+//                plane cull (common/light_footprint.glsl's samples_in_front).
 // Multi-sample pixels contribute their footprint's four corners, each footprint to every
 // frustum it touches (so each frustum holds its footprints whole: the cascades' overlap).
-//                Also each frustum's scene-local box of the same points (values 12-14), for
-//                the raster's plane cull (common/light_footprint.glsl's samples_in_front).
 // ROTATED_FIT 1 (cascades): also each frustum's extents along six more directions in the
 // light's image plane, at multiples of 22.5 degrees, so the host can turn each cascade's grid
 // to its samples' smallest bounding rectangle (light_fit.rotated_extents).

@@ -138,7 +138,7 @@ ivec2 row_span(Footprint fp, int y, ivec2 columns) {
 bool touches_tile(Footprint fp, ivec2 tile) {
 #if ZCULL
     int tiles_per_side = (u_light_res + TILE - 1) / TILE;
-    // The nearest depth: no more than the footprint's z-cull depth at any texel of the tile.
+    // By the nearest depth: the whole triangle lies behind every node of the tile.
     if (!may_shadow(fp.depth_min - 1e-6, tile_furthest[tile.y * tiles_per_side + tile.x])) return false;
 #endif
     vec2 scale = vec2(2.0 / float(u_light_res));

@@ -8,8 +8,9 @@
 // lists their corners' indices for one indirect draw. The vertex and geometry stages then run
 // only on triangles that may shadow a sample of this frustum, and make the rest of the test
 // themselves; the mask cannot change. With PLANE_CULLING it also drops the triangles the
-// geometry stage would drop next: edge-on to the light, or with every sample in front. The list keeps the scene's order, so the draw (and with
-// node removal the test counts) is the same every frame:
+// geometry stage would drop next: edge-on to the light, or with every sample in front. The
+// list keeps the scene's order, so the draw (and with node removal the test counts) is the
+// same every frame:
 //  STAGE 0, a thread per triangle: each group of 64 marks its kept triangles in a 64-bit mask;
 //  STAGE 1, one group: the groups' kept counts become their first places in the list (a scan);
 //  STAGE 2, a thread per triangle: each kept triangle writes itself at its group's first place

@@ -9,6 +9,9 @@ Embree facts relied on (embreex 4.x ``EmbreeScene.run``): inputs must be float32
 (a geometry id) where it hits; ``dists`` is each ray's tfar (float, or a float32 array,
 left unchanged); tnear is fixed at 0; both interval ends count as hits, so tfar is
 lowered by one float32 ulp here to make the upper end open as the contract says.
+Embree's hit distance itself is rounded (embreex 4.4.0.post1 puts a triangle at exactly
+0.25 at 0.25 - 1 ulp), so a triangle within an ulp or two of tfar may go either way;
+positional lights keep far clear of that with ``TFAR_SHRINK``.
 The BVH is built lazily by the first ``run`` call.
 """
 

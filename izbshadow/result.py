@@ -44,7 +44,8 @@ class RenderResult:
         (clip = light_proj @ light_view @ p_local); ``frusta`` has them all.
     frusta : tuple of LightFrustum or None
         Every light frustum of the frame (cascades, or the six cube faces of a point light),
-        ``None`` where a frustum held no sample.
+        ``None`` where a frustum held no sample (``izbshadow.light_fit.LightFrustum``: matrices,
+        extents, and ``sample_box``, the box of the points it tests).
     origin : (3,) float64
         World point the scene's GPU coordinates are relative to.
     counters : dict[str, int]

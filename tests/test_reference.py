@@ -191,10 +191,13 @@ def test_occluded_interval_and_bad_rays():
         OFFSET - scene.origin
     ) * (1, 0, 1)
     dirs = np.tile([0.0, 1.0, 0.0], (len(org), 1))
-    got = emb.occluded(org, dirs, np.array([0.5, 0.25, 0.1, 2.0, 2.0, 0.1]))
-    # t == tfar is open (a triangle at the light does not shadow); Embree's tnear is 0
-    # and a triangle through the origin itself (the ground, last ray) counts as a hit.
-    np.testing.assert_array_equal(got, [True, False, False, False, False, True])
+    # The occluder is at t = 0.25 on the first three rays. Embree's float32 hit distance is
+    # within an ulp or two of it (Embree 4 gives 0.25 - 1 ulp, Embree 2 exactly 0.25), so the
+    # upper end is probed 1e-6 either side: a triangle at or beyond tfar does not shadow.
+    # Embree's tnear is 0 and a triangle through the origin itself (the ground, last ray)
+    # counts as a hit.
+    got = emb.occluded(org, dirs, np.array([0.5, 0.25 * (1 + 1e-6), 0.25 * (1 - 1e-6), 2.0, 2.0, 0.1]))
+    np.testing.assert_array_equal(got, [True, True, False, False, False, True])
     assert emb.occluded(np.zeros((0, 3)), np.zeros((0, 3)), 1.0).shape == (0,)
 
 

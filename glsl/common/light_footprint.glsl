@@ -99,7 +99,11 @@ bool sloped_depth(vec3 a, vec3 b, vec3 c, out vec3 plane) {
     float e1 = p1.z - p0.z, e2 = p2.z - p0.z;
     vec2 slope = vec2(e1 * d2.y - e2 * d1.y, d1.x * e2 - d2.x * e1) / det;
     float half_texel = (1.0 + 1e-3) / float(u_light_res);
-    plane = vec3(slope, p0.z - dot(slope, p0.xy) - (abs(slope.x) + abs(slope.y)) * half_texel);
+    // The solve's rounding inside the triangle: a few eps times its condition (perimeter^2 /
+    // area, at most 1e4 here) times its depth range.
+    float depth_range = max(abs(e1), max(abs(e2), abs(e1 - e2)));
+    float rounding = 1e-6 * perimeter * perimeter / abs(det) * depth_range;
+    plane = vec3(slope, p0.z - dot(slope, p0.xy) - (abs(slope.x) + abs(slope.y)) * half_texel - rounding);
     return true;
 }
 #endif

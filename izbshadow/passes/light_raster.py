@@ -169,10 +169,10 @@ class LightRasterPass:
         if settings.zcull:
             self.ctx.enable(moderngl.DEPTH_TEST)
             self.ctx.depth_func = "<"
-            # Sloped depths leave [0, 1] past the samples' range: clamp them, never clip.
-            self.ctx.enable_direct(GL_DEPTH_CLAMP)
         else:
             self.ctx.disable(moderngl.DEPTH_TEST)
+        # Fragment depths (lowered for rounding, or sloped) may leave [0, 1]: clamp, never clip.
+        self.ctx.enable_direct(GL_DEPTH_CLAMP)
         fbo.depth_mask = False
         self.ctx.disable(moderngl.CULL_FACE)
         if mode == "nv":
