@@ -240,3 +240,18 @@ def test_loop_budget_advice_names_only_changes_that_apply() -> None:
     exact = walk_budget_advice(izb.Settings(spp=32, mask_test="exact", light_walk="compute"), sun)
     assert "mask_test='table'" in exact and "light_walk" not in exact
     assert walk_budget_advice(izb.Settings(light_walk="compute"), sun).startswith("lower width/height")
+
+
+@pytest.mark.parametrize("spp", [1, 32])
+def test_stale_next_pointers_are_never_followed(gl_context, spp) -> None:
+    """The build does not clear the next pointers (a node's is written as it is linked): fill
+    them with garbage between two renders and the mask must not move, node removal included."""
+    ps = scenes.get("wires", triangles=4000)
+    settings = izb.Settings(spp=spp, light_resolution=256, cascades=2)
+    with izb.ShadowRenderer(80, 60, ctx=gl_context.ctx) as r:
+        first = r.render(ps.scene, ps.camera, ps.light, settings)
+        next_nodes = r._targets.screen.next_nodes
+        next_nodes.write(b"\xff" * next_nodes.size)  # every pointer far out of range
+        again = r.render(ps.scene, ps.camera, ps.light, settings)
+    assert first.counters["izb_nodes"] > 0
+    np.testing.assert_array_equal(again.visibility, first.visibility)

@@ -44,15 +44,15 @@ class BuildIzbPass:
         """Write the sample image; with ``insert_nodes`` also build the lists."""
         settings = frame.settings
         lights = frame.lights
-        # Empty lists (head 0 = end of list), no furthest depth, zero lengths, no occlusion,
-        # no next pointers: all zero bits, cleared by the driver (~20x a compute clear).
-        for buffer in (
-            lights.heads,
-            lights.zmax,
-            lights.list_length,
-            frame.screen.next_nodes,
-            frame.screen.occluded,
-        ):
+        # List lengths also guard drivers that cap loops (see ShadowRenderer.walk_limit).
+        list_lengths = settings.counters or frame.extra.get("walk_limit") is not None
+        # Empty lists (head 0 = end of list), no furthest depth, zero lengths, no occlusion:
+        # all zero bits, cleared by the driver (~20x a compute clear). Next pointers need no
+        # clear: a node's is written as it is linked, and only linked nodes are ever read.
+        cleared = [lights.heads, lights.zmax, frame.screen.occluded]
+        if list_lengths:
+            cleared.append(lights.list_length)
+        for buffer in cleared:
             buffer.clear()
 
         defines = {
@@ -60,8 +60,7 @@ class BuildIzbPass:
             "NL_CULLING": int(settings.nl_culling),
             "INSERT_NODES": int(insert_nodes and frame.lit_at_all),
             "COUNTERS": int(settings.counters),
-            # List lengths also guard drivers that cap loops (see ShadowRenderer.walk_limit).
-            "LIST_LENGTHS": int(settings.counters or frame.extra.get("walk_limit") is not None),
+            "LIST_LENGTHS": int(list_lengths),
         }
         if settings.spp > 1:
             # Footprints with up to eight nodes per pixel (paper 6.1).
