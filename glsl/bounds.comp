@@ -12,7 +12,8 @@
 // ROTATED_FIT 1 (cascades): also each frustum's extents along six more directions in the
 // light's image plane, at multiples of 22.5 degrees, so the host can turn each cascade's grid
 // to its samples' smallest bounding rectangle (light_fit.rotated_extents).
-// Each invocation reduces a 4x4 pixel block in registers first: atomics are slow on llvmpipe.
+// Each invocation reduces a PIXELS_PER_SIDE-square pixel block in registers first (passes/
+// bounds.py: PIXELS_PER_INVOCATION): atomics are slow on llvmpipe.
 // Mode 0 may read every STRIDE-th pixel of each row and column: the splits need the depth
 // range only roughly (the outer splits are open), and mode 1 then fits every frustum to all
 // of its samples.
@@ -20,7 +21,9 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #ifndef STRIDE
 #error "STRIDE must be defined (1 reads every pixel; mode 0 may sample every STRIDE-th)"
 #endif
-const int PIXELS_PER_SIDE = 4;
+#ifndef PIXELS_PER_SIDE
+#error "PIXELS_PER_SIDE must be defined (each invocation reduces a square of this many pixels a side)"
+#endif
 const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE * STRIDE;   // pixels per group side (passes/bounds.py)
 #include "common/encode.glsl"
 #include "common/light.glsl"

@@ -31,6 +31,10 @@ _DIRECTION_VALUES = [0, 4, 5, 6, 1, 7, 8, 9]
 # reads, and splits need only the rough depth range (a point light's frustum is aimed from all). At 3840x2160
 # that took the mode-0 reduction from about 100 ms to 10 ms on llvmpipe.
 SPLIT_STRIDE = 4
+#: Pixels a side that one bounds.comp invocation reduces in registers before its atomics:
+#: at 1080p on llvmpipe 8 takes 0.67-0.72x the pass time of 4 (16: no better); on a GPU the
+#: pass is a few hundred microseconds either way.
+PIXELS_PER_INVOCATION = 8
 _EMPTY_SLOT = np.array([0xFFFFFFFF] * SLOT_VALUES + [0] * SLOT_VALUES + [0, 0, 0, 0], dtype=np.uint32)
 
 
@@ -92,6 +96,7 @@ class BoundsPass:
                 "FRUSTA": plan.count if plan is not None else 1,
                 "STRIDE": stride,
                 "ROTATED_FIT": int(rotated),
+                "PIXELS_PER_SIDE": PIXELS_PER_INVOCATION,
                 **frame.light_defines,
             },
             label="izb.bounds",
@@ -102,9 +107,9 @@ class BoundsPass:
         buffers.bounds.bind_to_storage_buffer(0)
         frame.screen.position.use(0)
         frame.screen.normal.use(1)
-        # 8x8 invocations of 4x4 pixels each: a group covers 32x32 pixels, times the stride
+        # 8x8 invocations of PIXELS_PER_INVOCATION-square pixel blocks, times the stride
         # (glsl/bounds.comp).
-        side = 32 * stride
+        side = 8 * PIXELS_PER_INVOCATION * stride
         dispatch_2d(shader, groups_for(frame.width, side), groups_for(frame.height, side))
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
         raw = np.frombuffer(buffers.bounds.read(), dtype=np.uint32).reshape(MAX_FRUSTA, SLOT_UINTS)
