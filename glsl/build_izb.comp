@@ -3,11 +3,15 @@
 // in the grid of the light frustum (cascade or cube face, 6.4) its sample belongs to.
 // Nodes are preallocated, one per pixel: the node address is the pixel index, so a node holds
 // only `next` and insertion is one atomicExchange on the texel's head. The host clears heads,
-// next pointers and occlusion masks to 0 beforehand.
-// 8x8 invocations of 2x2 pixels each (a group covers 16x16 pixels): counters add up in
-// registers and reach shared memory once per invocation (shared atomics are slow on llvmpipe).
+// furthest depths, list lengths and occlusion masks to 0 beforehand (next pointers are
+// written as their nodes are linked).
+// 8x8 invocations of PIXELS_PER_SIDE-square pixel blocks each (passes/build_izb.py): counters
+// add up in registers and reach shared memory once per invocation (shared atomics are slow on
+// llvmpipe).
 layout(local_size_x = 8, local_size_y = 8) in;
-const int PIXELS_PER_SIDE = 2;
+#ifndef PIXELS_PER_SIDE
+#error "PIXELS_PER_SIDE must be defined (each invocation builds a square of this many pixels a side)"
+#endif
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
 #include "common/light.glsl"
@@ -48,7 +52,7 @@ void main() {
         s_pixels = 0u; s_valid = 0u; s_nodes = 0u; s_max_length = 0u;
     }
     barrier();
-    ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * 16
+    ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * (8 * PIXELS_PER_SIDE)
         + ivec2(gl_LocalInvocationID.xy) * PIXELS_PER_SIDE;
     uint pixels = 0u, valid_pixels = 0u, nodes = 0u, longest = 0u;
     for (int j = 0; j < PIXELS_PER_SIDE; ++j) {

@@ -8,6 +8,9 @@
 // A footprint goes into every light frustum it touches (cascades overlap by whole footprints,
 // 6.4). Texels past eight are counted in the overflow counter, never dropped silently.
 layout(local_size_x = 8, local_size_y = 8) in;
+#ifndef PIXELS_PER_SIDE
+#error "PIXELS_PER_SIDE must be defined (each invocation builds a square of this many pixels a side)"
+#endif
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
 #include "common/light.glsl"
@@ -146,12 +149,13 @@ void main() {
         s_pixels = 0u; s_valid = 0u; s_nodes = 0u; s_max_length = 0u; s_overflow = 0u; s_coarse = 0u;
     }
     barrier();
-    ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * 16 + ivec2(gl_LocalInvocationID.xy) * 2;
+    ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * (8 * PIXELS_PER_SIDE)
+        + ivec2(gl_LocalInvocationID.xy) * PIXELS_PER_SIDE;
     uint pixels = 0u, valid_pixels = 0u, nodes = 0u, overflow_total = 0u, coarse_total = 0u;
     longest = 0u;
     float res = float(u_light_res);
-    for (int j = 0; j < 2; ++j) {
-        for (int i = 0; i < 2; ++i) {
+    for (int j = 0; j < PIXELS_PER_SIDE; ++j) {
+        for (int i = 0; i < PIXELS_PER_SIDE; ++i) {
             ivec2 pix = base + ivec2(i, j);
             if (any(greaterThanEqual(pix, u_screen))) continue;
             uint pixel = uint(pix.y * u_screen.x + pix.x);

@@ -24,6 +24,12 @@ from .common import (
 if TYPE_CHECKING:
     from ..frame import Frame
 
+#: Pixels a side that one build invocation inserts, its counters summed in registers before
+#: the shared atomics: at 1080p on llvmpipe 4 takes 0.65-0.81x the pass time of 2 at 1 spp and
+#: 0.87-0.90x at 32 spp (sunset, terrain; 8 gains a little more at 1 spp but leaves a GPU few
+#: threads to hide its atomics' latency with).
+PIXELS_PER_INVOCATION = 4
+
 
 class BuildIzbPass:
     """Clear the light grid and lists, then insert every valid pixel into its texel's list
@@ -61,6 +67,7 @@ class BuildIzbPass:
             "INSERT_NODES": int(insert_nodes and frame.lit_at_all),
             "COUNTERS": int(settings.counters),
             "LIST_LENGTHS": int(list_lengths),
+            "PIXELS_PER_SIDE": PIXELS_PER_INVOCATION,
         }
         if settings.spp > 1:
             # Footprints with up to eight nodes per pixel (paper 6.1).
@@ -79,8 +86,9 @@ class BuildIzbPass:
         screen.occluded.bind_to_storage_buffer(BINDING_OCCLUDED)
         screen.frames.bind_to_storage_buffer(BINDING_FRAMES)
         frame.buffers.counters.bind_to_storage_buffer(BINDING_COUNTERS)
-        # Both shaders cover 16x16 pixels per group.
-        dispatch_2d(build, groups_for(frame.width), groups_for(frame.height))
+        # Both shaders run 8x8 invocations of PIXELS_PER_INVOCATION-square pixel blocks.
+        side = 8 * PIXELS_PER_INVOCATION
+        dispatch_2d(build, groups_for(frame.width, side), groups_for(frame.height, side))
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
     @staticmethod
