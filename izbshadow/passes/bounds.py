@@ -32,8 +32,8 @@ _DIRECTION_VALUES = [0, 4, 5, 6, 1, 7, 8, 9]
 # that took the mode-0 reduction from about 100 ms to 10 ms on llvmpipe.
 SPLIT_STRIDE = 4
 #: Pixels a side that one bounds.comp invocation reduces in registers before its atomics:
-#: at 1080p on llvmpipe 8 takes 0.67-0.72x the pass time of 4 (16: no better); on a GPU the
-#: pass is a few hundred microseconds either way.
+#: at 1080p on llvmpipe 8 takes 0.67-0.72x the pass time of 4 (16: no better). A GPU then
+#: gets 510 groups at 1080p, enough for a pass that only reads the G-buffer (not measured).
 PIXELS_PER_INVOCATION = 8
 _EMPTY_SLOT = np.array([0xFFFFFFFF] * SLOT_VALUES + [0] * SLOT_VALUES + [0, 0, 0, 0], dtype=np.uint32)
 
