@@ -3,8 +3,8 @@
 // in the grid of the light frustum (cascade or cube face, 6.4) its sample belongs to.
 // Nodes are preallocated, one per pixel: the node address is the pixel index, so a node holds
 // only `next` and insertion is one atomicExchange on the texel's head. The host clears heads,
-// furthest depths, list lengths and occlusion masks to 0 beforehand (next pointers are
-// written as their nodes are linked).
+// furthest depths, occlusion masks and (with LIST_LENGTHS) list lengths to 0 beforehand; next
+// pointers are written as their nodes are linked.
 // 8x8 invocations of PIXELS_PER_SIDE-square pixel blocks each (passes/build_izb.py): counters
 // add up in registers and reach shared memory once per invocation (shared atomics are slow on
 // llvmpipe).
