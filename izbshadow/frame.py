@@ -32,6 +32,10 @@ class ScreenTargets:
         for tex in (self.position, self.normal, self.albedo):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.gbuffer = ctx.framebuffer([self.position, self.normal, self.albedo], self.depth)
+        # Clears the G-buffer in two parts: position and normal to NaN (what RenderResult
+        # reports where no surface is, so the readback copies them as they are), the rest to 0.
+        self.surface_attributes = ctx.framebuffer([self.position, self.normal])
+        self.albedo_depth = ctx.framebuffer([self.albedo], self.depth)
         self.samples = ctx.buffer(reserve=pixels * 16)  # ray origin xyz, pixel kind w
         self.next_nodes = ctx.buffer(reserve=pixels * 4 * self.nodes_per_pixel)
         # Multi-sample footprint frames (N.D0, N.Dx, N.Dy, h); a stub for 1 spp.
@@ -41,6 +45,13 @@ class ScreenTargets:
         self.color = ctx.texture(self.size, 4, dtype="f4")
         self.mask = ctx.texture(self.size, 2, dtype="u4")
         self.output = ctx.framebuffer([self.color, self.mask])
+
+    def clear_gbuffer(self) -> None:
+        """Position and normal to (NaN, NaN, NaN, 0): w = 0 says no surface; albedo to 0;
+        depth to the far plane."""
+        nan = float("nan")
+        self.surface_attributes.clear(nan, nan, nan, 0.0)
+        self.albedo_depth.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
 
     @property
     def nbytes(self) -> int:
@@ -53,6 +64,8 @@ class ScreenTargets:
     def release(self) -> None:
         for obj in (
             self.gbuffer,
+            self.surface_attributes,
+            self.albedo_depth,
             self.output,
             self.position,
             self.normal,

@@ -41,12 +41,6 @@ class Staging:
         return buf[::-1]
 
 
-def _with_nan(view: np.ndarray, surface: np.ndarray) -> np.ndarray:
-    out = np.array(view, dtype=np.float32)  # one contiguous copy
-    out[~surface] = np.nan
-    return out
-
-
 def popcount32(values: np.ndarray) -> np.ndarray:
     """Set bits per uint32 element."""
     v = np.asarray(values, np.uint32)
@@ -73,11 +67,13 @@ def assemble_result(
     surface = (flags & 1) != 0
     valid = (flags & 2) != 0
     visibility = np.ascontiguousarray(mask[..., 0])
-    local = _with_nan(staging.read(screen.position, 4, np.float32)[..., :3], surface)
+    # One contiguous copy each: the G-buffer already holds NaN where no surface is.
+    local = np.array(staging.read(screen.position, 4, np.float32)[..., :3])
     origin = frame.scene.scene.origin
-    # World positions in float32 (what float32 can hold); position_local keeps the exact values.
-    position = local + origin.astype(np.float32) if origin.any() else local.copy()
-    normal = _with_nan(staging.read(screen.normal, 4, np.float32)[..., :3], surface)
+    # World positions in float32 (what float32 can hold); position_local keeps the exact
+    # values. Both are read-only, so without an origin they can share one array.
+    position = local + origin.astype(np.float32) if origin.any() else local
+    normal = np.array(staging.read(screen.normal, 4, np.float32)[..., :3])
     color = np.array(staging.read(screen.color, 4, np.float32)[..., :3])
     settings = frame.settings
     if settings.method == "shadow_map" and frame.lit_at_all:

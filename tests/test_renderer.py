@@ -80,6 +80,12 @@ def test_result_shapes_dtypes_and_orientation(renderer) -> None:
     dark_ground = res.color[ground & (res.visibility == 0) & res.valid].mean()
     assert dark_ground < 0.5 * lit_ground
     assert renderer.sample_offsets.shape == (1, 2)
+    # The G-buffer itself holds the NaN (readback copies it as it is): a frame that sees only
+    # sky after one that saw the ground reports no stale surface.
+    sky = renderer.render(
+        scene, izb.Camera.look_at((0, 6, 8), (0, 20, -8)), light, izb.Settings(light_resolution=256)
+    )
+    assert not sky.surface.any() and np.isnan(sky.position_local).all() and np.isnan(sky.normal).all()
 
 
 def test_far_from_origin_scene_keeps_precision(renderer) -> None:

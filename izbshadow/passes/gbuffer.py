@@ -31,10 +31,10 @@ class GBufferPass:
     def execute(self, frame: Frame) -> None:
         program = self.shaders.program("gbuffer.vert", "gbuffer.frag", label="izb.gbuffer")
         set_uniforms(program, {"u_view_proj": frame.view_proj_local, **frame.uniforms})
+        frame.screen.clear_gbuffer()
         fbo = frame.screen.gbuffer
         fbo.use()
         self.ctx.viewport = frame.gbuffer_viewport or (0, 0, frame.width, frame.height)
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.ctx.disable(moderngl.CULL_FACE)
         self.ctx.depth_func = "<"
