@@ -34,6 +34,22 @@ _MAX_COUNTERS = ("max_list_length", "light_resolution")
 _SAME_COUNTERS = ("triangles", "dropped_degenerate")
 
 
+def check_image_size(limits: dict[str, Any], width: int, height: int) -> None:
+    """Raise :class:`IzbLimitError` when the image passes the GL's texture or viewport size.
+
+    Bands cannot help there: every band draws its G-buffer through a viewport of the whole
+    image's height (an off-centre window of it), which a driver would clamp, silently.
+    """
+    max_tex = int(limits["max_texture_size"])
+    view_w, view_h = limits.get("max_viewport_dims", (max_tex, max_tex))
+    largest = (min(max_tex, int(view_w)), min(max_tex, int(view_h)))
+    if width > largest[0] or height > largest[1]:
+        raise IzbLimitError(
+            f"image {width}x{height} exceeds this GL's largest image {largest[0]}x{largest[1]} "
+            "(GL_MAX_TEXTURE_SIZE, GL_MAX_VIEWPORT_DIMS); lower width/height"
+        )
+
+
 def band_rows(limits: dict[str, Any], width: int, height: int, settings: Settings, light: Light) -> int:
     """Rows per band: ``height`` when the whole image fits the GL's limits, else the most rows
     whose buffers fit.
@@ -41,9 +57,10 @@ def band_rows(limits: dict[str, Any], width: int, height: int, settings: Setting
     Raises
     ------
     IzbLimitError
-        Something bands cannot help passes a limit (the image's width, the light grids): the
+        Something bands cannot help passes a limit (the image's size, the light grids): the
         message names the setting to lower.
     """
+    check_image_size(limits, width, height)
     try:
         check_limits(limits, width, height, settings, light)
         return height

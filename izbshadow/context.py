@@ -113,6 +113,7 @@ class GLContext:
             "limits": {
                 "max_texture_size": int(info["GL_MAX_TEXTURE_SIZE"]),
                 "max_ssbo_block_size": int(info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"]),
+                "max_viewport_dims": tuple(int(v) for v in info["GL_MAX_VIEWPORT_DIMS"]),
                 "max_compute_work_group_count": tuple(
                     int(v) for v in info["GL_MAX_COMPUTE_WORK_GROUP_COUNT"]
                 ),

@@ -47,6 +47,14 @@ def test_band_rows_fit_the_limit_and_name_what_bands_cannot_fix() -> None:
         band_rows(limits, 1024, 1000, settings.replace(light_resolution=4096), light)
     with pytest.raises(IzbLimitError, match="lower width/height"):  # not even one row fits
         band_rows({**limits, "max_ssbo_block_size": 1000}, 1024, 1000, settings, light)
+    # Bands cannot make a tall image fit the viewport: refused with its real size, not drawn
+    # through a clamped viewport.
+    limits["max_viewport_dims"] = (16384, 16384)
+    for width, height in ((4, 20000), (40000, 8)):
+        with pytest.raises(IzbLimitError, match=f"image {width}x{height} exceeds"):
+            band_rows(limits, width, height, settings, light)
+    with pytest.raises(IzbLimitError, match=r"image 64x9000 exceeds .* largest image 16384x8192"):
+        band_rows({**limits, "max_viewport_dims": (16384, 8192)}, 64, 9000, settings, light)
 
 
 @pytest.mark.reference
