@@ -171,6 +171,10 @@ class FrameBuffers:
         self.counters = ctx.buffer(reserve=COUNTER_COUNT * 4)
         self.bounds = ctx.buffer(reserve=MAX_FRUSTA * SLOT_UINTS * 4)  # glsl/bounds.comp slots
 
+    @property
+    def nbytes(self) -> int:
+        return self.counters.size + self.bounds.size
+
     def clear_counters(self) -> None:
         self.counters.write(np.zeros(COUNTER_COUNT, np.uint32).tobytes())
 

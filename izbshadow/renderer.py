@@ -172,6 +172,10 @@ class ShadowRenderer:
             "shadow_map": self.shadow_map.targets.nbytes if self.shadow_map.targets else 0,
             "scenes": self._scenes.nbytes,
             "triangle_cull": self.light_raster.cull.nbytes,
+            "edge_masks": self.light_raster.nbytes,
+            "compute_walk": self.light_walk.nbytes,
+            "speed_of_light": self.sol.nbytes,
+            "fixed": self.buffers.nbytes,
         }
         out["total"] = sum(out.values())
         return out

@@ -106,3 +106,19 @@ def test_the_kept_lists_are_counted_in_memory(renderer) -> None:
     memory = renderer.memory_bytes()
     assert memory["triangle_cull"] >= 16 * ps.scene.triangle_count
     assert memory["total"] == sum(v for k, v in memory.items() if k != "total")
+
+
+def test_edge_mask_tables_are_capped_and_counted(renderer) -> None:
+    """A sweep over sample patterns keeps the last two tables, not one per pattern."""
+    renderer.resize(32, 24)
+    ps = scenes.get("wires", triangles=500)
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        pattern = tuple(map(tuple, rng.uniform(-0.45, 0.45, (8, 2)).tolist()))
+        settings = izb.Settings(spp=8, sample_pattern=pattern, light_resolution=64, lut_resolution=(64, 64))
+        renderer.render(ps.scene, ps.camera, ps.light, settings)
+    tables = renderer.light_raster._tables
+    assert len(tables) == renderer.light_raster.KEPT_TABLES
+    memory = renderer.memory_bytes()
+    assert memory["edge_masks"] == sum(t.size for t in tables.values()) > 0
+    assert memory["total"] == sum(v for k, v in memory.items() if k != "total")

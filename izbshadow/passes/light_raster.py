@@ -121,6 +121,7 @@ class LightRasterPass:
     # Profiling only (bench/table2.py), masks are wrong unless "full": "no_walk" runs
     # the fragments but walks no list, "no_fragments" discards every fragment at once.
     PROFILE_STAGES = ("full", "no_walk", "no_fragments")
+    KEPT_TABLES = 2  # edge-mask tables kept on the GPU (two spp or patterns alternating)
 
     def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary) -> None:
         self.ctx = ctx
@@ -231,12 +232,22 @@ class LightRasterPass:
 
     def edge_mask_buffer(self, settings: Settings) -> moderngl.Buffer:
         """The edge-mask table (angles x distances, row-major) for the settings' sample
-        pattern, built once and kept."""
+        pattern, built once and kept: the last ``KEPT_TABLES`` in use (4 MiB each at the
+        default 1024²), so a sweep over random patterns does not pile them up."""
         key = (settings.spp, settings.sample_pattern, settings.lut_resolution)
-        if key not in self._tables:
-            table = build_edge_mask_table(settings.pattern, settings.lut_resolution)
-            self._tables[key] = self.ctx.buffer(np.ascontiguousarray(table.masks, np.uint32).tobytes())
-        return self._tables[key]
+        table = self._tables.pop(key, None)
+        if table is None:
+            masks = build_edge_mask_table(settings.pattern, settings.lut_resolution).masks
+            table = self.ctx.buffer(np.ascontiguousarray(masks, np.uint32).tobytes())
+        self._tables[key] = table  # most recently used last
+        while len(self._tables) > self.KEPT_TABLES:
+            self._tables.pop(next(iter(self._tables))).release()
+        return table
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the edge-mask tables held (the triangle cull counts its own)."""
+        return sum(table.size for table in self._tables.values())
 
     def release(self) -> None:
         self.cull.release()

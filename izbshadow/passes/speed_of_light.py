@@ -66,6 +66,11 @@ class SpeedOfLightPass:
         self.records: moderngl.Buffer | None = None
         self.planes: moderngl.Buffer | None = None
 
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the test records and occluder planes held from the last measurement."""
+        return sum(b.size for b in (self.records, self.planes) if b is not None)
+
     def record_buffer(self, capacity: int) -> moderngl.Buffer:
         """A test-record buffer for ``capacity`` tests, its counter zeroed."""
         size = 8 + 8 * capacity
