@@ -129,9 +129,14 @@ class TargetCache:
             self.screen = ScreenTargets(self.ctx, width, height, multisample)
         return self.screen
 
-    def lights_for(self, resolution: int, frusta: int) -> LightTargets:
+    def lights_for(self, resolution: int, frusta: int, or_more: bool = False) -> LightTargets:
+        """Light grids of ``frusta`` frusta (with ``or_more``, those held if they have at least
+        that many: the shadow-map baseline, which reads no grid of its own, keeps the IZB's
+        instead of remaking 256 MiB whenever a frame alternates methods)."""
         current = self.lights
-        if current is None or (current.resolution, current.frusta) != (resolution, frusta):
+        held = current is not None and current.resolution == resolution
+        enough = held and (current.frusta == frusta or (or_more and current.frusta > frusta))
+        if not enough:
             if current is not None:
                 self.lights = None
                 current.release()

@@ -395,7 +395,9 @@ class ShadowRenderer:
             scene=self._scenes.get(scene),
             light=light,
             screen=self._targets.screen_for(width, height, settings.spp > 1),
-            lights=self._targets.lights_for(settings.light_resolution, frusta_for(light, settings)),
+            lights=self._targets.lights_for(
+                settings.light_resolution, frusta_for(light, settings), or_more=settings.method != "izb"
+            ),
             buffers=self.buffers,
             view_proj_local=view_proj_local,
             uniforms={**uniforms, "u_canary_loops": CANARY_LOOPS},

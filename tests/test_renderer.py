@@ -148,6 +148,24 @@ def test_shadow_map_baseline_returns_same_result_type(renderer) -> None:
             assert ((res.lit > 0) & (res.lit < 1)).any()
 
 
+def test_alternating_methods_keeps_the_light_grids(renderer) -> None:
+    """The shadow-map baseline reads no light grid: a frame alternating methods keeps the
+    IZB's grids (remaking them cost 256 MiB of allocation a frame) and its own result."""
+    renderer.resize(64, 48)
+    ps = scenes.get("ground_sphere", triangles=4000)
+    maps = izb.Settings(method="shadow_map", light_resolution=256)
+    first = renderer.render(ps.scene, ps.camera, ps.light, maps)
+    izb_frame = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256))
+    grids = renderer._targets.lights
+    again = renderer.render(ps.scene, ps.camera, ps.light, maps)
+    assert renderer._targets.lights is grids and grids.frusta == 4
+    assert np.array_equal(first.lit, again.lit)
+    assert np.array_equal(
+        izb_frame.visibility,
+        renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256)).visibility,
+    )
+
+
 def test_released_renderer_raises_typed_error(gl_context) -> None:
     r = izb.ShadowRenderer(16, 16, ctx=gl_context.ctx)
     r.release()

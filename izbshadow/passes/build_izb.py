@@ -55,8 +55,11 @@ class BuildIzbPass:
         # Empty lists (head 0 = end of list), no furthest depth, zero lengths, no occlusion:
         # all zero bits, cleared by the driver (~20x a compute clear). Next pointers need no
         # clear: a node's is written as it is linked, and only linked nodes are ever read.
-        cleared = [lights.heads, lights.zmax, frame.screen.occluded]
-        if list_lengths:
+        # The shadow-map baseline (no nodes) reads no grid: it leaves them as they are.
+        cleared = [frame.screen.occluded]
+        if insert_nodes:
+            cleared += [lights.heads, lights.zmax]
+        if insert_nodes and list_lengths:
             cleared.append(lights.list_length)
         for buffer in cleared:
             buffer.clear()
