@@ -21,7 +21,9 @@ difference) are written next to the reference, and the assertion says where.
 
 from __future__ import annotations
 
+import fnmatch
 import inspect
+import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -29,6 +31,11 @@ from typing import Any
 import numpy as np
 
 _UPDATE = {"golden": False}
+#: pytest's ``python_files`` patterns (set from the running config by the plugin).
+DEFAULT_PYTHON_FILES: tuple[str, ...] = ("test_*.py", "*_test.py")
+_STATE: dict[str, Any] = {"python_files": DEFAULT_PYTHON_FILES, "item_path": None}
+_SAVED: list[tuple[bool, dict[str, Any]]] = []
+_THIS_FILE = Path(__file__).resolve()
 
 
 class GoldenMismatch(AssertionError):
@@ -41,12 +48,69 @@ def _popcount(masks: np.ndarray) -> np.ndarray:
     return popcount32(masks)
 
 
-def _caller_golden_dir() -> Path:
-    for frame in inspect.stack()[2:]:
-        path = Path(frame.filename)
-        if path.name.startswith("test") or path.name == "conftest.py":
+def _node_path(request: Any) -> Path | None:
+    """The file of a pytest request, node or item (``.node.path``, ``.path`` or ``.fspath``), or of
+    a plain path."""
+    if isinstance(request, (str, os.PathLike)):
+        return Path(request)
+    for obj in (getattr(request, "node", None), request):
+        if obj is None:
+            continue
+        for attr in ("path", "fspath"):
+            try:
+                value = getattr(obj, attr)
+            except (AttributeError, ValueError):  # e.g. FixtureRequest.path outside a module scope
+                continue
+            if value is not None:
+                return Path(str(value))
+    return None
+
+
+def is_test_file(path: str | os.PathLike, patterns: Any = None) -> bool:
+    """Whether pytest would collect ``path`` as a test module (``python_files``: by default
+    ``test_*.py`` and ``*_test.py``; the running session's setting under the plugin) or it is
+    a ``conftest.py``."""
+    name = Path(path).name
+    if name == "conftest.py":
+        return True
+    if patterns is None:
+        patterns = _STATE["python_files"]
+    return any(fnmatch.fnmatch(name, pat) for pat in patterns) or (
+        name.startswith("test") and name.endswith(".py")  # what earlier versions accepted
+    )
+
+
+def golden_dir_for(request: Any = None) -> Path:
+    """The ``golden/`` folder beside the test file that asks.
+
+    ``request`` may be a pytest ``FixtureRequest``, an item/node, or a test file's path; it
+    then decides. Without it: the nearest calling frame whose file is a pytest test module
+    (see :func:`is_test_file`), else the file of the test pytest is running, else
+    ``./golden``.
+    """
+    if request is not None:
+        path = _node_path(request)
+        if path is not None:
             return path.resolve().parent / "golden"
+    frame = inspect.currentframe()
+    try:
+        while frame is not None:
+            path = Path(frame.f_code.co_filename)
+            if frame.f_code.co_filename[:1] != "<" and is_test_file(path):
+                resolved = path.resolve()
+                if resolved != _THIS_FILE:
+                    return resolved.parent / "golden"
+            frame = frame.f_back
+    finally:
+        del frame
+    item_path = _STATE["item_path"]
+    if item_path is not None:
+        return Path(item_path).resolve().parent / "golden"
     return Path.cwd() / "golden"
+
+
+def _caller_golden_dir() -> Path:
+    return golden_dir_for()
 
 
 def compare(result: Any, reference: dict[str, Any]) -> dict[str, float]:
@@ -91,6 +155,7 @@ def assert_matches_golden(
     color_tolerance: float = 1e-3,
     golden_dir: str | Path | None = None,
     update: bool | None = None,
+    request: Any = None,
 ) -> dict[str, float]:
     """Check ``result`` against the reference ``<golden_dir>/<name>.exr``.
 
@@ -101,15 +166,19 @@ def assert_matches_golden(
     color_tolerance
         Largest mean absolute difference of the linear colour.
     golden_dir
-        Where references live; default ``golden/`` beside the calling test file.
+        Where references live; default ``golden/`` beside the calling test file (see
+        :func:`golden_dir_for`).
     update
         Write the reference instead of comparing; default: pytest's ``--update-golden``.
+    request
+        A pytest ``request`` (or item, or test file path) that names the test file whose
+        ``golden/`` folder to use, when ``golden_dir`` is not given.
 
     Returns the measured differences. A missing reference fails, naming ``--update-golden``.
     """
     from . import io
 
-    folder = Path(golden_dir) if golden_dir is not None else _caller_golden_dir()
+    folder = Path(golden_dir) if golden_dir is not None else golden_dir_for(request)
     path = folder / f"{name}.exr"
     if update if update is not None else _UPDATE["golden"]:
         io.write_exr(path, result)
@@ -141,7 +210,20 @@ def pytest_addoption(parser: Any) -> None:
 
 
 def pytest_configure(config: Any) -> None:
+    _SAVED.append((_UPDATE["golden"], dict(_STATE)))  # restored on unconfigure (nested runs)
     _UPDATE["golden"] = bool(config.getoption("--update-golden", default=False))
+    try:
+        patterns = tuple(config.getini("python_files")) or DEFAULT_PYTHON_FILES
+    except (ValueError, KeyError):
+        patterns = DEFAULT_PYTHON_FILES
+    _STATE["python_files"] = patterns
+    _STATE["item_path"] = None
+
+
+def pytest_unconfigure(config: Any) -> None:
+    if _SAVED:
+        _UPDATE["golden"], state = _SAVED.pop()
+        _STATE.update(state)
 
 
 try:
@@ -150,6 +232,15 @@ except ImportError:  # pragma: no cover - the plugin only loads under pytest
     pytest = None  # type: ignore[assignment]
 
 if pytest is not None:
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_protocol(item: Any, nextitem: Any) -> Iterator[None]:
+        previous = _STATE["item_path"]
+        _STATE["item_path"] = _node_path(item)
+        try:
+            yield
+        finally:
+            _STATE["item_path"] = previous
 
     @pytest.fixture(scope="session")
     def izb_renderer() -> Iterator[Any]:

@@ -35,12 +35,16 @@ def build_scene(entry: SceneEntry) -> Any:
 
     if entry.procedural:
         return scenes.get(entry.procedural, **entry.params)
-    ps = scenes.from_mesh_file(entry.mesh)
+    from ..scenes.meshes import load_mesh_file
+
+    # Scale the bare mesh (about the origin), then add the ground plane and frame the camera
+    # once, so both fit the scaled size.
+    mesh = load_mesh_file(entry.mesh)
     if entry.scale != 1.0:
-        mesh = ps.scene
-        scaled = Scene(mesh.vertices * entry.scale, mesh.faces, mesh.face_colors, name=mesh.name)
-        ps = scenes.on_ground_plane(scaled, name=ps.name)
-    return ps
+        mesh = Scene(mesh.vertices * entry.scale, mesh.faces, mesh.face_colors, name=mesh.name)
+    ps = scenes.on_ground_plane(mesh, name=mesh.name)
+    params = {"path": str(entry.mesh), "scale": entry.scale, **ps.params}
+    return scenes.ProceduralScene(ps.scene, ps.camera, ps.light, ps.name, params)
 
 
 def _sun(azimuth_deg: float, elevation_deg: float) -> DirectionalLight:

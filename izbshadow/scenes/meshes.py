@@ -37,12 +37,24 @@ def from_mesh_file(path: str | os.PathLike, seed: int = 0) -> ProceduralScene:
     Missing, truncated or unreadable files and files without triangles raise
     ``ValueError`` naming the file.
     """
+    file = Path(path)
+    seed = check_seed(seed, "from_mesh_file")
+    scene = load_mesh_file(file)
+    result = on_ground_plane(scene, name=file.name, seed=seed)
+    params = {"path": str(file), **result.params}
+    return ProceduralScene(result.scene, result.camera, result.light, result.name, params)
+
+
+def load_mesh_file(path: str | os.PathLike) -> Scene:
+    """The bare mesh of a mesh file (no ground plane, no camera), named after the file.
+
+    Raises ``ValueError`` naming the file, as :func:`from_mesh_file` does.
+    """
     import trimesh
 
     file = Path(path)
     if not file.is_file():
         raise IzbValueError(f"mesh file {str(file)!r} does not exist or is not a file")
-    seed = check_seed(seed, "from_mesh_file")
     try:
         loaded = trimesh.load(file)
     except Exception as exc:  # trimesh raises anything from KeyError to struct.error
@@ -58,9 +70,7 @@ def from_mesh_file(path: str | os.PathLike, seed: int = 0) -> ProceduralScene:
         raise IzbValueError(f"mesh file {str(file)!r} is not usable: {exc}") from exc
     if scene.triangle_count == 0:
         raise IzbValueError(f"mesh file {str(file)!r} has only degenerate triangles")
-    result = on_ground_plane(scene, name=file.name, seed=seed)
-    params = {"path": str(file), **result.params}
-    return ProceduralScene(result.scene, result.camera, result.light, result.name, params)
+    return scene
 
 
 def on_ground_plane(
