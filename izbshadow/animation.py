@@ -8,6 +8,8 @@ pixels whose lit value changed although the ground truth's did not.
 
 from __future__ import annotations
 
+import numbers
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -25,6 +27,21 @@ class Keyframe:
     time: float
     camera: Camera
     light: Light
+
+    def __post_init__(self) -> None:
+        time = self.time
+        if isinstance(time, (bool, np.bool_)) or not isinstance(time, numbers.Real) or not np.isfinite(time):
+            raise IzbValueError(f"Keyframe time must be a finite number, got {time!r}")
+        object.__setattr__(self, "time", float(time))
+        if not isinstance(self.camera, Camera):
+            raise IzbValueError(
+                f"Keyframe camera must be an izbshadow.Camera, got {type(self.camera).__name__}"
+            )
+        if not isinstance(self.light, Light):
+            raise IzbValueError(
+                "Keyframe light must be a DirectionalLight, SpotLight or PointLight, "
+                f"got {type(self.light).__name__}"
+            )
 
 
 def _lerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
@@ -62,9 +79,7 @@ def _blend_light(a: Light, b: Light, s: float) -> Light:
 def interpolate(keyframes: Sequence[Keyframe], t: float) -> tuple[Camera, Light]:
     """Camera and light at time ``t`` (clamped to the keys): positions and targets linearly,
     directions by normalised linear interpolation."""
-    keys = sorted(keyframes, key=lambda k: k.time)
-    if not keys:
-        raise IzbValueError("interpolate needs at least one keyframe")
+    keys = sorted(_check_keyframes(keyframes, "interpolate"), key=lambda k: k.time)
     if t <= keys[0].time or len(keys) == 1:
         return keys[0].camera, keys[0].light
     if t >= keys[-1].time:
@@ -85,11 +100,48 @@ def interpolate(keyframes: Sequence[Keyframe], t: float) -> tuple[Camera, Light]
 
 
 def frame_times(keyframes: Sequence[Keyframe], frames: int) -> np.ndarray:
-    """(frames,) times spread evenly from the first keyframe to the last."""
-    if frames < 1:
-        raise IzbValueError(f"frames must be >= 1, got {frames}")
-    times = [k.time for k in keyframes]
-    return np.linspace(min(times), max(times), frames)
+    """(frames,) times spread evenly from the first keyframe to the last.
+
+    Raises :class:`~izbshadow.errors.IzbValueError` for an empty keyframe list or ``frames`` < 1
+    (``ShadowRenderer.render_sequence`` checks both through this before it renders)."""
+    keys = _check_keyframes(keyframes, "frame_times")
+    if isinstance(frames, (bool, np.bool_)):
+        count = None
+    else:
+        try:
+            count = operator.index(frames)
+        except TypeError:
+            count = None
+    if count is None or count < 1:
+        raise IzbValueError(f"frames must be an integer >= 1 (how many frames to render), got {frames!r}")
+    times = [k.time for k in keys]
+    return np.linspace(min(times), max(times), count)
+
+
+def _check_keyframes(keyframes: object, caller: str) -> list[Keyframe]:
+    """``keyframes`` as a list, or an :class:`IzbValueError` saying what to pass instead."""
+    try:
+        one_shot = iter(keyframes) is keyframes  # type: ignore[call-overload]
+    except TypeError:
+        raise IzbValueError(
+            f"{caller} needs keyframes as a list of Keyframe, got {type(keyframes).__name__}"
+        ) from None
+    if one_shot:
+        raise IzbValueError(
+            f"{caller} needs keyframes as a list of Keyframe, not a one-shot iterator; wrap it in list()"
+        )
+    keys = list(keyframes)  # type: ignore[call-overload]
+    if not keys:
+        raise IzbValueError(
+            f"{caller} needs at least one keyframe, got none; pass [Keyframe(time, camera, light), ...]"
+        )
+    for i, key in enumerate(keys):
+        if not isinstance(key, Keyframe):
+            raise IzbValueError(
+                f"keyframes[{i}] must be an izbshadow.animation.Keyframe(time, camera, light), "
+                f"got {type(key).__name__}"
+            )
+    return keys
 
 
 def temporal_instability(

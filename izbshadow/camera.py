@@ -106,7 +106,9 @@ class Camera:
         )
         view = self.view
         depth = -(corners @ view[:3, :3].T + view[:3, 3])[:, 2]
-        far = self.far if self.far is not None else max(float(depth.max()) * 1.01, 1e-6)
+        # Floors relative to the box, so a tiny scene keeps a near plane in front of it.
+        floor = max(float(np.linalg.norm(np.subtract(bounds_max, bounds_min))) * 1e-6, 1e-30)
+        far = self.far if self.far is not None else max(float(depth.max()) * 1.01, floor)
         # A near plane in front of the whole box, or a small fraction of far when the camera
         # is inside it.
         near = self.near if self.near is not None else max(float(depth.min()) * 0.99, far * 1e-5)

@@ -297,6 +297,7 @@ class ShadowRenderer:
         walk, as in the paper.
         """
         settings = settings if settings is not None else self.settings
+        check_inputs(scene, camera, light, settings)
         if settings.method != "izb":
             raise IzbValueError("speed_of_light measures the IZB; use method='izb'")
         settings = settings.replace(clock=self._clock(settings))  # one clock for both sides

@@ -22,12 +22,31 @@ def check_size(width: object, height: object) -> None:
             raise IzbValueError(f"{name} must be a positive integer, got {value!r}")
 
 
-def check_inputs(scene: object, camera: object, light: object, settings: object) -> None:
+# Scene sizes (bounding-box diagonal, scene units) the float32 pipeline is checked for against
+# Embree: ground_sphere (diagonal 40) scaled to diagonals 4e-8 ... 4e11 agreed on every pixel
+# at 64x48; at 4e12 the IZB lost every shadow, at 4e-11 a few pixels, and below 4e-13 the
+# camera saw nothing.
+SCENE_DIAGONAL_RANGE = (1e-7, 1e11)
+
+
+def check_scene(scene: object) -> None:
     if not isinstance(scene, Scene):
         raise IzbValueError(
             f"scene must be an izbshadow.Scene, got {type(scene).__name__} "
             "(use Scene(vertices, faces) or Scene.from_trimesh)"
         )
+    lo, hi = SCENE_DIAGONAL_RANGE
+    if scene.triangle_count and not lo <= scene.diagonal <= hi:
+        raise IzbValueError(
+            f"the scene's bounding box has a diagonal of {scene.diagonal:.3g} units; the GPU computes "
+            f"in float32 and is checked for diagonals in [{lo:g}, {hi:g}]: scale the scene's vertices "
+            "(and the camera and light positions) into that range, e.g. to metres"
+        )
+
+
+def check_inputs(scene: object, camera: object, light: object, settings: object) -> None:
+    """What ``render()`` and ``speed_of_light()`` check first: the four arguments' types."""
+    check_scene(scene)
     if not isinstance(camera, Camera):
         raise IzbValueError(f"camera must be an izbshadow.Camera, got {type(camera).__name__}")
     if not isinstance(light, (DirectionalLight, SpotLight, PointLight)):

@@ -41,11 +41,15 @@ A ``keyframes`` list (``{time, eye, target, sun = [azimuth, elevation]}`` tables
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-import tomllib
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser, as the tomli package
+    import tomli as tomllib
 
 from ..errors import IzbValueError
 from ..settings import Settings
@@ -126,6 +130,16 @@ def resolve_output(location: str | Path, base: Path) -> tuple[Path | None, str |
     return (path if path.is_absolute() else base / path), None
 
 
+def _is_int(value: object) -> bool:
+    """An integer, not a bool (TOML ``true`` would otherwise pass as 1)."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: object) -> bool:
+    """An int or a finite float, not a bool."""
+    return _is_int(value) or (isinstance(value, float) and math.isfinite(value))
+
+
 def _table(data: dict[str, Any], key: str) -> dict[str, Any]:
     value = data.get(key, {})
     if not isinstance(value, dict):
@@ -140,7 +154,7 @@ def _range(
     if (
         not isinstance(value, (list, tuple))
         or len(value) != 2
-        or not all(isinstance(v, (int, float)) for v in value)
+        or not all(_is_number(v) for v in value)
         or value[0] > value[1]
     ):
         raise SpecError(f"{section}.{key} must be [low, high] numbers with low <= high, got {value!r}")
@@ -165,10 +179,10 @@ def load_spec(source: str | Path | dict[str, Any], base_dir: Path | None = None)
     if unknown:
         raise SpecError(f"unknown top-level key(s) {unknown}; allowed: {sorted(known)}")
     frames = data.get("frames", 1)
-    if not isinstance(frames, int) or frames < 1:
+    if not _is_int(frames) or frames < 1:
         raise SpecError(f"frames must be a positive integer, got {frames!r}")
     seed = data.get("seed", 0)
-    if not isinstance(seed, int) or seed < 0:
+    if not _is_int(seed) or seed < 0:
         raise SpecError(f"seed must be a non-negative integer, got {seed!r}")
 
     output = _table(data, "output")
@@ -187,16 +201,15 @@ def load_spec(source: str | Path | dict[str, Any], base_dir: Path | None = None)
 
     render = _table(data, "render")
     size = render.get("size", [256, 256])
-    if (
-        not isinstance(size, (list, tuple))
-        or len(size) != 2
-        or not all(isinstance(v, int) and v > 0 for v in size)
-    ):
+    if not isinstance(size, (list, tuple)) or len(size) != 2 or not all(_is_int(v) and v > 0 for v in size):
         raise SpecError(f"render.size must be [width, height] positive integers, got {size!r}")
     methods = render.get("methods", ["izb"])
     if not isinstance(methods, list) or not methods or any(m not in METHODS for m in methods):
         raise SpecError(f"render.methods must be a non-empty list drawn from {METHODS}, got {methods!r}")
-    overrides = dict(render.get("settings", {}))
+    overrides = render.get("settings", {})
+    if not isinstance(overrides, dict):
+        raise SpecError(f"render.settings must be a table of Settings fields, got {overrides!r}")
+    overrides = dict(overrides)
     allowed = {f.name for f in fields(Settings)} - {"method"}
     bad = sorted(set(overrides) - allowed)
     if bad:
@@ -235,7 +248,7 @@ def load_spec(source: str | Path | dict[str, Any], base_dir: Path | None = None)
             if not mesh.exists():
                 raise SpecError(f"scenes[{i}].mesh = {entry['mesh']!r}: no such file {mesh}")
             scale = entry.get("scale", 1.0)
-            if not isinstance(scale, (int, float)) or scale <= 0:
+            if not _is_number(scale) or scale <= 0:
                 raise SpecError(f"scenes[{i}].scale must be a positive number, got {scale!r}")
             scenes.append(SceneEntry(mesh=mesh, scale=float(scale)))
 
@@ -245,9 +258,25 @@ def load_spec(source: str | Path | dict[str, Any], base_dir: Path | None = None)
         if not isinstance(keys, list) or not keys:
             raise SpecError("camera.keyframes must be a non-empty list of tables")
         for k, key in enumerate(keys):
+            if not isinstance(key, dict):
+                raise SpecError(f"camera.keyframes[{k}] must be a table {{time, eye, target, sun}}")
             missing = {"time", "eye", "target", "sun"} - set(key)
             if missing:
                 raise SpecError(f"camera.keyframes[{k}] is missing {sorted(missing)}")
+            if not _is_number(key["time"]):
+                raise SpecError(f"camera.keyframes[{k}].time must be a number, got {key['time']!r}")
+            for name, length, what in (
+                ("eye", 3, "[x, y, z]"),
+                ("target", 3, "[x, y, z]"),
+                ("sun", 2, "[azimuth, elevation] in degrees"),
+            ):
+                value = key[name]
+                if (
+                    not isinstance(value, (list, tuple))
+                    or len(value) != length
+                    or not all(_is_number(v) for v in value)
+                ):
+                    raise SpecError(f"camera.keyframes[{k}].{name} must be {what} numbers, got {value!r}")
     else:
         camera = {
             "azimuth": _range(camera, "camera", "azimuth", (0.0, 0.0)),

@@ -16,6 +16,7 @@ import numpy as np
 from ..errors import IzbLimitError
 from ..scene import Scene
 from ..shaders import ShaderLibrary
+from ..validation import check_scene
 from .common import (
     BINDING_OCCLUDED,
     BINDING_OCCLUDER_PLANES,
@@ -38,7 +39,9 @@ PLANE_BYTES = 64  # four vec4 planes per triangle (glsl/sol_planes.comp)
 
 def check_scene_fits(scene: Scene, max_block_bytes: int) -> None:
     """The plane pass reads the scene's indices and vertices, and writes four planes per
-    triangle, each as one storage block: refuse a scene too large for them, clearly."""
+    triangle, each as one storage block: refuse a scene too large for them, clearly. Anything
+    but a :class:`~izbshadow.Scene` is refused first, as ``render()`` refuses it."""
+    check_scene(scene)
     for what, size, most in (
         (
             "occluder planes",
