@@ -36,6 +36,8 @@ from izbshadow.errors import IzbLimitError
 
 SIZES = "1280x720,1920x1080,2560x1440,3840x2160"
 
+GRID = 2048  # light grid side at every screen size: the sweep varies the screen alone
+
 
 PARSER = {"size": None}  # bench_parser options
 
@@ -70,7 +72,8 @@ def write_docs(payload: dict) -> None:
     body = (
         f"## Screen resolution sweep (Figure 8, left)\n\n{device_line(payload['device'])}\n"
         f"Command: `{payload['command']}`. Median of {payload['repeats']} frames, default settings "
-        "(4 cascades of 2048²). A frame whose per-pixel buffers pass this device's storage-block "
+        f"(4 cascades) but the light grids held at {GRID}² at every size (the default grows them with "
+        "the image up to 2048² at 1080p). A frame whose per-pixel buffers pass this device's storage-block "
         "limit (llvmpipe: 128 MiB) renders in bands of rows (izbshadow.bands); the cell says how "
         "many. The per-pixel passes (G-buffer, bounds, IZB build, shading) grow with the pixels; the "
         "light-space raster, the paper's subject, grows far less (last column).\n\n"
@@ -116,7 +119,8 @@ def main(argv: list[str] | None = None) -> int:
                 for size in sizes:
                     r.resize(*size)
                     try:
-                        times, last = measure(r, ps, izb.Settings(spp=spp), args.repeats)
+                        settings = izb.Settings(spp=spp, light_resolution=GRID)
+                        times, last = measure(r, ps, settings, args.repeats)
                         row = {
                             "scene": name,
                             "spp": spp,

@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     add = render.add_argument
     add("--spp", type=int, metavar="N", help=f"visibility samples per pixel (default {d.spp})")
     add("--method", choices=("izb", "shadow_map"), help=f"shadow_map = the baseline (default {d.method})")
-    add("--light-resolution", type=int, metavar="N", help=f"light grid side (default {d.light_resolution})")
+    add("--light-resolution", type=int, metavar="N", help="light grid side (default: scales with the image)")
     add("--shadow-map-resolution", type=int, metavar="N", help="baseline map side (default: light's)")
     add("--pcf", type=int, choices=(1, 3, 5), help=f"baseline PCF taps per side (default {d.pcf})")
     add("--triangles", type=int, metavar="N", help="triangle budget of a procedural scene")
@@ -253,7 +253,7 @@ def _render(args: argparse.Namespace) -> int:
         **meta,
         "size": [width, height],
         "outputs": {"png": str(png), "exr": str(exr) if exr else None},
-        "settings": settings.as_dict(),
+        "settings": result.settings.as_dict(),
         "clock": result.clock,
         "timings_note": note,
         "timings_ms": result.timings_ms,
@@ -266,7 +266,7 @@ def _render(args: argparse.Namespace) -> int:
     params = ", ".join(f"{k}={_cell(v, 3)}" for k, v in ps.params.items())
     image = f"{width}x{height}, method={settings.method}, spp={settings.spp}"
     print(f"scene    {ps.name} ({params}), {ps.scene.triangle_count:,} triangles")
-    print(f"image    {image}, light_resolution={settings.light_resolution}")
+    print(f"image    {image}, light_resolution={result.settings.light_resolution}")
     print(f"device   {device['backend']}: {device['renderer']} (GL {device['gl_version']})")
     print(f"wrote    {png}" + (f"\nwrote    {exr}" if exr else ""))
     timings = dict(result.timings_ms)

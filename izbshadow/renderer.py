@@ -194,6 +194,7 @@ class ShadowRenderer:
         self._alive()
         settings = settings if settings is not None else self.settings
         check_inputs(scene, camera, light, settings)
+        settings = settings.for_image(self.width, self.height)
         if settings.method == "pyrender":
             from .interop.pyrender import render_with_pyrender
 
@@ -298,6 +299,7 @@ class ShadowRenderer:
         """
         settings = settings if settings is not None else self.settings
         check_inputs(scene, camera, light, settings)
+        settings = settings.for_image(self.width, self.height)
         if settings.method != "izb":
             raise IzbValueError("speed_of_light measures the IZB; use method='izb'")
         settings = settings.replace(clock=self._clock(settings))  # one clock for both sides

@@ -79,7 +79,10 @@ class Settings:
         speed, never the mask.
     light_resolution
         Side of each light-space grid of IZB list heads, in texels (paper 6.3: 1400-2500
-        is the sweet spot at 1080p). Changes speed, never the mask.
+        is the sweet spot at 1080p). ``None`` (the default) scales it with the image
+        (:func:`auto_light_resolution`): 2048 at 1920x1080 and above, the same texels per
+        pixel below (320x240: 448), at least 256; ``RenderResult.settings`` and
+        ``counters["light_resolution"]`` give the side used. Changes speed, never the mask.
     shadow_map_resolution
         Side of the baseline's depth map, 16 to 16384 and at most the GL's texture limit;
         ``None`` uses ``light_resolution``.
@@ -168,7 +171,7 @@ class Settings:
     cascades: int = 4
     cascade_splits: tuple[float, ...] | None = None
     rotate_cascades: bool = True
-    light_resolution: int = 2048
+    light_resolution: int | None = None
     shadow_map_resolution: int | None = None
     shadow_map_bias: tuple[float, float] = (1.0, 2.0)
     pcf: int = 1
@@ -230,7 +233,8 @@ class Settings:
         _choice("clock", self.clock, ("auto", "wall", "gpu"))
         for name in _BOOL_FIELDS:
             set_field(name, _boolean(name, getattr(self, name)))
-        set_field("light_resolution", _int_range("light_resolution", self.light_resolution, 16, 16384))
+        if self.light_resolution is not None:
+            set_field("light_resolution", _int_range("light_resolution", self.light_resolution, 16, 16384))
         set_field("cascades", _int_range("cascades", self.cascades, 1, 4))
         if self.cascade_splits is not None:
             set_field("cascade_splits", _split_fractions(self.cascade_splits, self.cascades))
@@ -283,7 +287,16 @@ class Settings:
 
     @property
     def effective_shadow_map_resolution(self) -> int:
-        return self.light_resolution if self.shadow_map_resolution is None else self.shadow_map_resolution
+        if self.shadow_map_resolution is not None:
+            return self.shadow_map_resolution
+        return self.light_resolution if self.light_resolution is not None else AUTO_LIGHT_RESOLUTION[1]
+
+    def for_image(self, width: int, height: int) -> Settings:
+        """These settings with ``light_resolution`` resolved for a ``width`` x ``height``
+        image (:func:`auto_light_resolution` when it is ``None``)."""
+        if self.light_resolution is not None:
+            return self
+        return self.replace(light_resolution=auto_light_resolution(width, height))
 
     def replace(self, **changes: Any) -> Settings:
         """A copy with some fields changed (validated again)."""
@@ -292,6 +305,21 @@ class Settings:
     def as_dict(self) -> dict[str, Any]:
         """Plain dict of every field, for JSON and file headers."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+# (pixels, grid side): the light grid of a 1920x1080 image, which smaller images scale down.
+AUTO_LIGHT_RESOLUTION = (1920 * 1080, 2048)
+
+
+def auto_light_resolution(width: int, height: int) -> int:
+    """The light grid side for a ``width`` x ``height`` image: 2048 at 1920x1080 and above
+    (what four cascades hold in llvmpipe's 128 MiB storage blocks), below that the same
+    texels per pixel, rounded up to a multiple of 64 and at least 256. Smaller images then
+    keep the lists, z-cull and clears that 1080p has per pixel (at 320x240 a 2048² grid spent
+    half the frame on the z-cull prepass)."""
+    pixels, side = AUTO_LIGHT_RESOLUTION
+    scaled = side * math.sqrt(width * height / pixels)
+    return int(min(side, max(256, 64 * math.ceil(scaled / 64))))
 
 
 _BOOL_FIELDS = tuple(f.name for f in fields(Settings) if f.type == "bool")

@@ -222,9 +222,9 @@ def test_a_finer_grid_for_long_lists_is_the_finest_that_fits() -> None:
 
     limits = {"max_texture_size": 16384, "max_ssbo_block_size": 128 * 2**20}
     sun = izb.DirectionalLight([0.3, -1.0, 0.2])
-    four = finer_light_grid(limits, 1920, 1080, izb.Settings(), sun)
+    four = finer_light_grid(limits, 1920, 1080, izb.Settings().for_image(1920, 1080), sun)
     assert four is not None and four.light_resolution == 2896  # 4 x 2896^2 x 4 bytes fit, 2897^2 not
-    one = finer_light_grid(limits, 1920, 1080, izb.Settings(cascades=1), sun)
+    one = finer_light_grid(limits, 1920, 1080, izb.Settings(cascades=1, light_resolution=2048), sun)
     assert one is not None and one.light_resolution == 4096
     assert finer_light_grid(limits, 1920, 1080, izb.Settings(light_resolution=2896), sun) is None
 

@@ -166,6 +166,22 @@ def test_alternating_methods_keeps_the_light_grids(renderer) -> None:
     )
 
 
+def test_the_default_light_grid_scales_with_the_image(renderer) -> None:
+    """``light_resolution=None`` keeps 1080p's texels per pixel (2048² there) on smaller
+    images; the grid changes speed only, so the mask is the 2048² grid's."""
+    from izbshadow.settings import auto_light_resolution
+
+    assert [auto_light_resolution(w, h) for w, h in ((64, 48), (320, 240), (1280, 720))] == [256, 448, 1408]
+    assert auto_light_resolution(1920, 1080) == auto_light_resolution(3840, 2160) == 2048
+    renderer.resize(320, 240)
+    ps = scenes.get("ground_sphere", triangles=4000)
+    auto = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings())
+    assert auto.settings.light_resolution == auto.counters["light_resolution"] == 448
+    full = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=2048))
+    assert full.counters["light_resolution"] == 2048
+    assert np.array_equal(auto.visibility, full.visibility)
+
+
 def test_released_renderer_raises_typed_error(gl_context) -> None:
     r = izb.ShadowRenderer(16, 16, ctx=gl_context.ctx)
     r.release()
