@@ -6,18 +6,14 @@ turning one off changes speed only, never the visibility mask.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import numbers
-import operator
-from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, replace
 from functools import partial
-from itertools import pairwise
 from typing import Any, Literal
 
 import numpy as np
 
+from . import field_checks as check
 from .errors import IzbValueError
 from .sampling import DEFAULT_LUT_RESOLUTION, SUPPORTED_SPP, default_pattern, validate_pattern
 
@@ -199,20 +195,20 @@ class Settings:
         # sequences to tuples), so the checks below compare like with like and every field is
         # hashable: a frame's shader and table caches are keyed on these values.
         set_field = partial(object.__setattr__, self)
-        set_field("spp", _integer("spp", self.spp, hint="one of (1, 8, 16, 32)"))
+        set_field("spp", check.integer("spp", self.spp, hint="one of (1, 8, 16, 32)"))
         if self.spp not in SUPPORTED_SPP:
             raise IzbValueError(f"spp must be one of {SUPPORTED_SPP}, got {self.spp!r}")
         if self.sample_pattern is not None:
-            pattern = validate_pattern(_numeric_array("sample_pattern", self.sample_pattern), self.spp)
+            pattern = validate_pattern(check.numeric_array("sample_pattern", self.sample_pattern), self.spp)
             set_field("sample_pattern", tuple(map(tuple, pattern.tolist())))
-        _choice("insertion", self.insertion, ("approximate", "exact"))
-        _choice("mask_test", self.mask_test, ("table", "exact"))
-        lut = _numbers(
+        check.choice("insertion", self.insertion, ("approximate", "exact"))
+        check.choice("mask_test", self.mask_test, ("table", "exact"))
+        lut = check.number_tuple(
             "lut_resolution",
             self.lut_resolution,
             2,
             "(angles, distances), two integers in [16, 4096]",
-            _integer,
+            check.integer,
         )
         if not all(16 <= v <= 4096 for v in lut):
             raise IzbValueError(
@@ -220,54 +216,57 @@ class Settings:
                 f"got {self.lut_resolution!r}"
             )
         set_field("lut_resolution", lut)
-        _choice("method", self.method, ("izb", "shadow_map", "pyrender"))
+        check.choice("method", self.method, ("izb", "shadow_map", "pyrender"))
         if self.method != "izb" and self.spp != 1:
             raise IzbValueError(
                 f"method={self.method!r} samples pixel centres only; use spp=1 with it "
                 "(its filtering gives the lit fraction)"
             )
-        _choice("conservative", self.conservative, ("auto", "geometry", "nv"))
-        _choice("light_walk", self.light_walk, ("raster", "compute"))
+        check.choice("conservative", self.conservative, ("auto", "geometry", "nv"))
+        check.choice("light_walk", self.light_walk, ("raster", "compute"))
         if self.light_walk == "compute" and self.conservative == "nv":
             raise IzbValueError("conservative='nv' is a raster mode; use light_walk='raster' with it")
-        _choice("clock", self.clock, ("auto", "wall", "gpu"))
+        check.choice("clock", self.clock, ("auto", "wall", "gpu"))
         for name in _BOOL_FIELDS:
-            set_field(name, _boolean(name, getattr(self, name)))
+            set_field(name, check.boolean(name, getattr(self, name)))
         if self.light_resolution is not None:
-            set_field("light_resolution", _int_range("light_resolution", self.light_resolution, 16, 16384))
-        set_field("cascades", _int_range("cascades", self.cascades, 1, 4))
+            side = check.int_range("light_resolution", self.light_resolution, 16, 16384)
+            set_field("light_resolution", side)
+        set_field("cascades", check.int_range("cascades", self.cascades, 1, 4))
         if self.cascade_splits is not None:
-            set_field("cascade_splits", _split_fractions(self.cascade_splits, self.cascades))
+            set_field("cascade_splits", check.split_fractions(self.cascade_splits, self.cascades))
         if self.shadow_map_resolution is not None:
             set_field(
                 "shadow_map_resolution",
-                _int_range("shadow_map_resolution", self.shadow_map_resolution, 16, 16384),
+                check.int_range("shadow_map_resolution", self.shadow_map_resolution, 16, 16384),
             )
-        set_field("pcf", _integer("pcf", self.pcf, hint="1, 3 or 5 taps per side"))
+        set_field("pcf", check.integer("pcf", self.pcf, hint="1, 3 or 5 taps per side"))
         if self.pcf not in (1, 3, 5):
             raise IzbValueError(f"pcf must be 1, 3 or 5 taps per side, got {self.pcf}")
-        bias = _numbers("shadow_map_bias", self.shadow_map_bias, 2, "(constant, slope), two numbers >= 0")
-        if any(not _finite(b) or b < 0 for b in bias):
+        bias = check.number_tuple(
+            "shadow_map_bias", self.shadow_map_bias, 2, "(constant, slope), two numbers >= 0"
+        )
+        if any(not check.finite(b) or b < 0 for b in bias):
             raise IzbValueError(
                 f"shadow_map_bias must be (constant, slope), both >= 0, got {self.shadow_map_bias}"
             )
         set_field("shadow_map_bias", bias)
-        set_field("ray_offset", _real("ray_offset", self.ray_offset))
-        if not _finite(self.ray_offset) or self.ray_offset < 0:
+        set_field("ray_offset", check.real("ray_offset", self.ray_offset))
+        if not check.finite(self.ray_offset) or self.ray_offset < 0:
             raise IzbValueError(f"ray_offset must be a finite value >= 0, got {self.ray_offset}")
         if self.dilation is not None:
-            set_field("dilation", _real("dilation", self.dilation))
-            if not _finite(self.dilation) or not 0.5 <= self.dilation <= 4:
+            set_field("dilation", check.real("dilation", self.dilation))
+            if not check.finite(self.dilation) or not 0.5 <= self.dilation <= 4:
                 raise IzbValueError(
                     f"dilation must be in [0.5, 4] texels (0.5 is exact coverage), got {self.dilation}"
                 )
         if self.statistics and not self.counters:
             raise IzbValueError("statistics=True needs counters=True (list lengths are counted on the GPU)")
-        set_field("ambient", _real("ambient", self.ambient))
-        if not _finite(self.ambient) or not 0 <= self.ambient <= 1:
+        set_field("ambient", check.real("ambient", self.ambient))
+        if not check.finite(self.ambient) or not 0 <= self.ambient <= 1:
             raise IzbValueError(f"ambient must be in [0, 1], got {self.ambient}")
-        background = _numbers("background", self.background, 3, "3 finite numbers (linear RGB)")
-        if any(not _finite(c) for c in background):
+        background = check.number_tuple("background", self.background, 3, "3 finite numbers (linear RGB)")
+        if any(not check.finite(c) for c in background):
             raise IzbValueError(f"background must be 3 finite numbers, got {self.background}")
         set_field("background", background)
 
@@ -323,105 +322,3 @@ def auto_light_resolution(width: int, height: int) -> int:
 
 
 _BOOL_FIELDS = tuple(f.name for f in fields(Settings) if f.type == "bool")
-
-
-def _finite(value: float) -> bool:
-    return math.isfinite(value)
-
-
-def _integer(name: str, value: object, hint: str = "an integer") -> int:
-    """``value`` as an int: Python or NumPy integers; floats, bools and strings are refused."""
-    if not isinstance(value, (bool, np.bool_)):
-        try:
-            return operator.index(value)  # type: ignore[arg-type]
-        except TypeError:
-            pass
-    fix = f"; write {name}={int(value)}" if isinstance(value, float) and value.is_integer() else ""
-    raise IzbValueError(f"{name} must be an integer ({hint}), got {value!r} ({type(value).__name__}){fix}")
-
-
-def _real(name: str, value: object) -> float:
-    """``value`` as a float: Python or NumPy ints and floats; bools and strings are refused."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        fix = ""
-        if isinstance(value, str):
-            with contextlib.suppress(ValueError):
-                fix = f"; write {name}={float(value)!r}, not a string"
-        raise IzbValueError(f"{name} must be a number, got {value!r} ({type(value).__name__}){fix}")
-    return float(value)
-
-
-def _boolean(name: str, value: object) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise IzbValueError(f"{name} must be True or False, got {value!r} ({type(value).__name__})")
-    return bool(value)
-
-
-def _numbers(
-    name: str,
-    value: object,
-    length: int,
-    what: str,
-    convert: Callable[[str, object], Any] = _real,
-) -> tuple[Any, ...]:
-    """A fixed-length tuple field: any sequence (list, tuple, 1-d array) of ``length`` numbers."""
-    if isinstance(value, np.ndarray):
-        items = list(value) if value.ndim == 1 else None
-    elif isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
-        items = list(value)
-    else:
-        items = None
-    if items is None or len(items) != length:
-        fix = ""
-        if items is None and isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
-            fix = f"; write {name}=({', '.join([str(value)] * length)}) for the same value in each"
-        raise IzbValueError(f"{name} must be {what}, got {value!r}{fix}")
-    try:
-        return tuple(convert(name, v) for v in items)
-    except IzbValueError:
-        raise IzbValueError(f"{name} must be {what}, got {value!r}") from None
-
-
-def _numeric_array(name: str, value: object) -> np.ndarray:
-    """``value`` as a float64 array, refusing strings, bools and ragged nesting."""
-    try:
-        arr = np.asarray(value)
-    except ValueError:
-        arr = None
-    if arr is None or arr.dtype.kind not in "iuf":
-        raise IzbValueError(f"{name} must be a sequence of (x, y) number pairs, got {value!r}")
-    return arr.astype(np.float64)
-
-
-def _split_fractions(value: object, cascades: int) -> tuple[float, ...]:
-    try:
-        fractions = tuple(_real("cascade_splits", v) for v in value)  # type: ignore[union-attr]
-    except (TypeError, IzbValueError):
-        fractions = ()
-        valid = False
-    else:
-        valid = all(_finite(v) for v in fractions)
-    valid = (
-        valid
-        and len(fractions) == cascades - 1
-        and all(0.0 < v < 1.0 for v in fractions)
-        and all(a < b for a, b in pairwise(fractions))
-    )
-    if not valid:
-        raise IzbValueError(
-            f"cascade_splits must be cascades - 1 = {cascades - 1} increasing fractions in (0, 1) "
-            f"(log-scale positions between the nearest and furthest visible depth), got {value!r}"
-        )
-    return fractions
-
-
-def _choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
-    if not isinstance(value, str) or value not in allowed:
-        raise IzbValueError(f"{name} must be one of {allowed}, got {value!r}")
-
-
-def _int_range(name: str, value: object, lo: int, hi: int) -> int:
-    as_int = _integer(name, value, hint=f"in [{lo}, {hi}]")
-    if not lo <= as_int <= hi:
-        raise IzbValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
-    return as_int

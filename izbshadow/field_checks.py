@@ -1,0 +1,118 @@
+"""Checks of single ``Settings`` field values: each returns the value in its stored type
+(Python ints, floats, bools, tuples) or raises ``IzbValueError`` saying what to write."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import numbers
+import operator
+from collections.abc import Callable, Sequence
+from itertools import pairwise
+from typing import Any
+
+import numpy as np
+
+from .errors import IzbValueError
+
+
+def finite(value: float) -> bool:
+    return math.isfinite(value)
+
+
+def integer(name: str, value: object, hint: str = "an integer") -> int:
+    """``value`` as an int: Python or NumPy integers; floats, bools and strings are refused."""
+    if not isinstance(value, (bool, np.bool_)):
+        try:
+            return operator.index(value)  # type: ignore[arg-type]
+        except TypeError:
+            pass
+    fix = f"; write {name}={int(value)}" if isinstance(value, float) and value.is_integer() else ""
+    raise IzbValueError(f"{name} must be an integer ({hint}), got {value!r} ({type(value).__name__}){fix}")
+
+
+def real(name: str, value: object) -> float:
+    """``value`` as a float: Python or NumPy ints and floats; bools and strings are refused."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        fix = ""
+        if isinstance(value, str):
+            with contextlib.suppress(ValueError):
+                fix = f"; write {name}={float(value)!r}, not a string"
+        raise IzbValueError(f"{name} must be a number, got {value!r} ({type(value).__name__}){fix}")
+    return float(value)
+
+
+def boolean(name: str, value: object) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise IzbValueError(f"{name} must be True or False, got {value!r} ({type(value).__name__})")
+    return bool(value)
+
+
+def number_tuple(
+    name: str,
+    value: object,
+    length: int,
+    what: str,
+    convert: Callable[[str, object], Any] = real,
+) -> tuple[Any, ...]:
+    """A fixed-length tuple field: any sequence (list, tuple, 1-d array) of ``length`` numbers."""
+    if isinstance(value, np.ndarray):
+        items = list(value) if value.ndim == 1 else None
+    elif isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
+        items = list(value)
+    else:
+        items = None
+    if items is None or len(items) != length:
+        fix = ""
+        if items is None and isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+            fix = f"; write {name}=({', '.join([str(value)] * length)}) for the same value in each"
+        raise IzbValueError(f"{name} must be {what}, got {value!r}{fix}")
+    try:
+        return tuple(convert(name, v) for v in items)
+    except IzbValueError:
+        raise IzbValueError(f"{name} must be {what}, got {value!r}") from None
+
+
+def numeric_array(name: str, value: object) -> np.ndarray:
+    """``value`` as a float64 array, refusing strings, bools and ragged nesting."""
+    try:
+        arr = np.asarray(value)
+    except ValueError:
+        arr = None
+    if arr is None or arr.dtype.kind not in "iuf":
+        raise IzbValueError(f"{name} must be a sequence of (x, y) number pairs, got {value!r}")
+    return arr.astype(np.float64)
+
+
+def split_fractions(value: object, cascades: int) -> tuple[float, ...]:
+    try:
+        fractions = tuple(real("cascade_splits", v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, IzbValueError):
+        fractions = ()
+        valid = False
+    else:
+        valid = all(finite(v) for v in fractions)
+    valid = (
+        valid
+        and len(fractions) == cascades - 1
+        and all(0.0 < v < 1.0 for v in fractions)
+        and all(a < b for a, b in pairwise(fractions))
+    )
+    if not valid:
+        raise IzbValueError(
+            f"cascade_splits must be cascades - 1 = {cascades - 1} increasing fractions in (0, 1) "
+            f"(log-scale positions between the nearest and furthest visible depth), got {value!r}"
+        )
+    return fractions
+
+
+def choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
+    if not isinstance(value, str) or value not in allowed:
+        raise IzbValueError(f"{name} must be one of {allowed}, got {value!r}")
+
+
+def int_range(name: str, value: object, lo: int, hi: int) -> int:
+    as_int = integer(name, value, hint=f"in [{lo}, {hi}]")
+    if not lo <= as_int <= hi:
+        raise IzbValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
+    return as_int
