@@ -2,7 +2,7 @@
 
 The hairball at 100 k, the terrain at 1 M and the tentacles at 100 k, 1 M, 3.2 M and 12.5 M
 triangles (past one storage block of face normals on llvmpipe, so the G-buffer draws in chunks),
-each at 1 spp and 32 spp with the default settings (4 cascades of 2048²). For every case: the
+each at 1 spp and 32 spp with the default settings (4 cascades of 2048² at 1080p). For every case: the
 time to build the scene (numpy) and to upload it, the frame time and the light raster's share,
 the agreement with Embree shadow rays from the very sample points, the GPU memory by owner
 (`ShadowRenderer.memory_bytes()`) and the process's peak resident memory. Writes
@@ -40,6 +40,7 @@ from _common import (
 import izbshadow as izb
 from izbshadow import reference, scenes
 from izbshadow.errors import IzbOverflowWarning
+from izbshadow.settings import auto_light_resolution
 
 CASES = (
     "hairball:100000,terrain:1000000,tentacles:100000,tentacles:1000000,tentacles:3200000,tentacles:12500000"
@@ -144,9 +145,10 @@ def write_docs(payload: dict) -> None:
         rows,
     )
     width, height = payload["size"]
+    grid = auto_light_resolution(width, height)  # the default light grid at this size
     body = (
         f"## Scale: 100 k to 3 M+ triangles, {width}×{height}\n\n{device_line(payload['device'])}\n"
-        f"Command: `{payload['command']}`. Default settings (4 cascades of 2048²), median of "
+        f"Command: `{payload['command']}`. Default settings (4 cascades of {grid}²), median of "
         f"{payload['repeats']} frames after one untimed frame (scene upload, shader compiles). *build s*: "
         "making the procedural scene in numpy. Agreement: the fraction of valid (pixel, sample) "
         "pairs whose bit matches an Embree shadow ray from the very same sample point (at 32 spp "

@@ -34,6 +34,7 @@ from _common import (
 
 import izbshadow as izb
 from izbshadow import scenes
+from izbshadow.settings import auto_light_resolution
 
 SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain"]
 
@@ -108,11 +109,12 @@ def write_docs(payload: dict) -> None:
         ],
     )
     width, height = payload["size"]
+    grid = auto_light_resolution(width, height)  # the default light grid at this size
     clock = rows[0]["spp32"].get("clock", "wall") if rows else "wall"
     body = (
         f"## Table 1: per-step times and work, 32 spp (1 spp), {width}×{height}\n\n"
         f"{device_line(payload['device'])}\nCommand: `{payload['command']}`. Median of "
-        f"{payload['repeats']} frames; default settings (4 cascades of 2048², approximate "
+        f"{payload['repeats']} frames; default settings (4 cascades of {grid}², approximate "
         f"insertion, every optimisation on). Times are {CLOCKS.get(clock, clock)}. List lengths "
         "are as built, before node removal, from one more frame (`Settings(statistics=True)`; the "
         "JSON holds each cascade's mean, standard deviation and histogram).\n\n"

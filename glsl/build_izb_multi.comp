@@ -95,22 +95,17 @@ bool clip_segment(vec2 a, vec2 b, vec2 lo, vec2 hi, inout float t0, inout float 
     return t0 <= t1;
 }
 
-// Approximate insertion (6.1): nodes along the footprint's longer light-space axis, one per
-// texel of its length, at most `budget` (the slots left for this frustum), so it never
-// overflows: a longer footprint gets its nodes spread further apart. Only the part of the axis
-// within a texel of the grid gets nodes (the raster dilates by a texel): a footprint reaching
-// past a grid cut to the scene's outline (light_fit.clamp_to_scene), or a pixel facing away
-// that the grid was not fitted to, must not pile its nodes onto the border texels.
-void insert_along_axis(uint pixel, vec2 q[4], float depth, float res, uint grid, uint budget) {
-    vec2 axis_x, axis_y;
-    footprint_axes(q, axis_x, axis_y);
-    vec2 axis = dot(axis_x, axis_x) >= dot(axis_y, axis_y) ? axis_x : axis_y;
-    vec2 centre = 0.25 * (q[0] + q[1] + q[2] + q[3]);
-    float t0 = -0.5, t1 = 0.5;      // the axis is centre + t * axis
+// Nodes along the segment centre +- axis / 2: `count` of them, or with `count` 0 one per texel
+// of its length and at most `most`. Only the part within a texel of the grid gets nodes (the
+// raster dilates by a texel): a footprint reaching past a grid cut to the scene's outline
+// (light_fit.clamp_to_scene), or a pixel facing away that the grid was not fitted to, must not
+// pile its nodes onto the border texels.
+void insert_segment(uint pixel, vec2 centre, vec2 axis, int count, int most, float depth, float res, uint grid) {
+    float t0 = -0.5, t1 = 0.5;      // the segment is centre + t * axis
     if (!clip_segment(centre, centre + axis, vec2(-1.0), vec2(res + 1.0), t0, t1)) return;
     centre += 0.5 * (t0 + t1) * axis;   // the clipped part's middle and length
     axis *= t1 - t0;
-    int count = clamp(int(ceil(length(axis))), 1, int(max(budget, 1u)));
+    if (count == 0) count = clamp(int(ceil(length(axis))), 1, most);
     for (int k = 0; k < count; ++k) {
         vec2 p = clamp(centre + ((float(k) + 0.5) / float(count) - 0.5) * axis, vec2(0.0), vec2(res - 1.0));
         ivec2 t = ivec2(floor(p));
@@ -118,15 +113,59 @@ void insert_along_axis(uint pixel, vec2 q[4], float depth, float res, uint grid,
     }
 }
 
-// Approximate insertion covers a band `u_raster_dilation` texels either side of the nodes it
-// puts along the footprint's long axis: is this footprint (corners in texels) wider than that,
-// or would its `budget` nodes lie further apart? Then some of its samples may miss an occluder.
+// Approximate insertion (6.1): nodes along the footprint's longer light-space axis, one per
+// texel of its length, at most `budget` (the slots left for this frustum), so it never
+// overflows: a longer footprint gets its nodes spread further apart.
+void insert_along_axis(uint pixel, vec2 q[4], float depth, float res, uint grid, uint budget) {
+    vec2 axis_x, axis_y;
+    footprint_axes(q, axis_x, axis_y);
+    vec2 axis = dot(axis_x, axis_x) >= dot(axis_y, axis_y) ? axis_x : axis_y;
+    vec2 centre = 0.25 * (q[0] + q[1] + q[2] + q[3]);
+    insert_segment(pixel, centre, axis, 0, int(max(budget, 1u)), depth, res, grid);
+}
+
+// Approximate insertion. A footprint no wider than the raster's band (2 x dilation) gets the
+// paper's line of nodes (insert_along_axis); a wider one, whose sides a line leaves uncovered,
+// a lattice of rows along its long axis, a band width apart each way, or past its `budget` the
+// lattice within it that is spaced the closest (terrain at 1080p, 32 spp: leaked samples / 3
+// for 10 % more nodes).
+void insert_approximate(uint pixel, vec2 q[4], float depth, float res, uint grid, uint budget) {
+    vec2 axis_x, axis_y;
+    footprint_axes(q, axis_x, axis_y);
+    bool x_long = dot(axis_x, axis_x) >= dot(axis_y, axis_y);
+    vec2 major = x_long ? axis_x : axis_y, minor = x_long ? axis_y : axis_x;
+    float long_side = length(major), short_side = length(minor);
+    int nodes = int(max(budget, 1u));
+    if (short_side <= 2.0 * u_raster_dilation || nodes < 2) {
+        insert_along_axis(pixel, q, depth, res, grid, budget);
+        return;
+    }
+    float reach = 2.0 * u_raster_dilation;
+    int rows = int(ceil(short_side / reach)), columns = int(ceil(long_side / reach));
+    if (rows * columns > nodes) {
+        float best = 3.0e38;
+        for (int r = 1; r <= nodes; ++r) {
+            int c = nodes / r;
+            float spacing = max(long_side / float(c), short_side / float(r));
+            if (spacing < best) { best = spacing; rows = r; columns = c; }
+        }
+    }
+    vec2 centre = 0.25 * (q[0] + q[1] + q[2] + q[3]);
+    for (int j = 0; j < rows; ++j) {
+        vec2 row_centre = centre + ((float(j) + 0.5) / float(rows) - 0.5) * minor;
+        insert_segment(pixel, row_centre, major, columns, columns, depth, res, grid);
+    }
+}
+
+// Approximate insertion's nodes each cover about a band width (2 x dilation) of the footprint
+// each way: would this footprint (corners in texels) need more than its `budget` nodes to be
+// covered? Then some of its samples may miss an occluder.
 bool coarse_footprint(vec2 q[4], uint budget) {
     vec2 axis_x, axis_y;
     footprint_axes(q, axis_x, axis_y);
-    float a = length(axis_x), b = length(axis_y);
     float reach = 2.0 * u_raster_dilation;
-    return min(a, b) > reach || max(a, b) > reach * float(max(budget, 1u));
+    float across = max(ceil(length(axis_x) / reach), 1.0) * max(ceil(length(axis_y) / reach), 1.0);
+    return across > float(max(budget, 1u));
 }
 
 float cross2(vec2 a, vec2 b) { return a.x * b.y - a.y * b.x; }
@@ -208,7 +247,7 @@ void main() {
                 int area = (t1.x - t0.x + 1) * (t1.y - t0.y + 1);
                 if (area > MAX_SCAN) {
                     uint before = inserted_count;
-                    insert_along_axis(pixel, q, depth, res, grid, budget);
+                    insert_approximate(pixel, q, depth, res, grid, budget);
                     overflow += uint(area) - (inserted_count - before);
                 } else {
                     for (int ty = t0.y; ty <= t1.y; ++ty) {
@@ -221,7 +260,7 @@ void main() {
                 }
 #else
                 if (coarse_footprint(q, budget)) ++coarse_total;
-                insert_along_axis(pixel, q, depth, res, grid, budget);
+                insert_approximate(pixel, q, depth, res, grid, budget);
 #endif
             }
             nodes += inserted_count;

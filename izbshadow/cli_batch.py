@@ -28,6 +28,7 @@ BENCHES = (
     "scale",
     "cascade_splits",
     "cascades",
+    "light_grid_default",
 )
 QUICK = {
     "sweep_resolution": ["--sizes", "160x90,320x180", "--scenes", "wires"],
@@ -36,6 +37,7 @@ QUICK = {
     "scale": ["--size", "160x90", "--cases", "tentacles:5000", "--repeats", "1"],
     "cascade_splits": ["--size", "160x90", "--grid", "3", "--refine", "0", "--spps", "1", "--repeats", "1"],
     "cascades": ["--size", "160x90", "--spps", "1", "--repeats", "1"],
+    "light_grid_default": ["--sizes", "160x90", "--scenes", "wires", "--repeats", "1"],
 }
 
 

@@ -112,6 +112,9 @@ def choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
 
 
 def int_range(name: str, value: object, lo: int, hi: int) -> int:
+    if isinstance(value, float) and value.is_integer() and not lo <= value <= hi:
+        # Not "write name=8" for a value the range refuses anyway.
+        raise IzbValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
     as_int = integer(name, value, hint=f"in [{lo}, {hi}]")
     if not lo <= as_int <= hi:
         raise IzbValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")

@@ -273,10 +273,11 @@ class ShadowRenderer:
         settings: Settings | None = None,
     ) -> Iterator[RenderResult]:
         """Render ``frames`` frames spread evenly over keyframed cameras and lights (see
-        :mod:`izbshadow.animation`); yields one :class:`RenderResult` per frame."""
-        for t in frame_times(keyframes, frames):
-            camera, light = interpolate(keyframes, float(t))
-            yield self.render(scene, camera, light, settings)
+        :mod:`izbshadow.animation`); yields one :class:`RenderResult` per frame. Empty
+        keyframes or ``frames`` < 1 raise here, not at the first frame."""
+        times = frame_times(keyframes, frames)
+        views = (interpolate(keyframes, float(t)) for t in times)
+        return (self.render(scene, camera, light, settings) for camera, light in views)
 
     def speed_of_light(
         self,

@@ -53,9 +53,9 @@ class RenderResult:
         ``light_fragments`` (after z-cull), ``visibility_tests``, ``nodes_removed``,
         ``mask_updates``, ``max_list_length``, ``overflow``, plus extras, among them
         ``coarse_footprints``: with approximate 8-32-spp insertion, the pixel footprints (per
-        frustum) wider, or with nodes further apart, than the raster's dilation covers, whose
-        samples may miss an occluder (a finer screen or a coarser light grid, or
-        ``insertion="exact"``, removes them), and ``light_triangles``: the triangles the light
+        frustum) too large for their nodes to cover (each covers about 2 x 2 texels with the
+        raster's dilation), whose samples may miss an occluder (a finer screen or a coarser
+        light grid removes them), and ``light_triangles``: the triangles the light
         raster drew, summed over the light frusta (``Settings.frustum_culling`` keeps only those
         that reach a frustum's grid; 0 with ``light_walk="compute"``, which draws none).
     timings_ms : dict[str, float]

@@ -45,8 +45,9 @@ class Settings:
         pairs; ``None`` = the stratified default (:func:`izbshadow.sampling.default_pattern`).
     insertion
         Multi-sample IZB nodes (paper 6.1): ``"approximate"`` inserts 1 to 8 nodes per pixel
-        along the pixel footprint's long axis (with a 1-texel raster dilation); ``"exact"``
-        inserts the pixel into every texel its footprint touches (the quality reference).
+        along the pixel footprint's long axis (with a 1-texel raster dilation), on a lattice
+        of rows where the footprint is wider than 2 texels; ``"exact"`` inserts the pixel into
+        every texel its footprint touches (the quality reference).
     lut_resolution
         ``(angles, distances)`` bins of the edge-mask lookup table.
     mask_test
@@ -77,11 +78,13 @@ class Settings:
         Side of each light-space grid of IZB list heads, in texels (paper 6.3: 1400-2500
         is the sweet spot at 1080p). ``None`` (the default) scales it with the image
         (:func:`auto_light_resolution`): 2048 at 1920x1080 and above, the same texels per
-        pixel below (320x240: 448), at least 256; ``RenderResult.settings`` and
+        pixel below (320x240: 400), at least 16; ``RenderResult.settings`` and
         ``counters["light_resolution"]`` give the side used. Changes speed, never the mask.
     shadow_map_resolution
         Side of the baseline's depth map, 16 to 16384 and at most the GL's texture limit;
-        ``None`` uses ``light_resolution``.
+        ``None`` uses ``light_resolution`` where that is given, else 2048 at every image size
+        (the automatic light grid changes the IZB's speed only, but a depth map's size changes
+        its shadows).
     shadow_map_bias
         ``(constant, slope)`` depth bias of the baseline, in light texels.
     pcf
@@ -292,10 +295,14 @@ class Settings:
 
     def for_image(self, width: int, height: int) -> Settings:
         """These settings with ``light_resolution`` resolved for a ``width`` x ``height``
-        image (:func:`auto_light_resolution` when it is ``None``)."""
+        image (:func:`auto_light_resolution` when it is ``None``), and with it the baseline's
+        ``shadow_map_resolution`` (2048 unless given)."""
         if self.light_resolution is not None:
             return self
-        return self.replace(light_resolution=auto_light_resolution(width, height))
+        return self.replace(
+            light_resolution=auto_light_resolution(width, height),
+            shadow_map_resolution=self.effective_shadow_map_resolution,
+        )
 
     def replace(self, **changes: Any) -> Settings:
         """A copy with some fields changed (validated again)."""
@@ -313,12 +320,14 @@ AUTO_LIGHT_RESOLUTION = (1920 * 1080, 2048)
 def auto_light_resolution(width: int, height: int) -> int:
     """The light grid side for a ``width`` x ``height`` image: 2048 at 1920x1080 and above
     (what four cascades hold in llvmpipe's 128 MiB storage blocks), below that the same
-    texels per pixel, rounded up to a multiple of 64 and at least 256. Smaller images then
+    texels per pixel, rounded up to a multiple of 16 and at least 16. Smaller images then
     keep the lists, z-cull and clears that 1080p has per pixel (at 320x240 a 2048² grid spent
-    half the frame on the z-cull prepass)."""
+    half the frame on the z-cull prepass), and at 8-32 spp the footprints about as many
+    texels wide as at 1080p, which approximate insertion needs (a 46x14 terrain over a 256²
+    grid agreed with Embree on 76 % of samples, over the 48² of this rule on 98 %)."""
     pixels, side = AUTO_LIGHT_RESOLUTION
     scaled = side * math.sqrt(width * height / pixels)
-    return int(min(side, max(256, 64 * math.ceil(scaled / 64))))
+    return int(min(side, max(16, 16 * math.ceil(scaled / 16))))
 
 
 _BOOL_FIELDS = tuple(f.name for f in fields(Settings) if f.type == "bool")

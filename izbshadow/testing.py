@@ -91,7 +91,9 @@ def golden_dir_for(request: Any = None) -> Path:
     if request is not None:
         path = _node_path(request)
         if path is not None:
-            return path.resolve().parent / "golden"
+            # A package- or session-scoped request names a directory: its own golden/.
+            resolved = path.resolve()
+            return (resolved if resolved.is_dir() else resolved.parent) / "golden"
     frame = inspect.currentframe()
     try:
         while frame is not None:

@@ -45,7 +45,8 @@ def check_scene(scene: object) -> None:
 
 
 def check_inputs(scene: object, camera: object, light: object, settings: object) -> None:
-    """What ``render()`` and ``speed_of_light()`` check first: the four arguments' types."""
+    """What ``render()`` and ``speed_of_light()`` check first: the four arguments' types, and
+    that the scene's size is within :data:`SCENE_DIAGONAL_RANGE`."""
     check_scene(scene)
     if not isinstance(camera, Camera):
         raise IzbValueError(f"camera must be an izbshadow.Camera, got {type(camera).__name__}")
@@ -124,7 +125,8 @@ def finer_light_grid(
         except IzbLimitError:
             return False
 
-    fitting, too_fine = settings.light_resolution, 2 * settings.light_resolution + 1
+    # Settings holds grids up to 16384 a side: search no further.
+    fitting, too_fine = settings.light_resolution, min(2 * settings.light_resolution, 16384) + 1
     while too_fine - fitting > 1:
         middle = (fitting + too_fine) // 2
         fitting, too_fine = (middle, too_fine) if fits(middle) else (fitting, middle)

@@ -125,3 +125,9 @@ def test_assert_matches_golden_takes_a_request(tmp_path: Path) -> None:
     with pytest.raises(GoldenMismatch) as info:
         assert_matches_golden("absent", object(), request=request, update=False)
     assert str(tmp_path.resolve() / "sub" / "golden" / "absent.exr") in str(info.value)
+
+
+def test_a_directory_request_has_its_own_golden_folder(tmp_path) -> None:
+    """A package- or session-scoped request names a directory, not a file in it."""
+
+    assert golden_dir_for(tmp_path) == tmp_path.resolve() / "golden"

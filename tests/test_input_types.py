@@ -240,7 +240,7 @@ def test_render_sequence_refuses_before_rendering(renderer, keyframes, frames) -
     renderer.resize(32, 32)
     scene = scenes.get("wires", triangles=500).scene
     with pytest.raises(IzbValueError, match=r"at least one keyframe|frames must be"):
-        next(iter(renderer.render_sequence(scene, keyframes, frames)))
+        renderer.render_sequence(scene, keyframes, frames)  # the call itself, before any frame
 
 
 # -- dataset specs ----------------------------------------------------------------------------

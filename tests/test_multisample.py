@@ -85,6 +85,40 @@ def test_thin_edge_shadows_exactly_the_samples_on_its_side(renderer, mask_test, 
         assert rate <= 0.02
 
 
+def _specks_scene(count: int = 3000, size: float = 0.004, seed: int = 3) -> izb.Scene:
+    """The ground of :func:`_thin_edge_scene` under ``count`` tiny triangles at y = 6, each
+    about a third of a 48² pixel's footprint across: occluders that touch only part of it."""
+    rng = np.random.default_rng(seed)
+    verts = [[-20, 0, -20], [20, 0, -20], [20, 0, 20], [-20, 0, 20]]
+    faces = [[0, 2, 1], [0, 3, 2]]
+    for cx, cz in rng.uniform(-0.36, 0.36, size=(count, 2)):
+        turn = rng.uniform(0, 2 * np.pi) + np.arange(3) * 2 * np.pi / 3
+        faces.append([len(verts), len(verts) + 1, len(verts) + 2])
+        verts += [[cx + size * np.cos(t), 6.0, cz + size * np.sin(t)] for t in turn]
+    return izb.Scene(np.array(verts, float), np.array(faces))
+
+
+def test_approximate_insertion_covers_footprints_wider_than_the_raster_band(renderer, report_rate) -> None:
+    """Footprints 4 x 4 texels under occluders smaller than they are: the paper's line of nodes
+    along one axis leaves their sides uncovered (1,129 of 73,728 samples leaked when this was
+    written); the lattice of rows covers them (66; 19 with footprints a texel wide, the
+    edge-mask table's own error)."""
+    renderer.resize(48, 48)
+    scene = _specks_scene()
+    cam = izb.Camera.look_at((0, 5, 0), (0, 0, 0), up=(0, 0, -1), fov_y=8.0)
+    light = izb.DirectionalLight((0, -1, 0))
+    res = renderer.render(scene, cam, light, izb.Settings(spp=32, light_resolution=4 * 48, cascades=1))
+    truth = reference.visibility(scene, res, light, 32)
+    rep = reference.mismatch_report(res.visibility, truth, res.valid, spp=32)
+    samples = rep["valid_pixels"] * 32
+    report_rate(
+        f"4x4-texel footprints under specks: {rep['leaks']} leaked and {rep['false_shadows']} "
+        f"falsely shadowed samples of {samples}"
+    )
+    assert res.counters["overflow"] == 0 and rep["valid_pixels"] == 48 * 48
+    assert rep["leaks"] <= 0.002 * samples
+
+
 @pytest.mark.parametrize("name", scenes.NAMES)
 def test_exact_insertion_matches_embree(renderer, name, report_rate) -> None:
     renderer.resize(SIZE, SIZE)

@@ -227,6 +227,10 @@ def test_a_finer_grid_for_long_lists_is_the_finest_that_fits() -> None:
     one = finer_light_grid(limits, 1920, 1080, izb.Settings(cascades=1, light_resolution=2048), sun)
     assert one is not None and one.light_resolution == 4096
     assert finer_light_grid(limits, 1920, 1080, izb.Settings(light_resolution=2896), sun) is None
+    # Past half the largest grid Settings holds (16384), the search stops there.
+    huge = {"max_texture_size": 16384, "max_ssbo_block_size": 2**40}
+    one_huge = izb.Settings(cascades=1, light_resolution=9000)
+    assert finer_light_grid(huge, 64, 64, one_huge, sun).light_resolution == 16384
 
 
 def test_loop_budget_advice_names_only_changes_that_apply() -> None:

@@ -171,15 +171,29 @@ def test_the_default_light_grid_scales_with_the_image(renderer) -> None:
     images; the grid changes speed only, so the mask is the 2048² grid's."""
     from izbshadow.settings import auto_light_resolution
 
-    assert [auto_light_resolution(w, h) for w, h in ((64, 48), (320, 240), (1280, 720))] == [256, 448, 1408]
+    assert [auto_light_resolution(w, h) for w, h in ((64, 48), (320, 240), (1280, 720))] == [80, 400, 1376]
+    assert auto_light_resolution(1, 1) == 16
     assert auto_light_resolution(1920, 1080) == auto_light_resolution(3840, 2160) == 2048
     renderer.resize(320, 240)
     ps = scenes.get("ground_sphere", triangles=4000)
     auto = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings())
-    assert auto.settings.light_resolution == auto.counters["light_resolution"] == 448
+    assert auto.settings.light_resolution == auto.counters["light_resolution"] == 400
     full = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=2048))
     assert full.counters["light_resolution"] == 2048
     assert np.array_equal(auto.visibility, full.visibility)
+
+
+def test_the_default_light_grid_leaves_the_shadow_map_baseline_at_2048(renderer) -> None:
+    """The automatic grid changes the IZB's speed only; a depth map's size changes its shadows,
+    so the baseline keeps 2048² unless asked."""
+    renderer.resize(320, 240)
+    ps = scenes.get("wires", triangles=2000)
+    auto = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(method="shadow_map"))
+    assert auto.settings.shadow_map_resolution == 2048
+    pinned = izb.Settings(method="shadow_map", light_resolution=2048)
+    full = renderer.render(ps.scene, ps.camera, ps.light, pinned)
+    assert np.array_equal(auto.visibility, full.visibility)
+    assert izb.Settings(light_resolution=512).effective_shadow_map_resolution == 512
 
 
 def test_released_renderer_raises_typed_error(gl_context) -> None:

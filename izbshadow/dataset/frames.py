@@ -148,7 +148,8 @@ def render_frame(
             {
                 **inputs,
                 "size": list(spec.size),
-                "settings": _plain(settings.as_dict()),
+                # As rendered: the light grid resolved for the image size.
+                "settings": _plain(settings.for_image(*spec.size).as_dict()),
                 "files": files,
                 "counters": res.counters,
                 "timings_ms": res.timings_ms,

@@ -154,6 +154,9 @@ class BoundsPass:
         if not any(s[2] for s in slots):
             frame.frusta = ()
             return
+        # The frustum is padded by a texel of the grid it is drawn into: the baseline's depth map.
+        izb = settings.method == "izb"
+        texels = frame.light_resolution if izb else settings.effective_shadow_map_resolution
         fitted, turns = [], []
         for f, (lo, hi, count, behind) in enumerate(slots):
             view, sample_min, sample_max, angle = plan.views[f], lo[:3], hi[:3], 0.0
@@ -176,7 +179,7 @@ class BoundsPass:
                 sample_max,
                 behind,
                 scene.bounds - origin,
-                frame.light_resolution,
+                texels,
                 check_width=not cube,
             )
             fitted.append(replace(fit, sample_box=np.stack([lo[SLOT_BOX], hi[SLOT_BOX]])))

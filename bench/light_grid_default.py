@@ -1,0 +1,134 @@
+"""The default light grid (``light_resolution=None``) against a fixed 2048² grid, below 1080p.
+
+The default keeps 1080p's light texels per pixel on smaller images (2048² at 1920x1080 and
+above; izbshadow.settings.auto_light_resolution). For each size and scene, at 1 spp and 32 spp:
+the frame time with the default grid and with 2048² (medians of interleaved frames, so both
+see the same machine), their ratio, and each one's agreement with Embree shadow rays from the
+very sample points. Writes bench/results/light_grid_default.json and the "light_grid_default"
+section of docs/benchmarks.md.
+
+    python bench/light_grid_default.py
+    python bench/light_grid_default.py --sizes 160x120 --scenes wires --repeats 1 --no-docs
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+from statistics import median
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import (
+    bench_parser,
+    device_line,
+    device_summary,
+    make_payload,
+    markdown_table,
+    parse_size,
+    publish,
+    republish,
+    update_docs_section,
+)
+
+import izbshadow as izb
+from izbshadow import reference, scenes
+from izbshadow.errors import IzbOverflowWarning
+
+FIXED = 2048
+SCENES = ["wires", "grass", "sunset_city", "terrain", "ground_sphere", "hairball"]
+
+
+def compare(renderer: izb.ShadowRenderer, ps: scenes.ProceduralScene, spp: int, repeats: int) -> dict:
+    """Interleaved frames with the default grid and the fixed one: times and agreement."""
+    grids = {"default": izb.Settings(spp=spp), "fixed": izb.Settings(spp=spp, light_resolution=FIXED)}
+    times: dict[str, list[float]] = {k: [] for k in grids}
+    last = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IzbOverflowWarning)
+        for settings in grids.values():  # untimed: compiles and allocations
+            renderer.render(ps.scene, ps.camera, ps.light, settings)
+        for _ in range(repeats):
+            for key, settings in grids.items():
+                res = renderer.render(ps.scene, ps.camera, ps.light, settings)
+                times[key].append(res.timings_ms["total"])
+                last[key] = res
+    row = {"spp": spp, "grid": last["default"].settings.light_resolution}
+    for key, res in last.items():
+        truth = reference.visibility(ps.scene, res, ps.light, spp)
+        row[f"{key}_ms"] = median(times[key])
+        row[f"{key}_agreement"] = reference.agreement(res.visibility, truth, res.valid, spp)
+        row[f"{key}_overflow"] = res.counters["overflow"]
+    row["ratio"] = median(d / f for d, f in zip(times["default"], times["fixed"], strict=True))
+    return row
+
+
+def write_docs(payload: dict) -> None:
+    rows = payload["rows"]
+
+    def pct(v: float) -> str:
+        return f"{v * 100:.3f} %"
+
+    table = markdown_table(
+        [
+            *("size", "scene", "spp", "default grid", f"{FIXED}² ms", "default ms", "ratio"),
+            *(f"agree {FIXED}²", "agree default"),
+        ],
+        [
+            [
+                r["size"],
+                r["scene"],
+                r["spp"],
+                f"{r['grid']}²",
+                f"{r['fixed_ms']:,.0f}",
+                f"{r['default_ms']:,.0f}",
+                f"{r['ratio']:.2f}×",
+                pct(r["fixed_agreement"]),
+                pct(r["default_agreement"]),
+            ]
+            for r in rows
+        ],
+    )
+    update_docs_section(
+        "light_grid_default",
+        (
+            "## The default light grid below 1080p\n\n"
+            f"{device_line(payload['device'])}\nCommand: `{payload['command']}`. Frame `total` with "
+            f"the default grid (`light_resolution=None`) and with {FIXED}², medians of "
+            f"{payload['repeats']} interleaved frames each; ratio = default ÷ {FIXED}² (median of "
+            "the pairs). Agreement: valid (pixel, sample) pairs matching Embree shadow rays from the "
+            "same sample points.\n\n"
+            f"{table}\n"
+        ),
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = bench_parser(__doc__, size=None, scenes=SCENES, repeats=3)
+    parser.add_argument("--sizes", default="320x240,640x480,1280x720", help="comma-separated WxH")
+    parser.add_argument("--spps", default="1,32", help="comma-separated samples per pixel")
+    args = parser.parse_args(argv)
+    if args.docs_only:
+        return republish("light_grid_default", None, write_docs)
+    rows, device = [], None
+    for size in (parse_size(s) for s in args.sizes.split(",")):
+        with izb.ShadowRenderer(*size) as r:
+            device = device or device_summary(r.device_info)
+            for name in args.scenes.split(","):
+                ps = scenes.get(name)
+                for spp in (int(s) for s in args.spps.split(",")):
+                    row = {"size": f"{size[0]}x{size[1]}", "scene": name, **compare(r, ps, spp, args.repeats)}
+                    rows.append(row)
+                    print(
+                        f"{row['size']:>9s} {name:13s} {spp:2d} spp grid {row['grid']:4d}: "
+                        f"{row['ratio']:.2f}x, agree {row['fixed_agreement'] * 100:.3f} -> "
+                        f"{row['default_agreement'] * 100:.3f} %",
+                        flush=True,
+                    )
+    payload = make_payload("light_grid_default", argv, device, repeats=args.repeats, rows=rows)
+    return publish("light_grid_default", payload, args.no_docs, None, write_docs)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
