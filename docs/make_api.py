@@ -11,12 +11,13 @@ import sys
 from pathlib import Path
 
 import izbshadow
-from izbshadow import animation, dataset, io, reference, scenes, testing
+from izbshadow import animation, dataset, io, reference, scenes, settings, testing
 
 OUT = Path(__file__).resolve().parent / "api.md"
 
 MODULES = [
     ("izbshadow", izbshadow, izbshadow.__all__),
+    ("izbshadow.settings", settings, ["auto_light_resolution"]),
     ("izbshadow.scenes", scenes, ["get", "NAMES", "ProceduralScene", "from_mesh_file", "on_ground_plane"]),
     (
         "izbshadow.reference",

@@ -4,7 +4,8 @@
 // preallocated nodes per pixel (node handle = pixel * 8 + slot + 1).
 //  INSERTION_EXACT 1: every texel the footprint's light-space quad touches (quality reference);
 //  INSERTION_EXACT 0: 1 to 8 nodes along the footprint's long light-space axis, by its length
-//                     in texels (the raster then dilates by a full texel).
+//                     in texels, or a lattice of rows where it is wider than the raster's
+//                     band (the raster then dilates by a full texel).
 // A footprint goes into every light frustum it touches (cascades overlap by whole footprints,
 // 6.4). Texels past eight are counted in the overflow counter, never dropped silently.
 layout(local_size_x = 8, local_size_y = 8) in;
@@ -47,8 +48,8 @@ uniform ivec2 u_screen;
 uniform ivec2 u_group_offset;
 
 // Exact insertion scans at most this many texels of a footprint's bounding box. A bigger box
-// (a footprint seen nearly edge-on) falls back to nodes along its long axis and counts the
-// rest of the box as overflow (an upper bound).
+// (a footprint seen nearly edge-on) falls back to approximate insertion's nodes
+// (insert_approximate) and counts the rest of the box as overflow (an upper bound).
 const int MAX_SCAN = 256;
 
 shared uint s_pixels, s_valid, s_nodes, s_max_length, s_overflow, s_coarse;
@@ -100,7 +101,9 @@ bool clip_segment(vec2 a, vec2 b, vec2 lo, vec2 hi, inout float t0, inout float 
 // raster dilates by a texel): a footprint reaching past a grid cut to the scene's outline
 // (light_fit.clamp_to_scene), or a pixel facing away that the grid was not fitted to, must not
 // pile its nodes onto the border texels.
-void insert_segment(uint pixel, vec2 centre, vec2 axis, int count, int most, float depth, float res, uint grid) {
+void insert_segment(
+    uint pixel, vec2 centre, vec2 axis, int count, int most, float depth, float res, uint grid
+) {
     float t0 = -0.5, t1 = 0.5;      // the segment is centre + t * axis
     if (!clip_segment(centre, centre + axis, vec2(-1.0), vec2(res + 1.0), t0, t1)) return;
     centre += 0.5 * (t0 + t1) * axis;   // the clipped part's middle and length
@@ -141,8 +144,14 @@ void insert_approximate(uint pixel, vec2 q[4], float depth, float res, uint grid
         return;
     }
     float reach = 2.0 * u_raster_dilation;
-    int rows = int(ceil(short_side / reach)), columns = int(ceil(long_side / reach));
-    if (rows * columns > nodes) {
+    // Counted in floats: a footprint next to a spot light's plane can span 2^31 texels, which
+    // would overflow an int (and a NaN side fails the comparison into the search below).
+    float want_rows = ceil(short_side / reach), want_columns = ceil(long_side / reach);
+    int rows = 1, columns = nodes;
+    if (want_rows * want_columns <= float(nodes)) {
+        rows = int(want_rows);
+        columns = int(want_columns);
+    } else {
         float best = 3.0e38;
         for (int r = 1; r <= nodes; ++r) {
             int c = nodes / r;
@@ -239,7 +248,7 @@ void main() {
                 if (!in_front) continue;
 #if INSERTION_EXACT
                 vec2 box_lo = min(min(q[0], q[1]), min(q[2], q[3])), box_hi = max(max(q[0], q[1]), max(q[2], q[3]));
-                // Wholly off the grid: no texel to list it in (see insert_along_axis).
+                // Wholly off the grid: no texel to list it in (see insert_segment).
                 if (any(lessThan(box_hi, vec2(0.0))) || any(greaterThan(box_lo, vec2(res)))) continue;
                 vec2 lo = clamp(box_lo, vec2(0.0), vec2(res - 1.0));
                 vec2 hi = clamp(box_hi, vec2(0.0), vec2(res - 1.0));

@@ -88,7 +88,12 @@ def build_parser() -> argparse.ArgumentParser:
     add("--spp", type=int, metavar="N", help=f"visibility samples per pixel (default {d.spp})")
     add("--method", choices=("izb", "shadow_map"), help=f"shadow_map = the baseline (default {d.method})")
     add("--light-resolution", type=int, metavar="N", help="light grid side (default: scales with the image)")
-    add("--shadow-map-resolution", type=int, metavar="N", help="baseline map side (default: light's)")
+    add(
+        "--shadow-map-resolution",
+        type=int,
+        metavar="N",
+        help="baseline map side (default: --light-resolution, else 2048)",
+    )
     add("--pcf", type=int, choices=(1, 3, 5), help=f"baseline PCF taps per side (default {d.pcf})")
     add("--triangles", type=int, metavar="N", help="triangle budget of a procedural scene")
     add("--seed", type=_non_negative, metavar="N", help="random seed of the scene (default 0)")

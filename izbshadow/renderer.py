@@ -12,7 +12,7 @@ from .animation import Keyframe, frame_times, interpolate
 from .bands import Band, band_rows, band_windows, stitch
 from .camera import Camera
 from .context import GLContext, adopt_context, create_context, is_software, timers_meaningful
-from .errors import IzbError, IzbLimitError, IzbValueError, RendererReleasedError
+from .errors import IzbError, IzbLimitError, RendererReleasedError
 from .frame import Frame, FrameBuffers, TargetCache, camera_light_uniforms, light_defines
 from .gpu_scene import SceneCache
 from .lights import Light, PointLight
@@ -36,12 +36,13 @@ from .passes import (
 )
 from .passes.bounds import frustum_uniforms
 from .passes.common import read_counters
-from .passes.speed_of_light import SpeedOfLightPass, check_scene_fits, speed_of_light_summary
+from .passes.speed_of_light import SpeedOfLightPass
 from .readback import Staging, assemble_result
 from .result import RenderResult
 from .scene import Scene
 from .settings import Settings
 from .shaders import ShaderLibrary
+from .speed_of_light_run import measure_speed_of_light
 from .timing import PassTimer
 from .validation import check_inputs, check_size, finer_light_grid, frusta_for
 
@@ -301,44 +302,8 @@ class ShadowRenderer:
         settings = settings if settings is not None else self.settings
         check_inputs(scene, camera, light, settings)
         settings = settings.for_image(self.width, self.height)
-        if settings.method != "izb":
-            raise IzbValueError("speed_of_light measures the IZB; use method='izb'")
         settings = settings.replace(clock=self._clock(settings))  # one clock for both sides
-        if band_rows(self._limits, self.width, self.height, settings, light) < self.height:
-            raise IzbLimitError(
-                f"speed_of_light records one whole {self.width}x{self.height} frame, which passes this "
-                "GL's storage-block limit (render() would split it into bands); lower width/height"
-            )
-        check_scene_fits(scene, int(self._limits["max_ssbo_block_size"]))
-        frames = [self.render(scene, camera, light, settings) for _ in range(max(1, repeats) + 1)][1:]
-        raster_ms = float(np.median([f.timings_ms.get("light_raster", 0.0) for f in frames]))
-        walk_tests = frames[-1].counters["visibility_tests"]
-        capacity = min(int(walk_tests * 1.1) + 1024, int(self._limits["max_ssbo_block_size"]) // 8 - 1)
-        self._alive()
-        with self.ctx:
-            caller_fbo = self.ctx.fbo
-            try:
-                frame = self._frame(scene, camera, light, settings)
-                record = self.sol.record_buffer(capacity)
-                self.buffers.clear_counters()
-                self._run_passes(frame, PassTimer(self.ctx, "wall", self._timer_queries), record)
-                listed = self.sol.recorded()
-                recorded = min(listed, capacity)
-                walk_masks = np.frombuffer(frame.screen.occluded.read(), np.uint32)
-                sol_times = []
-                for _ in range(max(1, repeats)):
-                    frame.screen.occluded.clear()
-                    timer = PassTimer(self.ctx, settings.clock, self._timer_queries)
-                    self.sol.execute(frame, recorded, self.light_raster, timer)
-                    sol_times.append(timer.results()[self.sol.name])
-                sol_masks = np.frombuffer(frame.screen.occluded.read(), np.uint32)
-            finally:
-                (caller_fbo or self._parking_fbo).use()
-        # The same tests with the same mask update must give the same masks.
-        mismatches = int(np.count_nonzero(walk_masks != sol_masks)) if recorded == listed else None
-        return speed_of_light_summary(
-            walk_tests, raster_ms, recorded, listed, float(np.median(sol_times)), settings.clock, mismatches
-        )
+        return measure_speed_of_light(self, scene, camera, light, settings, repeats)
 
     def _run_passes(self, frame: Frame, timer: PassTimer, record: moderngl.Buffer | None = None) -> None:
         """The paper's six passes, top to bottom (or the shadow-map baseline). With ``record``,

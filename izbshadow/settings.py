@@ -77,9 +77,12 @@ class Settings:
     light_resolution
         Side of each light-space grid of IZB list heads, in texels (paper 6.3: 1400-2500
         is the sweet spot at 1080p). ``None`` (the default) scales it with the image
-        (:func:`auto_light_resolution`): 2048 at 1920x1080 and above, the same texels per
+        (:func:`izbshadow.settings.auto_light_resolution`): 2048 at 1920x1080 and above, the same texels per
         pixel below (320x240: 400), at least 16; ``RenderResult.settings`` and
-        ``counters["light_resolution"]`` give the side used. Changes speed, never the mask.
+        ``counters["light_resolution"]`` give the side used. At 1 spp and with exact
+        insertion it changes speed, never the mask; approximate 8-32-spp insertion needs
+        footprints about a texel wide, so a grid much finer than the image moves its few
+        leaking samples (docs/quality.md).
     shadow_map_resolution
         Side of the baseline's depth map, 16 to 16384 and at most the GL's texture limit;
         ``None`` uses ``light_resolution`` where that is given, else 2048 at every image size
@@ -319,12 +322,16 @@ AUTO_LIGHT_RESOLUTION = (1920 * 1080, 2048)
 
 def auto_light_resolution(width: int, height: int) -> int:
     """The light grid side for a ``width`` x ``height`` image: 2048 at 1920x1080 and above
-    (what four cascades hold in llvmpipe's 128 MiB storage blocks), below that the same
+    (paper 6.3's sweet spot at 1080p; finer grids cost more clears and fragments than their
+    shorter lists save), below that the same
     texels per pixel, rounded up to a multiple of 16 and at least 16. Smaller images then
     keep the lists, z-cull and clears that 1080p has per pixel (at 320x240 a 2048² grid spent
     half the frame on the z-cull prepass), and at 8-32 spp the footprints about as many
     texels wide as at 1080p, which approximate insertion needs (a 46x14 terrain over a 256²
     grid agreed with Embree on 76 % of samples, over the 48² of this rule on 98 %)."""
+    for name, value in (("width", width), ("height", height)):
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value <= 0:
+            raise IzbValueError(f"image {name} must be a positive integer, got {value!r}")
     pixels, side = AUTO_LIGHT_RESOLUTION
     scaled = side * math.sqrt(width * height / pixels)
     return int(min(side, max(16, 16 * math.ceil(scaled / 16))))

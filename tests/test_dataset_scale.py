@@ -74,7 +74,11 @@ def test_index_params_record_scale(tmp_path, tetra) -> None:
         def render(self, scene, camera, light, settings):
             self.scene = scene
             return SimpleNamespace(
-                color=np.zeros((8, 8, 3), np.float32), counters={}, timings_ms={}, clock={}
+                color=np.zeros((8, 8, 3), np.float32),
+                counters={},
+                timings_ms={},
+                clock={},
+                settings=settings.for_image(8, 8),
             )
 
     fake = FakeRenderer()

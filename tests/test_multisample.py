@@ -297,3 +297,42 @@ def test_footprints_approximate_insertion_cannot_cover_are_counted(renderer) -> 
     truth = reference.visibility(ps.scene, fine_grid, ps.light)
     rep = reference.mismatch_report(fine_grid.visibility, truth, fine_grid.valid, spp=32)
     assert rep["leaks"] > 0
+
+
+@pytest.mark.parametrize(
+    "light",
+    [
+        izb.SpotLight(position=(0.0, 1e-5, 0.0), direction=(1.0, -0.05, 0.0), angle=170.0),
+        izb.PointLight((0.0, 1e-5, 0.0)),
+        izb.PointLight((0.0, 1e-9, 0.0)),
+    ],
+    ids=["spot", "point", "point-1e-9"],
+)
+def test_a_light_on_the_ground_gives_huge_footprints_a_bounded_lattice(renderer, light, report_rate) -> None:
+    """A light a hair above the ground sees the pixels at its foot over 10^5 of its texels a
+    side and more (its downward cube face: every ground footprint). Approximate insertion counts
+    such a footprint's lattice in floats, where an int product of rows and columns could wrap
+    into a loop of billions of nodes (llvmpipe's float-to-int conversion saturates, so this
+    guards the GLSL against drivers that wrap): the frame ends, within budget, and agrees with
+    Embree."""
+    g = 20.0
+    verts = [
+        [-g, 0, -g],
+        [g, 0, g],
+        [g, 0, -g],
+        [-g, 0, g],
+        [0.4, 0.0, -0.5],
+        [0.4, 0.0, 0.5],
+        [0.4, 0.3, 0.0],
+    ]
+    scene = izb.Scene(verts, [[0, 1, 2], [0, 3, 1], [4, 5, 6]])
+    cam = izb.Camera.look_at((-1.0, 2.5, 0.0), (0.2, 0.0, 0.0), fov_y=60)
+    renderer.resize(96, 96)
+    res = renderer.render(scene, cam, light, izb.Settings(spp=32))
+    truth = reference.visibility(scene, res, light)
+    rate = reference.agreement(res.visibility, truth, res.valid, spp=32)
+    shadowed = ((_popcount(truth) < 32) & res.valid).sum()
+    report_rate(f"{type(light).__name__} on the ground: agree {rate * 100:.3f} %, shadowed px {shadowed}")
+    assert shadowed > 200  # the wall-like triangle's shadow lies on the ground behind it
+    assert res.counters["overflow"] == 0 and res.counters["coarse_footprints"] > 0
+    assert rate >= 0.995

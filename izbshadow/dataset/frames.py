@@ -148,8 +148,8 @@ def render_frame(
             {
                 **inputs,
                 "size": list(spec.size),
-                # As rendered: the light grid resolved for the image size.
-                "settings": _plain(settings.for_image(*spec.size).as_dict()),
+                # As rendered: the light grid resolved for the image size (or split finer).
+                "settings": _plain(res.settings.as_dict()),
                 "files": files,
                 "counters": res.counters,
                 "timings_ms": res.timings_ms,
