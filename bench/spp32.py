@@ -178,8 +178,9 @@ def write_docs(payload: dict) -> None:
         "are over the samples of valid pixels, against Embree casting 32 rays per pixel from the "
         "same sample points (leak = lit by the IZB, shadowed by Embree). Embree's trace time is "
         "its occlusion queries alone. *Coarse footprints*: approximate insertion's pixel "
-        "footprints wider than the raster's dilation covers (`counters['coarse_footprints']`, "
-        "per frustum), as % of valid pixels. 32 ÷ 1 ranges "
+        "footprints that need more nodes than their budget to be covered, a node for every "
+        "2 × dilation texels each way (`counters['coarse_footprints']`, per frustum), as % of "
+        "valid pixels. 32 ÷ 1 ranges "
         f"{min(ratios):.2f}–{max(ratios):.2f} (mean {np.mean(ratios):.2f}).\n\n{table}\n"
     )
     update_docs_section("spp32", body)
