@@ -54,6 +54,16 @@ def _spread(rows: list[dict], key: str) -> str:
     return f"{(max(values) / min(values) - 1) * 100:.0f} %" if len(values) > 1 else "—"
 
 
+def _about_default(rows: list[dict], key: str) -> str:
+    """Least and most ``key`` over ``rows`` against the 2048² default's, as percentages."""
+    default = next((r[key] for r in rows if r["resolution"] == 2048 and key in r), None)
+    values = [r[key] for r in rows if key in r]
+    if default is None or len(values) < 2:
+        return "—"
+    low, high = (min(values) / default - 1) * 100, (max(values) / default - 1) * 100
+    return f"{low:+.0f} % … {high:+.0f} %".replace("-", "−")
+
+
 def write_docs(payload: dict) -> None:
     rows = payload["rows"]
     resolutions = payload["resolutions"]
@@ -70,7 +80,9 @@ def write_docs(payload: dict) -> None:
                 for q in resolutions
             ]
             band = [sel[q] for q in resolutions if q in sel and 1400 <= q <= 2500]
-            table_rows.append([name, spp, *cells, _spread(band, "raster_ms"), _spread(band, "total_ms")])
+            frame = [_spread(band, "total_ms"), _about_default(band, "total_ms")]
+            spreads = [_spread(band, "raster_ms"), *frame]
+            table_rows.append([name, spp, *cells, *spreads])
     if any(r["cascades"] == 1 for r in rows):
         notes.append("¹ one cascade: four grids of that size exceed the device's storage-block limit.")
     if any(r.get("walk_split") for r in rows):
@@ -85,6 +97,7 @@ def write_docs(payload: dict) -> None:
             *[f"{q}²" for q in resolutions],
             "light raster spread 1400²–2500²",
             "frame spread 1400²–2500²",
+            "frame against 2048²",
         ],
         table_rows,
     )
@@ -93,7 +106,10 @@ def write_docs(payload: dict) -> None:
         f"## Light-grid resolution sweep (Figure 9), {width}×{height}\n\n{device_line(payload['device'])}\n"
         f"Command: `{payload['command']}`. Cells: the light-raster pass (ms, median of {payload['repeats']} "
         "frames), as in the paper's figure; spread = max ÷ min − 1 over 1400²–2500², of the light "
-        "raster and of the whole frame (the goal is the 1-spp frame within ±20 %).\n\n"
+        "raster and of the whole frame; *frame against 2048²*: the fastest and slowest frame over "
+        "1400²–2500² against the frame at the 2048² default (the goal is the 1-spp frame within "
+        "±20 %: read as within 20 % of the default's, the last column; read as max ÷ min ≤ 1.2, "
+        "the one before).\n\n"
         f"{table}\n\n{' '.join(notes)}\n\n"
         "![light resolution sweep](../bench/results/sweep_light_resolution.png)\n"
     )
