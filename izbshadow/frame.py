@@ -121,8 +121,12 @@ class TargetCache:
         self.lights: LightTargets | None = None
 
     def screen_for(self, width: int, height: int, multisample: bool) -> ScreenTargets:
+        """Screen targets of this size. A 1-spp frame keeps multi-sample ones (a superset: more
+        node slots per pixel, the sub-pixel frames), so frames alternating 1 and 32 spp do not
+        remake ~200 MB of them each time (1080p on llvmpipe: +20-280 ms a frame)."""
         current = self.screen
-        if current is None or current.size != (width, height) or current.multisample != multisample:
+        fits = current is not None and current.size == (width, height)
+        if not (fits and (current.multisample == multisample or current.multisample)):
             if current is not None:
                 self.screen = None  # never hand out released targets, even if the next line raises
                 current.release()

@@ -166,6 +166,24 @@ def test_alternating_methods_keeps_the_light_grids(renderer) -> None:
     )
 
 
+def test_alternating_sample_counts_keeps_the_screen_targets(renderer) -> None:
+    """Multi-sample screen targets hold all a 1-spp frame needs: frames alternating 1 and 32
+    spp keep them (remaking ~200 MB cost up to 280 ms a frame at 1080p), with the same masks."""
+    renderer.resize(67, 45)  # a size no other test uses: fresh, single-sample targets
+    ps = scenes.get("ground_sphere", triangles=4000)
+    one, many = izb.Settings(spp=1), izb.Settings(spp=32)
+    single = renderer.render(ps.scene, ps.camera, ps.light, one)
+    assert not renderer._targets.screen.multisample
+    multi = renderer.render(ps.scene, ps.camera, ps.light, many)
+    held = renderer._targets.screen
+    assert held.multisample
+    reused = renderer.render(ps.scene, ps.camera, ps.light, one)
+    again = renderer.render(ps.scene, ps.camera, ps.light, many)
+    assert renderer._targets.screen is held
+    assert np.array_equal(reused.visibility, single.visibility)
+    assert np.array_equal(again.visibility, multi.visibility)
+
+
 def test_the_default_light_grid_scales_with_the_image(renderer) -> None:
     """``light_resolution=None`` keeps 1080p's texels per pixel (2048² there) on smaller
     images; the grid changes speed only, so the mask is the 2048² grid's."""
