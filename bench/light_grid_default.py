@@ -42,7 +42,9 @@ SCENES = ["wires", "grass", "sunset_city", "terrain", "ground_sphere", "hairball
 
 def compare(renderer: izb.ShadowRenderer, ps: scenes.ProceduralScene, spp: int, repeats: int) -> dict:
     """Interleaved frames with the default grid and the fixed one: times and agreement."""
-    grids = {"default": izb.Settings(spp=spp), "fixed": izb.Settings(spp=spp, light_resolution=FIXED)}
+    # The fixed grid as given: without the texels-per-pixel cap that would widen it at 32 spp.
+    fixed = izb.Settings(spp=spp, light_resolution=FIXED, texels_per_pixel=None)
+    grids = {"default": izb.Settings(spp=spp), "fixed": fixed}
     times: dict[str, list[float]] = {k: [] for k in grids}
     last = {}
     with warnings.catch_warnings():

@@ -29,6 +29,7 @@ BENCHES = (
     "cascade_splits",
     "cascades",
     "light_grid_default",
+    "texels_per_pixel",
 )
 QUICK = {
     "sweep_resolution": ["--sizes", "160x90,320x180", "--scenes", "wires"],
@@ -38,6 +39,7 @@ QUICK = {
     "cascade_splits": ["--size", "160x90", "--grid", "3", "--refine", "0", "--spps", "1", "--repeats", "1"],
     "cascades": ["--size", "160x90", "--spps", "1", "--repeats", "1"],
     "light_grid_default": ["--sizes", "160x90", "--scenes", "wires", "--repeats", "1"],
+    "texels_per_pixel": ["--size", "160x90", "--scenes", "wires", "--repeats", "1", "--limits", "4"],
 }
 
 

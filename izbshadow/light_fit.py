@@ -245,6 +245,45 @@ def clamp_to_scene(
     return np.concatenate([lo, sample_min[2:]]), np.concatenate([hi, sample_max[2:]])
 
 
+# A positional light's widened frustum stays within this tangent (89 degrees) of its axis.
+WIDEST_TANGENT = 57.0
+
+
+def widen_sparse_extents(
+    sample_min: np.ndarray,
+    sample_max: np.ndarray,
+    samples: int,
+    resolution: int,
+    limit: float,
+    positional: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The x/y extents widened about their centre until a ``resolution``² grid over them holds
+    at most ``limit`` texels per sample (pixel; unchanged where it already does).
+
+    A grid fitted to few samples (a small subject in a big image, a fine grid over a small
+    one) has texels much smaller than their pixels' footprints, which approximate 8-32-spp
+    insertion cannot cover with its few nodes; coarser texels make the footprints a few texels
+    wide again. Extents as in :func:`fit_light_frustum` (``positional``: x/depth, y/depth, kept
+    within ``WIDEST_TANGENT`` of the light's axis). Safe for the mask at any width: a sample is
+    listed in the frustum its position picks, and every occluder towards the light lies in it.
+    """
+    if samples <= 0 or limit <= 0:
+        return sample_min, sample_max
+    widen = resolution / np.sqrt(limit * samples)
+    if not widen > 1.0:
+        return sample_min, sample_max
+    centre = 0.5 * (sample_min[:2] + sample_max[:2])
+    half = 0.5 * (sample_max[:2] - sample_min[:2]) * widen
+    if positional:
+        half = np.minimum(
+            half, np.maximum(WIDEST_TANGENT - np.abs(centre), 0.5 * (sample_max[:2] - sample_min[:2]))
+        )
+    return (
+        np.concatenate([centre - half, sample_min[2:]]),
+        np.concatenate([centre + half, sample_max[2:]]),
+    )
+
+
 def fit_light_frustum(
     light: Light,
     view: np.ndarray,

@@ -83,6 +83,16 @@ class Settings:
         insertion it changes speed, never the mask; approximate 8-32-spp insertion needs
         footprints about a texel wide, so a grid much finer than the image moves its few
         leaking samples (docs/quality.md).
+    texels_per_pixel
+        At 8-32 spp, the most light texels a frustum's grid may spend per pixel it lists: a
+        frustum fitted to fewer pixels (a small subject, a grid much finer than the image, a
+        cascade holding a thin slice of the view) is widened about them until it has this
+        many, so footprints stay a few texels wide, as approximate insertion needs (fuzzed
+        small views: worst agreement with Embree 72 % -> 97 % of samples). The default 16
+        leaves 1080p's four 2048² cascades (about 8 texels per pixel each) as they are, with
+        the longest lists they buy; 4 (about the paper's 1400² per cascade at 1080p) took
+        0.7-0.85x the 32-spp frame time on llvmpipe, with longer lists (docs/benchmarks.md,
+        texels_per_pixel). ``None``: grids always fit their samples. 1 spp ignores it.
     shadow_map_resolution
         Side of the baseline's depth map, 16 to 16384 and at most the GL's texture limit;
         ``None`` uses ``light_resolution`` where that is given, else 2048 at every image size
@@ -174,6 +184,7 @@ class Settings:
     cascade_splits: tuple[float, ...] | None = None
     rotate_cascades: bool = True
     light_resolution: int | None = None
+    texels_per_pixel: float | None = 16.0
     shadow_map_resolution: int | None = None
     shadow_map_bias: tuple[float, float] = (1.0, 2.0)
     pcf: int = 1
@@ -241,6 +252,12 @@ class Settings:
         set_field("cascades", check.int_range("cascades", self.cascades, 1, 4))
         if self.cascade_splits is not None:
             set_field("cascade_splits", check.split_fractions(self.cascade_splits, self.cascades))
+        if self.texels_per_pixel is not None:
+            set_field("texels_per_pixel", check.real("texels_per_pixel", self.texels_per_pixel))
+            if not check.finite(self.texels_per_pixel) or not 1 <= self.texels_per_pixel <= 1e6:
+                raise IzbValueError(
+                    f"texels_per_pixel must be in [1, 1e6] or None, got {self.texels_per_pixel}"
+                )
         if self.shadow_map_resolution is not None:
             set_field(
                 "shadow_map_resolution",

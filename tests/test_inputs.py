@@ -241,3 +241,22 @@ def test_frusta_stretched_by_edge_on_footprints_are_clamped_to_the_scene() -> No
     assert MAX_STRETCH > 1.6
     lo, hi = clamp_to_scene(sun, view, *modest, scene_bounds)
     assert np.array_equal(lo, modest[0]) and np.array_equal(hi, modest[1])
+
+
+def test_widen_sparse_extents_keeps_the_centre_and_depth_and_caps_texels_per_sample() -> None:
+    from izbshadow.light_fit import WIDEST_TANGENT, widen_sparse_extents
+
+    lo, hi = np.array([-1.0, 2.0, 5.0]), np.array([3.0, 4.0, 9.0])
+    # 1024² texels over 1000 samples at most 4 each: widened by 1024 / sqrt(4000).
+    wlo, whi = widen_sparse_extents(lo, hi, 1000, 1024, 4.0, positional=False)
+    factor = 1024 / np.sqrt(4000)
+    assert np.allclose((whi - wlo)[:2], (hi - lo)[:2] * factor)
+    assert np.allclose((whi + wlo)[:2], (hi + lo)[:2]) and np.array_equal(wlo[2:], lo[2:])
+    # Dense enough already, or nothing listed: unchanged.
+    for samples in (1024 * 1024, 0):
+        same = widen_sparse_extents(lo, hi, samples, 1024, 4.0, positional=False)
+        assert np.array_equal(same[0], lo) and np.array_equal(same[1], hi)
+    # A positional light's tangents stay within WIDEST_TANGENT (never less than the samples).
+    plo, phi = widen_sparse_extents(lo, hi, 1, 4096, 1.0, positional=True)
+    assert np.abs(np.concatenate([plo[:2], phi[:2]])).max() <= WIDEST_TANGENT + 1e-9
+    assert (plo[:2] <= lo[:2]).all() and (phi[:2] >= hi[:2]).all()

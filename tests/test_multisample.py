@@ -283,7 +283,8 @@ def test_footprints_approximate_insertion_cannot_cover_are_counted(renderer) -> 
     renderer.resize(96, 72)
     ps = scenes.get("wires")
     coarse_grid = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(spp=32, light_resolution=64))
-    fine = izb.Settings(spp=32, light_resolution=2048, cascades=1)
+    # Without the texels-per-pixel cap, which would widen this grid (see the next test).
+    fine = izb.Settings(spp=32, light_resolution=2048, cascades=1, texels_per_pixel=None)
     fine_grid = renderer.render(ps.scene, ps.camera, ps.light, fine)
     exact_settings = fine.replace(insertion="exact", light_resolution=64)
     with warnings.catch_warnings():
@@ -336,3 +337,50 @@ def test_a_light_on_the_ground_gives_huge_footprints_a_bounded_lattice(renderer,
     assert shadowed > 200  # the wall-like triangle's shadow lies on the ground behind it
     assert res.counters["overflow"] == 0 and res.counters["coarse_footprints"] > 0
     assert rate >= 0.995
+
+
+def test_a_grid_finer_than_its_pixels_is_widened_to_texels_per_pixel(renderer, report_rate) -> None:
+    """A 2048² grid over a 96x72 image spends ~600 texels per pixel: every footprint spans more
+    texels than approximate insertion's nodes cover, and shadows leak. ``texels_per_pixel``
+    (default 16) widens such a frustum about its samples: footprints a few texels wide again,
+    fewer leaks, and exact insertion overflows far less."""
+    renderer.resize(96, 72)
+    ps = scenes.get("wires")
+    fine = izb.Settings(spp=32, light_resolution=2048, cascades=1)
+    raw = renderer.render(ps.scene, ps.camera, ps.light, fine.replace(texels_per_pixel=None))
+    capped = renderer.render(ps.scene, ps.camera, ps.light, fine)
+    rates = {}
+    for label, res in (("uncapped", raw), ("capped", capped)):
+        truth = reference.visibility(ps.scene, res, ps.light)
+        rates[label] = reference.agreement(res.visibility, truth, res.valid, spp=32)
+        coarse = res.counters["coarse_footprints"] / res.counters["valid_pixels"]
+        report_rate(
+            f"2048² over 96x72, {label}: agree {rates[label] * 100:.3f} %, coarse {coarse * 100:.1f} %"
+        )
+    assert raw.counters["coarse_footprints"] > 0.5 * raw.counters["valid_pixels"]
+    assert capped.counters["coarse_footprints"] < 0.1 * capped.counters["valid_pixels"]
+    assert capped.frusta[0].half_extent.min() > 4 * raw.frusta[0].half_extent.min()
+    assert rates["capped"] >= 0.999 and rates["capped"] > rates["uncapped"]
+    # Exact insertion lists every texel a footprint touches, up to 8: over the fine grid nearly
+    # every footprint overflows; widened to 16 texels a pixel, 1 % as many nodes do.
+    exact = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IzbOverflowWarning)
+        for label, cap in (("uncapped", None), ("capped", 16.0)):
+            res = renderer.render(
+                ps.scene, ps.camera, ps.light, fine.replace(insertion="exact", texels_per_pixel=cap)
+            )
+            truth = reference.visibility(ps.scene, res, ps.light)
+            exact[label] = (
+                reference.agreement(res.visibility, truth, res.valid, spp=32),
+                res.counters["overflow"],
+            )
+            report_rate(f"exact insertion, {label}: agree {exact[label][0]:.3%}, overflow {exact[label][1]}")
+    assert exact["capped"][1] < 0.1 * exact["uncapped"][1]
+    assert exact["capped"][0] > exact["uncapped"][0]
+    # 1 spp ignores the cap: its masks are exact over any grid.
+    one = izb.Settings(light_resolution=2048, cascades=1)
+    a = renderer.render(ps.scene, ps.camera, ps.light, one)
+    b = renderer.render(ps.scene, ps.camera, ps.light, one.replace(texels_per_pixel=None))
+    assert np.array_equal(a.visibility, b.visibility)
+    assert np.allclose(a.frusta[0].half_extent, b.frusta[0].half_extent)

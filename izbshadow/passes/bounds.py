@@ -16,8 +16,9 @@ from ..light_fit import (
     plan_frusta,
     rotated_extents,
     turned_view,
+    widen_sparse_extents,
 )
-from ..lights import PointLight
+from ..lights import DirectionalLight, PointLight
 from ..shaders import ShaderLibrary
 from .common import SLOT_BOX, SLOT_UINTS, SLOT_VALUES, dispatch_2d, groups_for, set_uniforms
 
@@ -172,6 +173,12 @@ class BoundsPass:
             if not count:
                 fitted.append(None)
                 continue
+            if izb and settings.spp > 1 and settings.texels_per_pixel is not None:
+                # Grids over few samples get coarser texels: footprints about a texel wide.
+                positional = not isinstance(light, DirectionalLight)
+                sample_min, sample_max = widen_sparse_extents(
+                    sample_min, sample_max, count, texels, settings.texels_per_pixel, positional
+                )
             fit = fit_light_frustum(
                 light,
                 view,
