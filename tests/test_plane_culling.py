@@ -49,7 +49,9 @@ def test_a_ground_plane_is_dropped_and_the_mask_kept(renderer, report_rate, ligh
     renderer.resize(96, 72)
     ps = scenes.get("ground_sphere", triangles=4000)
     light = LIGHTS[light_name] or ps.light
-    settings = izb.Settings(spp=spp, light_resolution=256)
+    # Grids as given (texels_per_pixel would widen the 32-spp cube faces over 96x72 pixels,
+    # and the ground then covers less of them: 0.84 of the fragments kept, not < 0.8).
+    settings = izb.Settings(spp=spp, light_resolution=256, texels_per_pixel=None)
     culled = renderer.render(ps.scene, ps.camera, light, settings)
     kept = renderer.render(ps.scene, ps.camera, light, settings.replace(plane_culling=False))
     assert np.array_equal(culled.visibility, kept.visibility)
