@@ -221,12 +221,18 @@ class ShadowRenderer:
         self, scene: Scene, camera: Camera, light: Light, settings: Settings, band: Band | None = None
     ) -> RenderResult:
         """Render; if a list is too long to walk on this driver, split the work over a finer
-        light grid (the same mask: the grid changes speed only) and render again."""
+        light grid (at 1 spp and with exact insertion the same mask) and render again; at
+        8-32 spp grids widened by ``texels_per_pixel`` first go back to fitting their samples."""
         attempt = settings
         while True:
             try:
                 result = self._render(scene, camera, light, attempt, band)
             except ListTooLong as exc:
+                if attempt.spp > 1 and attempt.texels_per_pixel is not None:
+                    # The texels-per-pixel cap would widen a finer grid just as much: first
+                    # let the grids fit their samples.
+                    attempt = attempt.replace(texels_per_pixel=None)
+                    continue
                 rows = band[1] if band else self.height
                 finer = finer_light_grid(self._limits, self.width, rows, attempt, light)
                 if finer is None:
@@ -240,6 +246,7 @@ class ShadowRenderer:
                 result.extra["walk_split"] = {
                     "requested_light_resolution": settings.light_resolution,
                     "light_resolution": attempt.light_resolution,
+                    "texels_per_pixel": attempt.texels_per_pixel,
                 }
             return result
 

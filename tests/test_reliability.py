@@ -175,6 +175,28 @@ def test_lists_longer_than_the_drivers_loop_limit_are_split(gl_context) -> None:
             r.render(ps.scene, ps.camera, ps.light, coarse)
 
 
+def test_a_walk_too_long_over_widened_grids_drops_the_texels_per_pixel_cap(gl_context) -> None:
+    """texels_per_pixel widens a sparse frustum, so its lists grow; a finer grid would be
+    widened as much. Where a list is too long to walk, the frame is first rendered again with
+    its grids fitted to the samples (the cap off), which is what a user would get with None."""
+    with izb.ShadowRenderer(96, 64, ctx=gl_context.ctx) as r:
+        if r.walk_limit is None:
+            pytest.skip("this driver does not cap loops")
+        ps = scenes.get("ground_sphere", triangles=3000)
+        capped = izb.Settings(spp=32, light_resolution=2048, cascades=1)
+        fitted = r.render(ps.scene, ps.camera, ps.light, capped.replace(texels_per_pixel=None))
+        widened = r.render(ps.scene, ps.camera, ps.light, capped)
+        assert widened.counters["max_list_length"] > fitted.counters["max_list_length"]
+        r.walk_limit = fitted.counters["max_list_length"]  # as if the widened lists were too long
+        split = r.render(ps.scene, ps.camera, ps.light, capped)
+        assert split.extra["walk_split"] == {
+            "requested_light_resolution": 2048,
+            "light_resolution": 2048,
+            "texels_per_pixel": None,
+        }
+        assert np.array_equal(split.visibility, fitted.visibility)
+
+
 @pytest.mark.parametrize("walk", ["raster", "compute"])
 def test_walks_the_drivers_loop_budget_cuts_short_are_rendered_again(gl_context, walk) -> None:
     """llvmpipe's loop budget is per invocation, over all its loops: a 32-spp test loops per
