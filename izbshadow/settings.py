@@ -88,11 +88,12 @@ class Settings:
         frustum fitted to fewer pixels (a small subject, a grid much finer than the image, a
         cascade holding a thin slice of the view) is widened about them until it has this
         many, so footprints stay a few texels wide, as approximate insertion needs (fuzzed
-        small views: worst agreement with Embree 72 % -> 97 % of samples). The default 16
-        leaves 1080p's four 2048² cascades (about 8 texels per pixel each) as they are, with
-        the longest lists they buy; 4 (about the paper's 1400² per cascade at 1080p) took
-        0.7-0.85x the 32-spp frame time on llvmpipe, with longer lists (docs/benchmarks.md,
-        texels_per_pixel). ``None``: grids always fit their samples. 1 spp ignores it.
+        small views: worst agreement with Embree 72 % -> 97 % of samples). At 1080p the
+        default 16 widens only the thinnest of the four 2048² cascades (about 8 texels per
+        pixel each on average): frames 0.93-0.99x, longest lists +0-1; 4 (about the paper's
+        1400² per cascade at 1080p) took 0.73-0.84x the 32-spp frame time on llvmpipe, with
+        lists 1.2-2.1x longer (docs/benchmarks.md, texels_per_pixel). ``None``: grids always
+        fit their samples. 1 spp ignores it.
     shadow_map_resolution
         Side of the baseline's depth map, 16 to 16384 and at most the GL's texture limit;
         ``None`` uses ``light_resolution`` where that is given, else 2048 at every image size

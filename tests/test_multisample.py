@@ -362,7 +362,7 @@ def test_a_grid_finer_than_its_pixels_is_widened_to_texels_per_pixel(renderer, r
     assert capped.frusta[0].half_extent.min() > 4 * raw.frusta[0].half_extent.min()
     assert rates["capped"] >= 0.999 and rates["capped"] > rates["uncapped"]
     # Exact insertion lists every texel a footprint touches, up to 8: over the fine grid nearly
-    # every footprint overflows; widened to 16 texels a pixel, 1 % as many nodes do.
+    # every footprint overflows; widened to 16 texels a pixel, about 1 % as many nodes do.
     exact = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IzbOverflowWarning)
@@ -376,7 +376,7 @@ def test_a_grid_finer_than_its_pixels_is_widened_to_texels_per_pixel(renderer, r
                 res.counters["overflow"],
             )
             report_rate(f"exact insertion, {label}: agree {exact[label][0]:.3%}, overflow {exact[label][1]}")
-    assert exact["capped"][1] < 0.1 * exact["uncapped"][1]
+    assert exact["capped"][1] < 0.02 * exact["uncapped"][1]
     assert exact["capped"][0] > exact["uncapped"][0]
     # 1 spp ignores the cap: its masks are exact over any grid.
     one = izb.Settings(light_resolution=2048, cascades=1)
