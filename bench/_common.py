@@ -133,6 +133,29 @@ def measure(renderer: Any, ps: Any, settings: Any, repeats: int) -> tuple[dict[s
     return {k: median([f.timings_ms.get(k, 0.0) for f in frames]) for k in keys}, frames[-1]
 
 
+def measure_interleaved(
+    renderer: Any, ps: Any, settings: dict[Any, Any], repeats: int
+) -> tuple[dict[Any, list[float]], dict[Any, Any]]:
+    """Frame ``total`` milliseconds of each of ``settings`` (a dict of labelled Settings), their
+    frames interleaved so all see the same machine, after one untimed frame each (compiles,
+    allocations); and each label's last result."""
+    import warnings
+
+    from izbshadow.errors import IzbOverflowWarning
+
+    times: dict[Any, list[float]] = {k: [] for k in settings}
+    last: dict[Any, Any] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IzbOverflowWarning)
+        for s in settings.values():
+            renderer.render(ps.scene, ps.camera, ps.light, s)
+        for _ in range(repeats):
+            for k, s in settings.items():
+                last[k] = renderer.render(ps.scene, ps.camera, ps.light, s)
+                times[k].append(last[k].timings_ms["total"])
+    return times, last
+
+
 def pyplot():
     """matplotlib's pyplot on the Agg backend (headless), or a clear error."""
     try:

@@ -14,7 +14,6 @@ section of docs/benchmarks.md.
 from __future__ import annotations
 
 import sys
-import warnings
 from pathlib import Path
 from statistics import median
 
@@ -26,6 +25,7 @@ from _common import (
     device_summary,
     make_payload,
     markdown_table,
+    measure_interleaved,
     parse_size,
     publish,
     republish,
@@ -34,7 +34,6 @@ from _common import (
 
 import izbshadow as izb
 from izbshadow import reference, scenes
-from izbshadow.errors import IzbOverflowWarning
 
 FIXED = 2048
 SCENES = ["wires", "grass", "sunset_city", "terrain", "ground_sphere", "hairball"]
@@ -45,17 +44,7 @@ def compare(renderer: izb.ShadowRenderer, ps: scenes.ProceduralScene, spp: int, 
     # The fixed grid as given: without the texels-per-pixel cap that would widen it at 32 spp.
     fixed = izb.Settings(spp=spp, light_resolution=FIXED, texels_per_pixel=None)
     grids = {"default": izb.Settings(spp=spp), "fixed": fixed}
-    times: dict[str, list[float]] = {k: [] for k in grids}
-    last = {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", IzbOverflowWarning)
-        for settings in grids.values():  # untimed: compiles and allocations
-            renderer.render(ps.scene, ps.camera, ps.light, settings)
-        for _ in range(repeats):
-            for key, settings in grids.items():
-                res = renderer.render(ps.scene, ps.camera, ps.light, settings)
-                times[key].append(res.timings_ms["total"])
-                last[key] = res
+    times, last = measure_interleaved(renderer, ps, grids, repeats)
     row = {"spp": spp, "grid": last["default"].settings.light_resolution}
     for key, res in last.items():
         truth = reference.visibility(ps.scene, res, ps.light, spp)

@@ -14,7 +14,6 @@ docs/benchmarks.md.
 from __future__ import annotations
 
 import sys
-import warnings
 from pathlib import Path
 from statistics import median
 
@@ -26,6 +25,7 @@ from _common import (
     device_summary,
     make_payload,
     markdown_table,
+    measure_interleaved,
     parse_size,
     publish,
     republish,
@@ -35,7 +35,6 @@ from _common import (
 
 import izbshadow as izb
 from izbshadow import reference, scenes
-from izbshadow.errors import IzbOverflowWarning
 
 SCENES = ["sunset_city", "sunset_city:view=ground", "terrain", "hairball"]
 
@@ -43,17 +42,7 @@ SCENES = ["sunset_city", "sunset_city:view=ground", "terrain", "hairball"]
 def compare(renderer: izb.ShadowRenderer, ps: scenes.ProceduralScene, limits: list, repeats: int) -> list:
     """Interleaved 32-spp frames for each limit: one row per limit."""
     settings = {k: izb.Settings(spp=32, texels_per_pixel=k) for k in limits}
-    times: dict = {k: [] for k in limits}
-    last = {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", IzbOverflowWarning)
-        for s in settings.values():  # untimed: compiles and allocations
-            renderer.render(ps.scene, ps.camera, ps.light, s)
-        for _ in range(repeats):
-            for k, s in settings.items():
-                res = renderer.render(ps.scene, ps.camera, ps.light, s)
-                times[k].append(res.timings_ms["total"])
-                last[k] = res
+    times, last = measure_interleaved(renderer, ps, settings, repeats)
     rows = []
     for k, res in last.items():
         truth = reference.visibility(ps.scene, res, ps.light, 32)

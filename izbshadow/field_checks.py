@@ -119,3 +119,10 @@ def int_range(name: str, value: object, lo: int, hi: int) -> int:
     if not lo <= as_int <= hi:
         raise IzbValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
     return as_int
+
+
+def image_size(width: object, height: object) -> None:
+    """Refuse an image size that is not two positive integers."""
+    for name, value in (("width", width), ("height", height)):
+        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value <= 0:
+            raise IzbValueError(f"{name} must be a positive integer, got {value!r}")

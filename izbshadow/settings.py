@@ -347,9 +347,7 @@ def auto_light_resolution(width: int, height: int) -> int:
     half the frame on the z-cull prepass), and at 8-32 spp the footprints about as many
     texels wide as at 1080p, which approximate insertion needs (a 46x14 terrain over a 256²
     grid agreed with Embree on 76 % of samples, over the 48² of this rule on 98 %)."""
-    for name, value in (("width", width), ("height", height)):
-        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value <= 0:
-            raise IzbValueError(f"image {name} must be a positive integer, got {value!r}")
+    check.image_size(width, height)
     pixels, side = AUTO_LIGHT_RESOLUTION
     scaled = side * math.sqrt(width * height / pixels)
     return int(min(side, max(16, 16 * math.ceil(scaled / 16))))

@@ -6,10 +6,9 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
 from .camera import Camera
 from .errors import IzbLimitError, IzbValueError
+from .field_checks import image_size
 from .lights import DirectionalLight, Light, PointLight, SpotLight
 from .passes.common import NODES_PER_PIXEL
 from .scene import Scene
@@ -17,9 +16,8 @@ from .settings import Settings
 
 
 def check_size(width: object, height: object) -> None:
-    for name, value in (("width", width), ("height", height)):
-        if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value <= 0:
-            raise IzbValueError(f"{name} must be a positive integer, got {value!r}")
+    """Refuse an image size that is not two positive integers (field_checks.image_size)."""
+    image_size(width, height)
 
 
 # Scene sizes (bounding-box diagonal, scene units) the float32 pipeline is checked for against
