@@ -74,7 +74,7 @@ def write_docs(payload: dict) -> None:
         f"Command: `{payload['command']}`. Median of {payload['repeats']} frames, default settings "
         f"(4 cascades) but the light grids held at {GRID}² at every size (the default grows them with "
         "the image up to 2048² at 1080p). A frame whose per-pixel buffers pass this device's storage-block "
-        "limit (llvmpipe: 128 MiB) renders in bands of rows (izbshadow.bands); the cell says how "
+        "limit (llvmpipe: 128 MiB) renders in bands of rows (izbshadow.pipeline.bands); the cell says how "
         "many. The per-pixel passes (G-buffer, bounds, IZB build, shading) grow with the pixels; the "
         "light-space raster, the paper's subject, grows far less (last column).\n\n"
         f"{table}\n\n![resolution sweep](../bench/results/sweep_resolution.png)\n"

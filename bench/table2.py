@@ -148,11 +148,11 @@ def raster_without_walk(renderer: izb.ShadowRenderer, ps, settings: izb.Settings
     out = {}
     try:
         for stage in ("no_walk", "no_fragments"):
-            renderer.light_raster.profile_stage = stage
+            renderer.pipeline.light_raster.profile_stage = stage
             times, _ = measure(renderer, ps, settings, repeats)
             out[f"{stage}_ms"] = times["light_raster"]
     finally:
-        renderer.light_raster.profile_stage = "full"
+        renderer.pipeline.light_raster.profile_stage = "full"
     return out
 
 

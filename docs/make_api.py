@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 import izbshadow
-from izbshadow import animation, dataset, io, reference, scenes, settings, testing
+from izbshadow import animation, dataset, image_io, reference, scenes, settings, testing
 
 OUT = Path(__file__).resolve().parent / "api.md"
 
@@ -32,7 +32,7 @@ MODULES = [
             "EmbreeScene",
         ],
     ),
-    ("izbshadow.io", io, ["write_png", "write_exr", "read_exr", "linear_to_srgb8"]),
+    ("izbshadow.image_io", image_io, ["write_png", "write_exr", "read_exr", "linear_to_srgb8"]),
     ("izbshadow.animation", animation, ["Keyframe", "interpolate", "frame_times", "temporal_instability"]),
     (
         "izbshadow.dataset",

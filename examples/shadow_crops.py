@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import izbshadow as izb
-from izbshadow import io, reference, scenes
+from izbshadow import image_io, reference, scenes
 
 CROP = 80
 ZOOM = 3
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     image = rows[0]
     for row in rows[1:]:
         image = np.concatenate([image, gap, row], axis=0)
-    path = io.write_png(args.out, image)
+    path = image_io.write_png(args.out, image)
     print(f"wrote {path}")
     return 0
 

@@ -40,18 +40,18 @@ const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE * STRIDE;   // pixels per group sid
 #error "ROTATED_FIT must be defined (1: also the extents along six rotated directions)"
 #endif
 
-layout(binding = 0) uniform sampler2D u_gposition;
-layout(binding = 1) uniform sampler2D u_gnormal;
+layout(binding = UNIT_GPOSITION) uniform sampler2D u_gposition;
+layout(binding = UNIT_GNORMAL) uniform sampler2D u_gnormal;
 uniform ivec2 u_screen;
 uniform mat4 u_light_views[MAX_FRUSTA];
 uniform ivec2 u_group_offset;
 
 // Per value: x, y, depth, (unused), then the directions at 22.5, 45, 67.5, 112.5, 135 and
 // 157.5 degrees (and two unused), then the scene-local box x, y, z (and one unused): see
-// SLOT_VALUES in passes/common.py.
-const int BOX_VALUE = 12;
-struct Slot { uint lo[16]; uint hi[16]; uint count; uint behind; uint pad0; uint pad1; };
-layout(std430, binding = 0) buffer Bounds { Slot slots[MAX_FRUSTA]; };
+// izbshadow/pipeline/layout.py (SLOT_*).
+const int BOX_VALUE = SLOT_BOX_VALUE;
+struct Slot { uint lo[SLOT_VALUES]; uint hi[SLOT_VALUES]; uint count; uint behind; uint pad0; uint pad1; };
+layout(std430, binding = BINDING_BOUNDS) buffer Bounds { Slot slots[MAX_FRUSTA]; };
 
 #ifndef FRUSTA
 #error "FRUSTA must be defined (the frame's number of light frusta)"
@@ -99,7 +99,7 @@ void add_point(vec3 p, uint mask) {
     lo[0] = min(lo[0], value);
     hi[0] = max(hi[0], value);
 #else
-#if FRUSTUM_LAYOUT == 0
+#if FRUSTUM_LAYOUT == LAYOUT_CASCADES
     // Cascades share one light view: transform the point once, not once per cascade.
     vec4 shared_value = light_view_value(0, p);
 #endif
@@ -108,7 +108,7 @@ void add_point(vec3 p, uint mask) {
         // Points behind a positional light's plane too: the box bounds every tested point.
         box_lo[f] = min(box_lo[f], p);
         box_hi[f] = max(box_hi[f], p);
-#if FRUSTUM_LAYOUT == 0
+#if FRUSTUM_LAYOUT == LAYOUT_CASCADES
         vec4 value = shared_value;
 #else
         vec4 value = light_view_value(f, p);

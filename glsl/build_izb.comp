@@ -31,11 +31,11 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #error "INSERT_NODES must be defined (0: only write samples, 1: also build the lists)"
 #endif
 
-layout(binding = 0) uniform sampler2D u_gposition;
-layout(binding = 1) uniform sampler2D u_gnormal;
+layout(binding = UNIT_GPOSITION) uniform sampler2D u_gposition;
+layout(binding = UNIT_GNORMAL) uniform sampler2D u_gnormal;
 SAMPLES_BUFFER(writeonly);
 HEADS_BUFFER();
-ZMAX_BUFFER();
+FURTHEST_DEPTH_BUFFER();
 LIST_LENGTH_BUFFER();
 NEXT_NODES_BUFFER(writeonly);
 COUNTERS_BUFFER;

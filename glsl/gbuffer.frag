@@ -5,8 +5,8 @@
 in vec3 v_local;
 uniform vec3 u_eye_local;
 
-layout(std430, binding = 0) readonly buffer FaceColors { uint face_rgba8[]; };
-layout(std430, binding = 1) readonly buffer FaceNormals { float face_normals[]; };
+layout(std430, binding = BINDING_FACE_COLORS) readonly buffer FaceColors { uint face_rgba8[]; };
+layout(std430, binding = BINDING_FACE_NORMALS) readonly buffer FaceNormals { float face_normals[]; };
 
 layout(location = 0) out vec4 out_position;   // xyz scene-local, w = 1 where a surface is
 layout(location = 1) out vec4 out_normal;     // unit geometric normal facing the camera

@@ -3,33 +3,33 @@
 // the raster pipeline. Each triangle's conservative footprint (common/light_footprint.glsl)
 // is walked texel by texel, exactly the texels the raster's fragments would cover; each texel
 // that may hold a shadowed node walks its list (common/list_walk.glsl).
-//  STAGE 2, first, a thread per tile of the grid: the furthest node depth in the tile, so
-//           stage 0 lists no tile that z-cull would empty (the raster's early-z does this
+//  STAGE 0, first, a thread per tile of the grid: the furthest node depth in the tile, so
+//           stage 1 lists no tile that z-cull would empty (the raster's early-z does this
 //           per block of fragments in hardware or, on llvmpipe, before any shader runs).
-//  STAGE 0, a thread per triangle: small footprints are walked at once, row by row; larger
+//  STAGE 1, a thread per triangle: small footprints are walked at once, row by row; larger
 //           ones are stored in `large`.
-//  STAGE 3, a group per stored footprint: its invocations share out the TILE x TILE texel
+//  STAGE 2, a group per stored footprint: its invocations share out the TILE x TILE texel
 //           tiles of its box and list those it touches (so no invocation loops over a whole
 //           grid's tiles: software drivers cut an invocation's loops short past 65,535
 //           iterations, see common/loop_budget.glsl).
-//  STAGE 1, a group per listed tile: each invocation walks PER_SIDE x PER_SIDE texels of it.
+//  STAGE 3, a group per listed tile: each invocation walks PER_SIDE x PER_SIDE texels of it.
 // For GPUs whose graphics pipeline is a small part of the chip; on llvmpipe the raster's
 // early-z rejects texels far more cheaply (docs/platform-notes.md).
 #ifndef STAGE
-#error "STAGE must be defined (0: per triangle, 1: per tile, 2: tiles' furthest depths, 3: per large footprint)"
+#error "STAGE must be defined, in the order the stages run (0: tiles' furthest depths, 1: per triangle, 2: per large footprint, 3: per listed tile)"
 #endif
 #ifndef ZCULL
 #error "ZCULL must be defined (1: skip texels whose nodes all lie nearer than the triangle)"
 #endif
 #ifndef INLINE_WALKS
-#error "INLINE_WALKS must be defined (0: stage 0 only stores large footprints, after an overflow)"
+#error "INLINE_WALKS must be defined (0: stage 1 only stores large footprints, after an overflow)"
 #endif
-#define PER_SIDE 2
-#define TILE (8 * PER_SIDE)
-#define LISTERS 64      // invocations per large footprint in stage 3
-#if STAGE == 1
+#define TILE WALK_TILE_SIDE  // texels a tile side (izbshadow/pipeline/layout.py)
+#define PER_SIDE (TILE / 8)  // texels a side each of a tile's 8 x 8 invocations walks
+#define LISTERS 64      // invocations per large footprint in stage 2
+#if STAGE == 3
 layout(local_size_x = 8, local_size_y = 8) in;
-#elif STAGE == 3
+#elif STAGE == 2
 layout(local_size_x = LISTERS) in;
 #else
 layout(local_size_x = 64) in;
@@ -46,7 +46,7 @@ layout(local_size_x = 64) in;
 HEADS_BUFFER();
 NEXT_NODES_BUFFER();
 OCCLUDED_BUFFER();
-ZMAX_BUFFER(readonly);
+FURTHEST_DEPTH_BUFFER(readonly);
 COUNTERS_BUFFER;
 #if RECORD_TESTS
 TEST_RECORDS_BUFFER;
@@ -57,7 +57,7 @@ uniform uint u_record_capacity;
 
 // (large footprint, tile y << 16 | tile x) of every large footprint's tiles.
 layout(std430, binding = BINDING_WALK_TILES) buffer Tiles { uint tile_count; uint large_count; uvec2 tiles[]; };
-// Each large footprint, stored once by stage 0 so stage 1's invocations need not rebuild it.
+// Each large footprint, stored once by stage 1 so stage 3's invocations need not rebuild it.
 struct LargeFootprint { vec4 edge0, edge1, edge2, plane, bounds; vec4 lines[3]; uvec4 info; };
 layout(std430, binding = BINDING_WALK_LARGE) buffer LargeFootprints { LargeFootprint large[]; };
 // Per tile of this frustum's grid: its furthest node depth as float bits (0 = no node).
@@ -68,15 +68,15 @@ layout(std430, binding = BINDING_WALK_TILE_DEPTHS) buffer TileDepths { uint tile
 // the compute walk visits every texel the raster would.
 const float SNAP_TEXELS = 1.0 / 256.0;
 
-uniform uint u_triangles;       // triangles in this chunk (stage 0)
-uniform uint u_first_listed;    // stage 0 runs the chunk's triangles [u_first_listed, u_triangles)
+uniform uint u_triangles;       // triangles in this chunk (stage 1)
+uniform uint u_first_listed;    // stage 1 runs the chunk's triangles [u_first_listed, u_triangles)
 uniform uint u_first_triangle;  // the chunk's first triangle in the scene (test records)
 uniform uint u_tile_capacity;
 uniform uint u_large_capacity;
-uniform uint u_first_large;     // stage 3 lists the tiles of footprints [u_first_large, u_large_end)
+uniform uint u_first_large;     // stage 2 lists the tiles of footprints [u_first_large, u_large_end)
 uniform uint u_large_end;
-uniform uint u_tiles;           // tiles listed (stage 1)
-uniform int u_inline_texels;    // footprints of at most this many texels are walked in stage 0
+uniform uint u_tiles;           // tiles listed (stage 3)
+uniform int u_inline_texels;    // footprints of at most this many texels are walked in stage 1
 
 // The grid texels whose centres lie in the footprint's box, (first.xy, last.xy).
 ivec4 texel_range(Footprint fp) {
@@ -168,7 +168,7 @@ Footprint stored_footprint(uint record, out uint triangle) {
     return fp;
 }
 
-#if STAGE == 0
+#if STAGE == 1
 void run_stage() {
     uint t = u_first_listed + linear_group_index() * 64u + gl_LocalInvocationIndex;
     if (t >= u_triangles) return;
@@ -192,7 +192,7 @@ void run_stage() {
 #endif
         return;
     }
-    // A large footprint: stored, for stage 3 to list its tiles.
+    // A large footprint: stored, for stage 2 to list its tiles.
     uint record = atomicAdd(large_count, 1u);
     if (record < u_large_capacity) {
         // The lines' w: the z-cull depth plane. info: nearest depth, line count, the
@@ -203,7 +203,7 @@ void run_stage() {
             uvec4(floatBitsToUint(fp.depth_min), uint(fp.line_count), u_first_triangle + t, 0u));
     }
 }
-#elif STAGE == 3
+#elif STAGE == 2
 void run_stage() {
     uint record = u_first_large + linear_group_index();
     if (record >= u_large_end) return;
@@ -227,7 +227,7 @@ void run_stage() {
         ++slot;
     }
 }
-#elif STAGE == 2
+#elif STAGE == 0
 void run_stage() {
     int tiles_per_side = (u_light_res + TILE - 1) / TILE;
     uint tile = linear_group_index() * 64u + gl_LocalInvocationIndex;

@@ -10,9 +10,9 @@
 #error "SHADOW_SOURCE_PCF must be defined (0: IZB masks, 1: shadow-map PCF fractions)"
 #endif
 
-layout(binding = 0) uniform sampler2D u_gposition;
-layout(binding = 1) uniform sampler2D u_gnormal;
-layout(binding = 2) uniform sampler2D u_galbedo;
+layout(binding = UNIT_GPOSITION) uniform sampler2D u_gposition;
+layout(binding = UNIT_GNORMAL) uniform sampler2D u_gnormal;
+layout(binding = UNIT_GALBEDO) uniform sampler2D u_galbedo;
 SAMPLES_BUFFER(readonly);
 OCCLUDED_BUFFER(readonly);
 PCF_LIT_BUFFER(readonly);

@@ -10,8 +10,8 @@ layout(local_size_x = 16, local_size_y = 16) in;
 #error "PCF_TAPS must be defined (1, 3 or 5)"
 #endif
 
-layout(binding = 0) uniform sampler2D u_gnormal;
-layout(binding = 1) uniform sampler2D u_shadow_depth;
+layout(binding = UNIT_GNORMAL) uniform sampler2D u_gnormal;
+layout(binding = UNIT_SHADOW_DEPTH) uniform sampler2D u_shadow_depth;
 SAMPLES_BUFFER(readonly);
 OCCLUDED_BUFFER(writeonly);
 PCF_LIT_BUFFER(writeonly);

@@ -4,7 +4,7 @@
 // The stored depth is nudged up so the depth buffer's fixed-point rounding never culls a
 // fragment that is in front of the furthest node.
 #include "common/buffers.glsl"
-ZMAX_BUFFER(readonly);
+FURTHEST_DEPTH_BUFFER(readonly);
 uniform int u_light_res;
 uniform uint u_grid_offset;     // this frustum's first texel
 

@@ -1,7 +1,7 @@
 """izbshadow: exact, alias-free hard shadows with irregular z-buffers (Wyman et al. 2015)."""
 
-from .camera import Camera
-from .errors import (
+from izbshadow.camera import Camera
+from izbshadow.errors import (
     IzbContextError,
     IzbError,
     IzbLimitError,
@@ -10,11 +10,12 @@ from .errors import (
     RendererReleasedError,
     ShaderCompileError,
 )
-from .lights import DirectionalLight, PointLight, SpotLight
-from .renderer import ShadowRenderer
-from .result import RenderResult
-from .scene import Scene
-from .settings import Settings
+from izbshadow.interop import pyrender as _pyrender  # noqa: F401  (registers method="pyrender")
+from izbshadow.lights import DirectionalLight, PointLight, SpotLight
+from izbshadow.renderer import ShadowRenderer
+from izbshadow.result import RenderResult
+from izbshadow.scene import Scene
+from izbshadow.settings import Settings
 
 __version__ = "0.1.0"
 

@@ -1,6 +1,6 @@
 """``python -m izbshadow``: the izbshadow command line."""
 
-from .cli import main
+from izbshadow.cli import main
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import Camera
-from .errors import IzbValueError
-from .lights import DirectionalLight, Light, PointLight, SpotLight
+from izbshadow.camera import Camera
+from izbshadow.errors import IzbValueError
+from izbshadow.lights import DirectionalLight, Light, PointLight, SpotLight
 
 
 @dataclass(frozen=True)

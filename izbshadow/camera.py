@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import IzbValueError
+from izbshadow.errors import IzbValueError
 
 
 def _vec3(value: object, name: str) -> np.ndarray:

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import _vec3
-from .errors import IzbValueError
+from izbshadow.camera import _vec3
+from izbshadow.errors import IzbValueError
 
 
 def _unit(value: object, name: str) -> np.ndarray:

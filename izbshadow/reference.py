@@ -22,9 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import IzbValueError
-from .lights import DirectionalLight, Light, PointLight, SpotLight
-from .scene import Scene
+from izbshadow.errors import IzbValueError
+from izbshadow.lights import DirectionalLight, Light, PointLight, SpotLight
+from izbshadow.result import popcount32
+from izbshadow.scene import Scene
 
 DEFAULT_CHUNK = 1 << 20
 #: Relative part of the ray bias, times the largest |coordinate| of the point.
@@ -184,7 +185,7 @@ def sample_origins(res: Any, pattern: np.ndarray, rows: slice = slice(None)) -> 
     (``E`` the eye, ``D_i`` the unnormalised eye ray; the GPU's frustum test is exact for
     these points). NaN where background, or where a sample's eye ray misses the plane.
     """
-    from .camera import pixel_ray_steps
+    from izbshadow.camera import pixel_ray_steps
 
     raised = ray_origins(res)[rows]
     nrm = np.asarray(res.normal, np.float64)[rows]
@@ -261,11 +262,6 @@ def visibility(
     return mask
 
 
-def _popcount32(x: np.ndarray) -> np.ndarray:
-    x = np.ascontiguousarray(x, dtype=np.uint32)
-    return np.unpackbits(x.view(np.uint8).reshape(*x.shape, 4), axis=-1).sum(-1)
-
-
 def _pairs(a: np.ndarray, b: np.ndarray, valid: np.ndarray, spp: int):
     if not 1 <= int(spp) <= 32:
         raise IzbValueError(f"spp must be in [1, 32], got {spp}")
@@ -283,7 +279,7 @@ def agreement(a: np.ndarray, b: np.ndarray, valid: np.ndarray, spp: int = 1) -> 
     va, vb = _pairs(a, b, valid, spp)
     if va.size == 0:
         return 1.0
-    return 1.0 - float(_popcount32(va ^ vb).sum()) / (va.size * int(spp))
+    return 1.0 - float(popcount32(va ^ vb).sum()) / (va.size * int(spp))
 
 
 def mismatch_report(a: np.ndarray, b: np.ndarray, valid: np.ndarray, spp: int = 1) -> dict[str, Any]:
@@ -296,7 +292,7 @@ def mismatch_report(a: np.ndarray, b: np.ndarray, valid: np.ndarray, spp: int = 
     """
     va, vb = _pairs(a, b, valid, spp)
     diff = va ^ vb
-    mismatched = int(_popcount32(diff).sum())
+    mismatched = int(popcount32(diff).sum())
     samples = va.size * int(spp)
     return {
         "valid_pixels": int(va.size),
@@ -304,6 +300,6 @@ def mismatch_report(a: np.ndarray, b: np.ndarray, valid: np.ndarray, spp: int = 
         "mismatched": mismatched,
         "mismatched_pixels": int(np.count_nonzero(diff)),
         "rate": mismatched / samples if samples else 0.0,
-        "leaks": int(_popcount32(va & ~vb & diff).sum()),
-        "false_shadows": int(_popcount32(~va & vb & diff).sum()),
+        "leaks": int(popcount32(va & ~vb & diff).sum()),
+        "false_shadows": int(popcount32(~va & vb & diff).sum()),
     }

@@ -7,11 +7,71 @@ from typing import Any
 
 import numpy as np
 
-from .passes.common import COUNTER_SLOTS
-from .settings import Settings
+from izbshadow.settings import Settings
 
-# The counters of the public contract (RenderResult.counters), in their GPU slot order.
-COUNTER_NAMES = COUNTER_SLOTS[:8]
+# The counters of the public contract (RenderResult.counters; shared/DESIGN.md section 4).
+COUNTER_NAMES = (
+    "pixels",
+    "izb_nodes",
+    "light_fragments",
+    "visibility_tests",
+    "nodes_removed",
+    "mask_updates",
+    "max_list_length",
+    "overflow",
+)
+
+
+def popcount32(values: np.ndarray) -> np.ndarray:
+    """Set bits per uint32 element: the lit samples of each visibility mask."""
+    v = np.asarray(values, np.uint32)
+    if hasattr(np, "bitwise_count"):
+        return np.asarray(np.bitwise_count(v), np.uint32)
+    v = v - ((v >> 1) & 0x55555555)
+    v = (v & 0x33333333) + ((v >> 2) & 0x33333333)
+    return np.asarray((((v + (v >> 4)) & 0x0F0F0F0F) * 0x01010101 & 0xFFFFFFFF) >> 24, np.uint32)
+
+
+@dataclass(frozen=True)
+class LightFrustum:
+    """One fitted light frustum.
+
+    Attributes
+    ----------
+    view, proj : (4, 4) float64
+        Scene-local light view and OpenGL projection (for users and the docs).
+    matrix : (4, 4) float64
+        Rows: clip x, clip y, linear depth, clip w (what the shaders use).
+    half_extent : (2,) float64
+        Half size of the cross-section: world units (directional) or tangent units at unit
+        distance (positional).
+    depth_range : (2,) float64
+        (near, far) along the light axis, world units.
+    clip_w : float
+        Positional lights: geometry closer than this to the light plane is clipped.
+    positional : bool
+    sample_box : (2, 3) float64 or None
+        Scene-local (min, max) corners of the points this frustum tests (shadow-ray origins,
+        or footprint corners at 8-32 spp), from the bounds pass; the raster's plane cull
+        (``Settings.plane_culling``) drops occluders with the whole box on their light side.
+    """
+
+    view: np.ndarray
+    proj: np.ndarray
+    matrix: np.ndarray
+    half_extent: np.ndarray
+    depth_range: np.ndarray
+    clip_w: float
+    positional: bool
+    sample_box: np.ndarray | None = None
+
+    def texel_depth(self, resolution: int) -> float:
+        """One texel's width in linear-depth units (per unit distance for positional lights)."""
+        width = 2.0 * float(self.half_extent.max()) / resolution
+        near, far = self.depth_range
+        return width / (far if self.positional else (far - near))
+
+
 
 
 @dataclass(frozen=True)
@@ -44,7 +104,7 @@ class RenderResult:
         (clip = light_proj @ light_view @ p_local); ``frusta`` has them all.
     frusta : tuple of LightFrustum or None
         Every light frustum of the frame (cascades, or the six cube faces of a point light),
-        ``None`` where a frustum held no sample (``izbshadow.light_fit.LightFrustum``: matrices,
+        ``None`` where a frustum held no sample (:class:`LightFrustum`: matrices,
         extents, and ``sample_box``, the box of the points it tests).
     origin : (3,) float64
         World point the scene's GPU coordinates are relative to.
@@ -69,7 +129,7 @@ class RenderResult:
     statistics : dict
         With ``Settings(statistics=True)``: list-length statistics per light frustum (mean,
         max, standard deviation, a histogram) and IZB nodes per pixel
-        (:func:`izbshadow.statistics.list_statistics`); else empty. The raw lengths, a
+        (:func:`izbshadow.pipeline.list_statistics.list_statistics`); else empty. The raw lengths, a
         (frusta, R, R) uint32 array (row 0 at the light frustum's bottom), are in
         ``extra["list_lengths"]``.
     """
@@ -90,7 +150,7 @@ class RenderResult:
     timings_ms: dict[str, float]
     clock: str
     settings: Settings
-    frusta: tuple = ()
+    frusta: tuple[LightFrustum | None, ...] = ()
     statistics: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
 

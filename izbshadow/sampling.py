@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import IzbValueError
+from izbshadow.errors import IzbValueError
 
 SUPPORTED_SPP = (1, 8, 16, 32)
 DEFAULT_LUT_RESOLUTION = (1024, 1024)  # (normal angles, distances): 0.043 % misclassified, 4 MB

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import EmptySceneWarning, IzbValueError
+from izbshadow.errors import EmptySceneWarning, IzbValueError
 
 DEFAULT_COLOR = (0.7, 0.7, 0.7)
 
@@ -154,10 +154,28 @@ class Scene:
     @classmethod
     def from_pyrender(cls, scene: Any, name: str = "pyrender") -> Scene:
         """Scene from a ``pyrender.Scene``: every mesh primitive with its node pose and base
-        colour. :func:`izbshadow.interop.pyrender.view_from_pyrender` reads its camera and light."""
-        from .interop.pyrender import scene_from_pyrender
-
-        return scene_from_pyrender(scene, name=name)
+        colour (duck-typed: pyrender itself is not imported).
+        :func:`izbshadow.interop.pyrender.view_from_pyrender` reads its camera and light."""
+        verts, faces, colors, offset = [], [], [], 0
+        for node in scene.mesh_nodes:
+            pose = scene.get_pose(node)
+            for prim in node.mesh.primitives:
+                p = np.asarray(prim.positions, np.float64)
+                idx = (
+                    np.asarray(prim.indices).reshape(-1, 3)
+                    if prim.indices is not None
+                    else (np.arange(len(p)).reshape(-1, 3))
+                )
+                world = p @ pose[:3, :3].T + pose[:3, 3]
+                factor = getattr(prim.material, "baseColorFactor", None)
+                color = np.asarray(factor if factor is not None else (0.7, 0.7, 0.7, 1.0), np.float64)[:3]
+                verts.append(world)
+                faces.append(idx + offset)
+                colors.append(np.tile(color, (len(idx), 1)))
+                offset += len(p)
+        if not verts:
+            return cls(np.zeros((0, 3)), np.zeros((0, 3), int), name=name)
+        return cls(np.concatenate(verts), np.concatenate(faces), np.concatenate(colors), name=name)
 
     @classmethod
     def from_trimesh(cls, mesh: Any, name: str | None = None) -> Scene:

@@ -13,9 +13,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from . import field_checks as check
-from .errors import IzbValueError
-from .sampling import DEFAULT_LUT_RESOLUTION, SUPPORTED_SPP, default_pattern, validate_pattern
+from izbshadow import checks as check
+from izbshadow.errors import IzbValueError
+from izbshadow.sampling import DEFAULT_LUT_RESOLUTION, SUPPORTED_SPP, default_pattern, validate_pattern
 
 Method = Literal["izb", "shadow_map", "pyrender"]
 Conservative = Literal["auto", "geometry", "nv"]

@@ -43,7 +43,7 @@ class GoldenMismatch(AssertionError):
 
 
 def _popcount(masks: np.ndarray) -> np.ndarray:
-    from .readback import popcount32
+    from izbshadow.result import popcount32
 
     return popcount32(masks)
 
@@ -116,7 +116,7 @@ def _caller_golden_dir() -> Path:
 
 
 def compare(result: Any, reference: dict[str, Any]) -> dict[str, float]:
-    """Differences between a render and a reference read by :func:`izbshadow.io.read_exr`:
+    """Differences between a render and a reference read by :func:`izbshadow.image_io.read_exr`:
     ``mask_mismatch`` (fraction of (pixel, sample) pairs whose bits differ) and
     ``color_error`` (mean absolute linear RGB difference)."""
     spp = result.settings.spp
@@ -178,20 +178,20 @@ def assert_matches_golden(
 
     Returns the measured differences. A missing reference fails, naming ``--update-golden``.
     """
-    from . import io
+    from izbshadow import image_io
 
     folder = Path(golden_dir) if golden_dir is not None else golden_dir_for(request)
     path = folder / f"{name}.exr"
     if update if update is not None else _UPDATE["golden"]:
-        io.write_exr(path, result)
+        image_io.write_exr(path, result)
         return {"mask_mismatch": 0.0, "color_error": 0.0}
     if not path.exists():
         raise GoldenMismatch(f"no reference {path}; create it with pytest --update-golden")
-    reference = io.read_exr(path)
+    reference = image_io.read_exr(path)
     found = compare(result, reference)
     if found["mask_mismatch"] > mask_tolerance or found["color_error"] > color_tolerance:
-        actual = io.write_exr(folder / f"{name}.actual.exr", result)
-        diff = io.write_png(folder / f"{name}.diff.png", diff_image(result, reference))
+        actual = image_io.write_exr(folder / f"{name}.actual.exr", result)
+        diff = image_io.write_png(folder / f"{name}.diff.png", diff_image(result, reference))
         raise GoldenMismatch(
             f"{name}: mask mismatch {found['mask_mismatch']:.5f} (tolerance {mask_tolerance}), "
             f"colour error {found['color_error']:.5f} (tolerance {color_tolerance}); "
@@ -247,8 +247,8 @@ if pytest is not None:
     @pytest.fixture(scope="session")
     def izb_renderer() -> Iterator[Any]:
         """A headless ShadowRenderer (256x256) for the session; skips when there is no GL."""
-        from . import ShadowRenderer
-        from .errors import IzbContextError
+        from izbshadow import ShadowRenderer
+        from izbshadow.errors import IzbContextError
 
         try:
             renderer = ShadowRenderer(256, 256)

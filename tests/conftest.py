@@ -13,7 +13,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from izbshadow.context import GLContext, create_context
+from izbshadow.gl.context import GLContext, create_context
 from izbshadow.errors import IzbContextError
 
 GL_SKIP = re.compile(r"no GL:|OpenGL|EGL|GL context|embreex", re.IGNORECASE)

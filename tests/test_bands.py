@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 import izbshadow as izb
 from izbshadow import reference, scenes
-from izbshadow.bands import band_rows, band_windows
+from gl_limits import limits_with
+
+from izbshadow.pipeline.plan import band_rows, band_windows
 from izbshadow.errors import IzbLimitError
-from izbshadow.validation import storage_blocks
+from izbshadow.pipeline.plan import storage_blocks
 
 pytestmark = [pytest.mark.gl]
 
@@ -24,7 +28,9 @@ def banded(renderer, monkeypatch):
 
     def limit_to(settings: izb.Settings, light) -> None:
         per_pixel = max(size for _, size, _ in storage_blocks(*SIZE, settings, light)[:2])
-        monkeypatch.setitem(renderer._limits, "max_ssbo_block_size", per_pixel // 3 + 1)
+        pipeline = renderer.pipeline
+        limits = dataclasses.replace(pipeline.limits, max_block_bytes=per_pixel // 3 + 1)
+        monkeypatch.setattr(pipeline, "limits", limits)
 
     return renderer, limit_to
 
@@ -39,22 +45,21 @@ def test_band_rows_fit_the_limit_and_name_what_bands_cannot_fix() -> None:
     light = izb.DirectionalLight((0.3, -1.0, 0.2))
     settings = izb.Settings(spp=32, light_resolution=GRID)
     limit = 1024 * 8 * 4 * 100  # node buffer of 100 rows of 1024 pixels at 8 nodes each
-    limits = {"max_texture_size": 16384, "max_ssbo_block_size": limit}
+    limits = limits_with(max_block_bytes=limit)
     rows = band_rows(limits, 1024, 1000, settings, light)
     assert rows == 100
     assert band_rows(limits, 1024, 50, settings, light) == 50
     with pytest.raises(IzbLimitError, match="lower light_resolution"):
         band_rows(limits, 1024, 1000, settings.replace(light_resolution=4096), light)
     with pytest.raises(IzbLimitError, match="lower width/height"):  # not even one row fits
-        band_rows({**limits, "max_ssbo_block_size": 1000}, 1024, 1000, settings, light)
+        band_rows(limits_with(max_block_bytes=1000), 1024, 1000, settings, light)
     # Bands cannot make a tall image fit the viewport: refused with its real size, not drawn
     # through a clamped viewport.
-    limits["max_viewport_dims"] = (16384, 16384)
     for width, height in ((4, 20000), (40000, 8)):
         with pytest.raises(IzbLimitError, match=f"image {width}x{height} exceeds"):
             band_rows(limits, width, height, settings, light)
     with pytest.raises(IzbLimitError, match=r"image 64x9000 exceeds .* largest image 16384x8192"):
-        band_rows({**limits, "max_viewport_dims": (16384, 8192)}, 64, 9000, settings, light)
+        band_rows(limits_with(max_viewport_dims=(16384, 8192)), 64, 9000, settings, light)
 
 
 @pytest.mark.reference
@@ -123,7 +128,8 @@ def test_a_last_band_past_the_bottom_counts_only_image_rows(renderer, monkeypatc
     settings = izb.Settings(light_resolution=GRID)
     whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
     per_pixel = max(size for _, size, _ in storage_blocks(256, 190, settings, ps.light)[:2])
-    monkeypatch.setitem(renderer._limits, "max_ssbo_block_size", per_pixel * 70 // 190)  # 70 rows
+    limits = dataclasses.replace(renderer.pipeline.limits, max_block_bytes=per_pixel * 70 // 190)  # 70 rows
+    monkeypatch.setattr(renderer.pipeline, "limits", limits)
     res = renderer.render(ps.scene, ps.camera, ps.light, settings)
     assert res.extra["bands"] == [(0, 64), (64, 64), (128, 64)]
     assert res.visibility.shape == (190, 256)

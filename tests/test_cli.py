@@ -13,9 +13,9 @@ import pytest
 
 from izbshadow import scenes
 from izbshadow.cli import main
-from izbshadow.context import create_context
+from izbshadow.gl.context import create_context
 from izbshadow.errors import IzbContextError
-from izbshadow.io import read_exr
+from izbshadow.image_io import read_exr
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = ["--size", "64x48", "--light-resolution", "256"]

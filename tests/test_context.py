@@ -1,4 +1,4 @@
-"""Tests for izbshadow.context: EGL/OSMesa creation, fallback, adoption, errors.
+"""Tests for izbshadow.gl.context: EGL/OSMesa creation, fallback, adoption, errors.
 
 OSMesa and the broken-library cases run in subprocesses, so that one process
 never mixes an EGL and an OSMesa context and a crash would show as a failed
@@ -20,7 +20,7 @@ import moderngl
 import pytest
 
 from izbshadow import context as ctxmod
-from izbshadow.context import (
+from izbshadow.gl.context import (
     PIPELINE_EXTENSIONS,
     GLContext,
     adopt_context,
@@ -107,7 +107,7 @@ def _subprocess(code: str, **env: str) -> dict:
 
 OSMESA_CHILD = f"""
     import json, struct
-    from izbshadow.context import create_context
+    from izbshadow.gl.context import create_context
     glc = create_context()
     ctx = glc.ctx
     prog = ctx.compute_shader({COMPUTE_SRC!r})
@@ -214,7 +214,7 @@ def test_both_backends_unavailable_subprocess() -> None:
     result = _subprocess(
         """
         import json
-        from izbshadow.context import create_context
+        from izbshadow.gl.context import create_context
         from izbshadow.errors import IzbContextError
         try:
             create_context()
@@ -241,7 +241,7 @@ def test_broken_egl_library_forced_egl_subprocess() -> None:
     result = _subprocess(
         """
         import json
-        from izbshadow.context import create_context
+        from izbshadow.gl.context import create_context
         from izbshadow.errors import IzbContextError
         try:
             create_context()
@@ -288,7 +288,7 @@ def test_osmesa_too_high_requirement_subprocess() -> None:
     result = _subprocess(
         """
         import json
-        from izbshadow.context import create_context
+        from izbshadow.gl.context import create_context
         from izbshadow.errors import IzbContextError
         try:
             create_context("osmesa", require=990)

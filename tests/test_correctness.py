@@ -186,7 +186,7 @@ def test_chosen_cascade_splits_are_where_the_samples_split(renderer) -> None:
 def test_split_grid_that_misses_every_lit_pixel_falls_back(renderer, monkeypatch) -> None:
     """The cascade splits come from a sparse grid of pixels; when it sees no lit pixel the
     bounds pass must ask every pixel, not conclude that nothing is lit."""
-    from izbshadow.passes import bounds
+    from izbshadow.pipeline.passes import bounds
 
     renderer.resize(64, 64)
     ps = scenes.get("terrain")

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from izbshadow import io
+from izbshadow import image_io
 from izbshadow.dataset import SpecError, generate, load_index, load_spec, runner
 from izbshadow.dataset.storage import FsspecStorage, LocalStorage, storage_for
 from izbshadow.errors import IzbValueError
@@ -78,7 +78,7 @@ def test_twelve_frames_with_two_workers(tmp_path, gl_context) -> None:
         (i, m) for i in range(12) for m in ("izb", "shadow_map")
     ]
     for rec in records:
-        exr = io.read_exr(tmp_path / "out" / rec["files"]["exr"])
+        exr = image_io.read_exr(tmp_path / "out" / rec["files"]["exr"])
         assert exr["visibility"].dtype == np.uint32 and exr["visibility"].shape == (48, 64)
         assert exr["metadata"]["dataset"]["frame"] == rec["frame"]
         assert (tmp_path / "out" / rec["files"]["png"]).stat().st_size > 0
@@ -97,8 +97,8 @@ def test_frames_are_reproducible_across_runs_and_workers(tmp_path, gl_context) -
         folder.mkdir()
         generate(load_spec(_write_spec(folder, frames=4)), workers=workers, progress=False)
     for i in range(4):
-        a = io.read_exr(one / "out" / "frames" / f"{i:06d}_izb.exr")["visibility"]
-        b = io.read_exr(two / "out" / "frames" / f"{i:06d}_izb.exr")["visibility"]
+        a = image_io.read_exr(one / "out" / "frames" / f"{i:06d}_izb.exr")["visibility"]
+        b = image_io.read_exr(two / "out" / "frames" / f"{i:06d}_izb.exr")["visibility"]
         assert np.array_equal(a, b)
 
 
@@ -132,7 +132,7 @@ def test_sigkill_then_resume_leaves_complete_frames_only(tmp_path, gl_context) -
     assert not [p for p in frames if p.name.startswith(".")], "no temporary files left"
     for path in frames:
         if path.suffix == ".exr":
-            assert io.read_exr(path)["visibility"].shape == (48, 64)
+            assert image_io.read_exr(path)["visibility"].shape == (48, 64)
 
 
 def test_spec_errors_name_the_key(tmp_path) -> None:
@@ -201,7 +201,7 @@ def _stable(record: dict) -> dict:
 def _read_exr_bytes(data: bytes, folder: Path) -> dict:
     path = folder / f"{uuid.uuid4().hex}.exr"
     path.write_bytes(data)
-    return io.read_exr(path)
+    return image_io.read_exr(path)
 
 
 @pytest.mark.gl
@@ -222,7 +222,7 @@ def test_memory_url_matches_the_local_path_and_resumes(tmp_path, gl_context, mem
         assert _stable(rec) == _stable(by_frame[i])  # same files (relative), inputs, counters
         png = fs.cat_file(f"/{root}/{rec['files']['png']}")
         assert png == (tmp_path / "out" / rec["files"]["png"]).read_bytes()
-        a = io.read_exr(tmp_path / "out" / rec["files"]["exr"])
+        a = image_io.read_exr(tmp_path / "out" / rec["files"]["exr"])
         b = _read_exr_bytes(fs.cat_file(f"/{root}/{rec['files']['exr']}"), tmp_path)
         for channel in ("visibility", "R", "G", "B", "lit", "Z", "N.X"):
             assert a[channel].tobytes() == b[channel].tobytes(), channel

@@ -178,7 +178,7 @@ def test_speed_of_light_refuses_bad_settings_like_render(renderer) -> None:
 
 
 def test_check_scene_fits_refuses_a_non_scene() -> None:
-    from izbshadow.passes.speed_of_light import check_scene_fits
+    from izbshadow.pipeline.passes.speed_of_light import check_scene_fits
 
     with pytest.raises(IzbValueError, match=r"scene must be an izbshadow\.Scene"):
         check_scene_fits("wires", 1 << 30)  # type: ignore[arg-type]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import izbshadow as izb
-from izbshadow.light_fit import (
+from izbshadow.pipeline.light_fit import (
     FIT_ANGLES,
     cascade_splits,
     fit_light_frustum,
@@ -16,7 +16,7 @@ from izbshadow.light_fit import (
     rotated_extents,
     turned_view,
 )
-from izbshadow.passes.bounds import ordered_to_float
+from izbshadow.pipeline.passes.bounds import ordered_to_float
 
 
 def test_scene_rejects_nan_and_inf_with_count() -> None:
@@ -227,7 +227,7 @@ def test_frusta_stretched_by_edge_on_footprints_are_clamped_to_the_scene() -> No
     light's image plane (terrain animation: 1,546 x 1,256 where the scene spans about 60 x 50);
     no shadow ray there has an occluder, so the fit is cut to the outline. Ordinary stretches
     (under MAX_STRETCH in area) are left as they are."""
-    from izbshadow.light_fit import MAX_STRETCH, clamp_to_scene, light_view
+    from izbshadow.pipeline.light_fit import MAX_STRETCH, clamp_to_scene, light_view
 
     sun = izb.DirectionalLight([0.0, -1.0, 0.0])  # straight down: light x, y span the ground
     view = light_view(sun, np.zeros(3), np.asarray(sun.direction, float))
@@ -244,7 +244,7 @@ def test_frusta_stretched_by_edge_on_footprints_are_clamped_to_the_scene() -> No
 
 
 def test_widen_sparse_extents_keeps_the_centre_and_depth_and_caps_texels_per_sample() -> None:
-    from izbshadow.light_fit import WIDEST_TANGENT, widen_sparse_extents
+    from izbshadow.pipeline.light_fit import WIDEST_TANGENT, widen_sparse_extents
 
     lo, hi = np.array([-1.0, 2.0, 5.0]), np.array([3.0, 4.0, 9.0])
     # 1024² texels over 1000 samples at most 4 each: widened by 1024 / sqrt(4000).

@@ -1,4 +1,4 @@
-"""Tests of izbshadow.io: sRGB PNGs, EXR round trips (bit-exact uint32 masks), atomic writes (no GL)."""
+"""Tests of izbshadow.image_io: sRGB PNGs, EXR round trips (bit-exact uint32 masks), atomic writes (no GL)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 from izbshadow import RenderResult, Settings
 from izbshadow.camera import look_at_matrix, perspective_matrix
 from izbshadow.errors import IzbValueError
-from izbshadow.io import ImageIOError, linear_to_srgb8, read_exr, write_exr, write_png
+from izbshadow.image_io import ImageIOError, linear_to_srgb8, read_exr, write_exr, write_png
 
 H, W = 5, 7
 MASKS = (0xFFFFFFFF, 0x80000001, 0x7FFFFFFF, 0xFFFFFFFE, 0x01000001, 0, 1)
@@ -160,7 +160,7 @@ def test_overwrite_is_atomic_and_leaves_no_temp_files(tmp_path):
 
 
 def test_failed_write_keeps_the_old_file_and_leaves_no_temp_files(tmp_path, monkeypatch):
-    import izbshadow.io as io_mod
+    import izbshadow.image_io as io_mod
 
     target = tmp_path / "keep.exr"
     target.write_bytes(b"old contents")

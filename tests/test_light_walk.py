@@ -13,8 +13,8 @@ import pytest
 import izbshadow as izb
 from izbshadow import reference, scenes
 from izbshadow.errors import EmptySceneWarning, IzbLimitError, IzbValueError
-from izbshadow.passes import light_walk
-from izbshadow.passes.common import CHUNK_ALIGN
+from izbshadow.pipeline.passes import light_walk
+from izbshadow.pipeline.scene_buffers import CHUNK_ALIGN
 
 pytestmark = [pytest.mark.gl]
 
@@ -114,7 +114,7 @@ def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, 
     # The ground's footprints are the large ones that need tiles: keep it (no plane cull).
     raster, compute = RASTER.replace(plane_culling=False), COMPUTE.replace(plane_culling=False)
     base = renderer.render(ps.scene, ps.camera, ps.light, raster)
-    walk = renderer.light_walk
+    walk = renderer.pipeline.light_walk
     walk.release()  # the next frame starts from a fresh, tiny tile list
     monkeypatch.setattr(light_walk, "FIRST_TILE_CAPACITY", 4)
     monkeypatch.setattr(walk, "chunk_triangles", CHUNK_ALIGN)
@@ -202,7 +202,7 @@ def test_speed_of_light_measures_the_compute_walk(renderer) -> None:
 def test_a_gl_with_too_few_storage_bindings_is_refused_clearly(renderer, monkeypatch) -> None:
     renderer.resize(32, 32)
     ps = scenes.get("wires")
-    monkeypatch.setattr(renderer.light_walk, "max_bindings", 8)  # the GL 4.3 minimum
+    monkeypatch.setattr(renderer.pipeline.light_walk, "max_bindings", 8)  # the GL 4.3 minimum
     with pytest.raises(IzbLimitError, match="light_walk='raster'"):
         renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
     res = renderer.render(ps.scene, ps.camera, ps.light, RASTER)  # the renderer goes on

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from izbshadow import io
+from izbshadow import image_io
 from izbshadow.dataset import generate, generate_on_ray, load_index, load_spec
 from izbshadow.dataset.storage import FsspecStorage, storage_for
 from izbshadow.errors import IzbValueError
@@ -74,8 +74,8 @@ def test_ray_matches_the_local_path(tmp_path, local_cluster, gl_context) -> None
     assert report.rendered == 16
     assert sorted(r["frame"] for r in _records(remote)) == list(range(16))
     for i in range(16):
-        a = io.read_exr(local.out_dir / "frames" / f"{i:06d}_izb.exr")
-        b = io.read_exr(remote.out_dir / "frames" / f"{i:06d}_izb.exr")
+        a = image_io.read_exr(local.out_dir / "frames" / f"{i:06d}_izb.exr")
+        b = image_io.read_exr(remote.out_dir / "frames" / f"{i:06d}_izb.exr")
         assert a["visibility"].tobytes() == b["visibility"].tobytes()
         assert np.array_equal(a["R"], b["R"])
     again = generate_on_ray(remote, actors=2, progress=False)  # resumes: nothing left
@@ -104,7 +104,7 @@ def test_a_killed_actor_is_restarted_and_every_frame_lands_once(tmp_path, local_
     assert frames == list(range(16)), "every frame exactly once"
     assert report.rendered + report.skipped == 16
     for i in range(16):
-        assert io.read_exr(spec.out_dir / "frames" / f"{i:06d}_izb.exr")["visibility"].shape == (32, 48)
+        assert image_io.read_exr(spec.out_dir / "frames" / f"{i:06d}_izb.exr")["visibility"].shape == (32, 48)
 
 
 def test_ray_to_an_fsspec_url_matches_the_local_path(tmp_path, local_cluster, gl_context) -> None:
@@ -118,8 +118,8 @@ def test_ray_to_an_fsspec_url_matches_the_local_path(tmp_path, local_cluster, gl
     assert report.rendered == 6
     assert sorted(load_index(remote)) == [(i, "izb") for i in range(6)]
     for i in range(6):
-        a = io.read_exr(local.out_dir / "frames" / f"{i:06d}_izb.exr")
-        b = io.read_exr(tmp_path / "url" / "frames" / f"{i:06d}_izb.exr")
+        a = image_io.read_exr(local.out_dir / "frames" / f"{i:06d}_izb.exr")
+        b = image_io.read_exr(tmp_path / "url" / "frames" / f"{i:06d}_izb.exr")
         assert a["visibility"].tobytes() == b["visibility"].tobytes()
     assert not [p for p in (tmp_path / "url" / "frames").iterdir() if p.name.startswith(".")]
     with pytest.raises(IzbValueError, match="inside this process"):  # actors cannot see memory://

@@ -220,7 +220,7 @@ def test_walks_the_drivers_loop_budget_cuts_short_are_rendered_again(gl_context,
 def test_scene_upload_that_fails_part_way_releases_what_it_made(gl_context, monkeypatch) -> None:
     """An upload that fails (say, out of GPU memory on a huge scene) must not leak the buffers
     it had already made."""
-    from izbshadow.gpu_scene import SceneBuffers
+    from izbshadow.pipeline.scene_buffers import SceneBuffers
 
     ctx = gl_context.ctx
     made, real = [], ctx.buffer
@@ -240,9 +240,11 @@ def test_scene_upload_that_fails_part_way_releases_what_it_made(gl_context, monk
 def test_a_finer_grid_for_long_lists_is_the_finest_that_fits() -> None:
     """When doubling the light grid would pass the storage-block limit (the default 4 cascades
     of 2048² on llvmpipe's 128 MiB), the split uses the finest grid that still fits."""
-    from izbshadow.validation import finer_light_grid
+    from gl_limits import limits_with
 
-    limits = {"max_texture_size": 16384, "max_ssbo_block_size": 128 * 2**20}
+    from izbshadow.pipeline.plan import finer_light_grid
+
+    limits = limits_with(max_block_bytes=128 * 2**20)
     sun = izb.DirectionalLight([0.3, -1.0, 0.2])
     four = finer_light_grid(limits, 1920, 1080, izb.Settings().for_image(1920, 1080), sun)
     assert four is not None and four.light_resolution == 2896  # 4 x 2896^2 x 4 bytes fit, 2897^2 not
@@ -256,7 +258,7 @@ def test_a_finer_grid_for_long_lists_is_the_finest_that_fits() -> None:
 
 
 def test_loop_budget_advice_names_only_changes_that_apply() -> None:
-    from izbshadow.loop_budget import walk_budget_advice
+    from izbshadow.pipeline.loop_budget import walk_budget_advice
 
     sun, bulb = izb.DirectionalLight([0.3, -1.0, 0.2]), izb.PointLight([0.0, 2.0, 0.0])
     advice = walk_budget_advice(izb.Settings(cascades=2), sun)
@@ -276,7 +278,7 @@ def test_stale_next_pointers_are_never_followed(gl_context, spp) -> None:
     settings = izb.Settings(spp=spp, light_resolution=256, cascades=2)
     with izb.ShadowRenderer(80, 60, ctx=gl_context.ctx) as r:
         first = r.render(ps.scene, ps.camera, ps.light, settings)
-        next_nodes = r._targets.screen.next_nodes
+        next_nodes = r.pipeline.targets.screen.next_nodes
         next_nodes.write(b"\xff" * next_nodes.size)  # every pointer far out of range
         again = r.render(ps.scene, ps.camera, ps.light, settings)
     assert first.counters["izb_nodes"] > 0

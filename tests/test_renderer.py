@@ -11,7 +11,7 @@ import pytest
 import izbshadow as izb
 from izbshadow import scenes
 from izbshadow.errors import EmptySceneWarning, RendererReleasedError
-from izbshadow.passes.common import dispatch_2d
+from izbshadow.gl.dispatch import dispatch_2d
 
 pytestmark = pytest.mark.gl
 
@@ -156,9 +156,9 @@ def test_alternating_methods_keeps_the_light_grids(renderer) -> None:
     maps = izb.Settings(method="shadow_map", light_resolution=256)
     first = renderer.render(ps.scene, ps.camera, ps.light, maps)
     izb_frame = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256))
-    grids = renderer._targets.lights
+    grids = renderer.pipeline.targets.grids
     again = renderer.render(ps.scene, ps.camera, ps.light, maps)
-    assert renderer._targets.lights is grids and grids.frusta == 4
+    assert renderer.pipeline.targets.grids is grids and grids.frusta == 4
     assert np.array_equal(first.lit, again.lit)
     assert np.array_equal(
         izb_frame.visibility,
@@ -173,13 +173,13 @@ def test_alternating_sample_counts_keeps_the_screen_targets(renderer) -> None:
     ps = scenes.get("ground_sphere", triangles=4000)
     one, many = izb.Settings(spp=1), izb.Settings(spp=32)
     single = renderer.render(ps.scene, ps.camera, ps.light, one)
-    assert not renderer._targets.screen.multisample
+    assert not renderer.pipeline.targets.screen.multisample
     multi = renderer.render(ps.scene, ps.camera, ps.light, many)
-    held = renderer._targets.screen
+    held = renderer.pipeline.targets.screen
     assert held.multisample
     reused = renderer.render(ps.scene, ps.camera, ps.light, one)
     again = renderer.render(ps.scene, ps.camera, ps.light, many)
-    assert renderer._targets.screen is held
+    assert renderer.pipeline.targets.screen is held
     assert np.array_equal(reused.visibility, single.visibility)
     assert np.array_equal(again.visibility, multi.visibility)
 
@@ -305,7 +305,7 @@ def test_scenes_larger_than_a_storage_block_draw_in_chunks(renderer, monkeypatch
     ps = scenes.get("hairball", triangles=9000)
     settings = izb.Settings(light_resolution=256)
     whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
-    monkeypatch.setattr(renderer.gbuffer, "max_block_bytes", 2048 * 12)  # 5 chunks
+    monkeypatch.setattr(renderer.pipeline.gbuffer, "max_block_bytes", 2048 * 12)  # 5 chunks
     chunked = renderer.render(ps.scene, ps.camera, ps.light, settings)
     for name in ("visibility", "valid"):
         assert np.array_equal(getattr(chunked, name), getattr(whole, name)), name
@@ -315,7 +315,7 @@ def test_scenes_larger_than_a_storage_block_draw_in_chunks(renderer, monkeypatch
 
 
 def test_speed_of_light_refuses_a_scene_its_plane_block_cannot_hold() -> None:
-    from izbshadow.passes.speed_of_light import PLANE_BYTES, check_scene_fits
+    from izbshadow.pipeline.passes.speed_of_light import PLANE_BYTES, check_scene_fits
 
     scene = scenes.get("ground_sphere", triangles=2000).scene
     check_scene_fits(scene, PLANE_BYTES * scene.triangle_count)

@@ -1,4 +1,4 @@
-"""Tests for izbshadow.shaders: the #include/#define preprocessor and the program cache."""
+"""Tests for izbshadow.gl.shaders: the #include/#define preprocessor and the program cache."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from izbshadow.errors import ShaderCompileError
-from izbshadow.shaders import PreprocessedSource, ShaderLibrary, glsl_root, preprocess
+from izbshadow.gl.shaders import PreprocessedSource, ShaderLibrary, glsl_root, preprocess
 
 _LINE_RE = re.compile(r"^#line (\d+) (\d+)$")
 

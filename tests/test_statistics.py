@@ -78,12 +78,12 @@ def test_light_raster_profiling_stages_skip_the_walk_and_reset(renderer) -> None
     assert full.counters["visibility_tests"] > 0 and (full.visibility[full.valid] == 0).any()
     try:
         for stage, fragments in (("no_walk", True), ("no_fragments", False)):
-            renderer.light_raster.profile_stage = stage
+            renderer.pipeline.light_raster.profile_stage = stage
             res = renderer.render(ps.scene, ps.camera, ps.light, settings)
             assert res.counters["visibility_tests"] == 0 and (res.visibility[res.valid] == 1).all()
             assert (res.counters["light_fragments"] > 0) == fragments
     finally:
-        renderer.light_raster.profile_stage = "full"
+        renderer.pipeline.light_raster.profile_stage = "full"
     again = renderer.render(ps.scene, ps.camera, ps.light, settings)
     assert np.array_equal(again.visibility, full.visibility)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import itertools
 
-from izbshadow.timing import PassTimer
+from izbshadow.gl.timing import PassTimer
 
 
 class FakeQuery:

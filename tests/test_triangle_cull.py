@@ -56,7 +56,7 @@ def test_a_scene_culled_in_chunks_keeps_the_same_triangles(renderer, monkeypatch
     ps = scenes.get("wires", triangles=5000)
     settings = izb.Settings(light_resolution=256)
     whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
-    monkeypatch.setattr(renderer.light_raster.cull, "chunk_triangles", 1024)
+    monkeypatch.setattr(renderer.pipeline.light_raster.cull, "chunk_triangles", 1024)
     assert ps.scene.triangle_count > 3 * 1024
     chunked = renderer.render(ps.scene, ps.camera, ps.light, settings)
     assert np.array_equal(chunked.visibility, whole.visibility)
@@ -85,13 +85,18 @@ def test_a_gl_or_scene_the_cull_cannot_take_draws_the_whole_scene(
 ) -> None:
     """Too few storage-block bindings (or none in the geometry stage), or positions past one
     block: the whole scene is drawn, with the same mask, and the frame says why."""
-    from izbshadow.passes.triangle_cull import GLLimits
+    import dataclasses
 
     renderer.resize(64, 48)
     ps = scenes.get("wires", triangles=2000)
     settings = izb.Settings(light_resolution=128)
     culled = renderer.render(ps.scene, ps.camera, ps.light, settings)
-    monkeypatch.setattr(renderer.light_raster.cull, "limits", GLLimits(*limits))
+    block, bindings, geometry = limits
+    cull = renderer.pipeline.light_raster.cull
+    changed = dataclasses.replace(
+        cull.limits, max_block_bytes=block, storage_bindings=bindings, geometry_storage_blocks=geometry
+    )
+    monkeypatch.setattr(cull, "limits", changed)
     whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
     assert reason in whole.extra["frustum_culling"]
     assert np.array_equal(whole.visibility, culled.visibility)
@@ -117,8 +122,8 @@ def test_edge_mask_tables_are_capped_and_counted(renderer) -> None:
         pattern = tuple(map(tuple, rng.uniform(-0.45, 0.45, (8, 2)).tolist()))
         settings = izb.Settings(spp=8, sample_pattern=pattern, light_resolution=64, lut_resolution=(64, 64))
         renderer.render(ps.scene, ps.camera, ps.light, settings)
-    tables = renderer.light_raster._tables
-    assert len(tables) == renderer.light_raster.KEPT_TABLES
+    tables = renderer.pipeline.edge_masks._tables
+    assert len(tables) == renderer.pipeline.edge_masks.KEPT
     memory = renderer.memory_bytes()
     assert memory["edge_masks"] == sum(t.size for t in tables.values()) > 0
     assert memory["total"] == sum(v for k, v in memory.items() if k != "total")

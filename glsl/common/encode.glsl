@@ -22,17 +22,3 @@ float ordered_to_float(uint u) {
 const float SAMPLE_BACKGROUND = 0.0;
 const float SAMPLE_AWAY = 1.0;      // a surface facing away from the light (or outside a spot cone)
 const float SAMPLE_VALID = 2.0;     // a surface facing the light: its visibility is computed
-
-// Counter slots (must match COUNTER_SLOTS in izbshadow/passes/common.py).
-const int CTR_PIXELS = 0;
-const int CTR_IZB_NODES = 1;
-const int CTR_LIGHT_FRAGMENTS = 2;
-const int CTR_VISIBILITY_TESTS = 3;
-const int CTR_NODES_REMOVED = 4;
-const int CTR_MASK_UPDATES = 5;
-const int CTR_MAX_LIST_LENGTH = 6;
-const int CTR_OVERFLOW = 7;
-const int CTR_VALID_PIXELS = 8;
-const int CTR_LOOPS_CUT = 9;       // invocations whose loops a software driver cut short
-const int CTR_COARSE_FOOTPRINTS = 10;  // approximate 8-32 spp: footprints the dilation cannot cover
-const int CTR_LIGHT_TRIANGLES = 11;    // triangles the per-frustum cull kept for the light raster

@@ -4,14 +4,13 @@
 #ifndef FRUSTUM_LAYOUT
 #error "FRUSTUM_LAYOUT must be defined (0 cascades, 1 cube)"
 #endif
-const int MAX_FRUSTA = 6;
 uniform int u_frustum_count;
 uniform float u_cascade_splits[MAX_FRUSTA + 1];   // eye depths; the outer two are +-3e38
 uniform mat4 u_light_matrices[MAX_FRUSTA];       // per frustum, rows x, y, linear depth, w
 
 // The frustum a point belongs to.
 int frustum_of(vec3 p) {
-#if FRUSTUM_LAYOUT == 1
+#if FRUSTUM_LAYOUT == LAYOUT_CUBE
     vec3 d = p - u_light_pos;       // cube faces +x, -x, +y, -y, +z, -z
     vec3 a = abs(d);
     if (a.x >= a.y && a.x >= a.z) return d.x >= 0.0 ? 0 : 1;
@@ -32,7 +31,7 @@ int frustum_of(vec3 p) {
 uint frusta_of_footprint(vec3 corners[4]) {
     uint mask = 0u;
     for (int k = 0; k < 4; ++k) mask |= 1u << uint(frustum_of(corners[k]));
-#if FRUSTUM_LAYOUT == 0
+#if FRUSTUM_LAYOUT == LAYOUT_CASCADES
     uint low = mask & (~mask + 1u);                       // lowest set bit
     uint high = 1u << uint(findMSB(mask));
     mask = (high << 1u) - low;                            // every bit from low to high

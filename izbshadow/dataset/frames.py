@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from ..camera import Camera
-from ..lights import DirectionalLight, Light
-from ..scene import Scene
-from .spec import DatasetSpec, SceneEntry
-from .storage import Storage
+from izbshadow.camera import Camera
+from izbshadow.dataset.spec import DatasetSpec, SceneEntry
+from izbshadow.dataset.storage import Storage
+from izbshadow.lights import DirectionalLight, Light
+from izbshadow.scene import Scene
 
 
 class SceneCache:
@@ -31,11 +31,11 @@ class SceneCache:
 
 def build_scene(entry: SceneEntry) -> Any:
     """A ProceduralScene for a spec entry (procedural name, or a mesh on a ground plane)."""
-    from .. import scenes
+    from izbshadow import scenes
 
     if entry.procedural:
         return scenes.get(entry.procedural, **entry.params)
-    from ..scenes.meshes import load_mesh_file
+    from izbshadow.scenes.meshes import load_mesh_file
 
     # Scale the bare mesh (about the origin), then add the ground plane and frame the camera
     # once, so both fit the scaled size.
@@ -59,7 +59,7 @@ def frame_view(spec: DatasetSpec, index: int, cache: SceneCache) -> tuple[Any, C
     rng = np.random.default_rng([spec.seed, index])
     keys = spec.camera.get("keyframes")
     if keys:
-        from ..animation import Keyframe, interpolate
+        from izbshadow.animation import Keyframe, interpolate
 
         frames = [
             Keyframe(
@@ -124,7 +124,7 @@ def render_frame(
 ) -> list[dict[str, Any]]:
     """Render every method of frame ``index``, write its files (each atomically, to ``storage``,
     default the spec's output location) and return one JSON-ready index record per method."""
-    from .. import io
+    from izbshadow import image_io
 
     storage = storage or spec.storage()
     ps, camera, light = frame_view(spec, index, cache)
@@ -141,9 +141,9 @@ def render_frame(
             "light": describe_light(light),
         }
         if "png" in files:
-            storage.write(files["png"], partial(io.write_png, rgb_linear=res.color))
+            storage.write(files["png"], partial(image_io.write_png, rgb_linear=res.color))
         if "exr" in files:
-            storage.write(files["exr"], partial(io.write_exr, result=res, metadata={"dataset": inputs}))
+            storage.write(files["exr"], partial(image_io.write_exr, result=res, metadata={"dataset": inputs}))
         records.append(
             {
                 **inputs,

@@ -21,9 +21,9 @@ import time
 from collections import defaultdict
 from typing import Any
 
-from .frames import SceneCache, render_frame
-from .runner import GenerateReport, IndexWriter, prepare_output
-from .spec import DatasetSpec, load_spec
+from izbshadow.dataset.frames import SceneCache, render_frame
+from izbshadow.dataset.runner import GenerateReport, IndexWriter, prepare_output
+from izbshadow.dataset.spec import DatasetSpec, load_spec
 
 
 def _actor_class(ray: Any, gpus: float, max_restarts: int, max_task_retries: int) -> Any:
@@ -32,7 +32,7 @@ def _actor_class(ray: Any, gpus: float, max_restarts: int, max_task_retries: int
         """One renderer for the actor's lifetime; renders chunks of frames."""
 
         def __init__(self, spec: DatasetSpec, backend: str | None) -> None:
-            from ..renderer import ShadowRenderer
+            from izbshadow.renderer import ShadowRenderer
 
             self.spec = spec
             self.storage = spec.storage()

@@ -19,10 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import IzbValueError
-from .frames import SceneCache, frame_files, render_frame
-from .spec import DatasetSpec, load_spec
-from .storage import Storage
+from izbshadow.dataset.frames import SceneCache, frame_files, render_frame
+from izbshadow.dataset.spec import DatasetSpec, load_spec
+from izbshadow.dataset.storage import Storage
+from izbshadow.errors import IzbValueError
 
 INDEX = "index.jsonl"
 Records = dict[tuple[int, str], dict[str, Any]]
@@ -142,7 +142,7 @@ _WORKER: dict[str, Any] = {}
 
 
 def _init_worker(spec: DatasetSpec, backend: str | None) -> None:
-    from ..renderer import ShadowRenderer
+    from izbshadow.renderer import ShadowRenderer
 
     _WORKER["storage"] = spec.storage()
     _WORKER["renderer"] = ShadowRenderer(*spec.size, backend=backend)

@@ -51,9 +51,9 @@ try:
 except ModuleNotFoundError:  # Python 3.10: the same parser, as the tomli package
     import tomli as tomllib
 
-from ..errors import IzbValueError
-from ..settings import Settings
-from .storage import Storage, is_url, storage_for
+from izbshadow.dataset.storage import Storage, is_url, storage_for
+from izbshadow.errors import IzbValueError
+from izbshadow.settings import Settings
 
 METHODS = ("izb", "shadow_map")
 
@@ -237,7 +237,7 @@ def load_spec(source: str | Path | dict[str, Any], base_dir: Path | None = None)
         if extra:
             raise SpecError(f"scenes[{i}] has unknown key(s) {extra}")
         if "procedural" in entry:
-            from ..scenes import NAMES
+            from izbshadow.scenes import NAMES
 
             if entry["procedural"] not in NAMES:
                 raise SpecError(f"scenes[{i}].procedural = {entry['procedural']!r} is not one of {NAMES}")

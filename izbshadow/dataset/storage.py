@@ -38,7 +38,7 @@ from fnmatch import fnmatch
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from ..errors import IzbValueError
+from izbshadow.errors import IzbValueError
 
 TEMP_PATTERN = ".*.tmp-*"
 Writer = Callable[[Path], object]

@@ -15,10 +15,16 @@ from typing import Any
 
 import numpy as np
 
-from ..camera import Camera
-from ..errors import IzbValueError
-from ..lights import DirectionalLight, Light, PointLight, SpotLight
-from ..scene import Scene
+from izbshadow.camera import Camera
+from izbshadow.errors import IzbValueError
+from izbshadow.lights import DirectionalLight, Light, PointLight, SpotLight
+from izbshadow.renderer import ShadowRenderer, register_comparison_method
+from izbshadow.result import RenderResult
+from izbshadow.scene import Scene
+from izbshadow.settings import Settings
+
+# Kept here for one release: the conversion is Scene.from_pyrender.
+scene_from_pyrender = Scene.from_pyrender
 
 
 def import_pyrender() -> Any:
@@ -55,31 +61,6 @@ def _keep_egl_display_alive() -> None:
         self._egl_display = None
 
     egl.EGLPlatform.delete_context = delete_context
-
-
-def scene_from_pyrender(pr_scene: Any, name: str = "pyrender") -> Scene:
-    """An izbshadow Scene from every mesh primitive of a pyrender scene, posed, with each
-    primitive's base colour."""
-    verts, faces, colors, offset = [], [], [], 0
-    for node in pr_scene.mesh_nodes:
-        pose = pr_scene.get_pose(node)
-        for prim in node.mesh.primitives:
-            p = np.asarray(prim.positions, np.float64)
-            idx = (
-                np.asarray(prim.indices).reshape(-1, 3)
-                if prim.indices is not None
-                else (np.arange(len(p)).reshape(-1, 3))
-            )
-            world = p @ pose[:3, :3].T + pose[:3, 3]
-            factor = getattr(prim.material, "baseColorFactor", None)
-            color = np.asarray(factor if factor is not None else (0.7, 0.7, 0.7, 1.0), np.float64)[:3]
-            verts.append(world)
-            faces.append(idx + offset)
-            colors.append(np.tile(color, (len(idx), 1)))
-            offset += len(p)
-    if not verts:
-        return Scene(np.zeros((0, 3)), np.zeros((0, 3), int), name=name)
-    return Scene(np.concatenate(verts), np.concatenate(faces), np.concatenate(colors), name=name)
 
 
 def view_from_pyrender(pr_scene: Any) -> tuple[Camera | None, Light | None]:
@@ -150,7 +131,9 @@ def _pyrender_scene(scene: Scene, camera: Camera, light: Light, aspect: float, a
     return pr
 
 
-def render_with_pyrender(renderer: Any, scene: Scene, camera: Camera, light: Light, settings: Any) -> Any:
+def render_with_pyrender(
+    renderer: ShadowRenderer, scene: Scene, camera: Camera, light: Light, settings: Settings
+) -> RenderResult:
     """The view rendered by pyrender with its shadow mapping, as a RenderResult.
 
     Geometry fields (position, normal, valid) come from izbshadow's own G-buffer for the same
@@ -199,3 +182,6 @@ def render_with_pyrender(renderer: Any, scene: Scene, camera: Camera, light: Lig
             k: (v if k in ("pixels", "valid_pixels", "triangles") else 0) for k, v in base.counters.items()
         },
     )
+
+
+register_comparison_method("pyrender", render_with_pyrender)

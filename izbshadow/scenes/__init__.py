@@ -12,11 +12,11 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable
 
-from ..errors import IzbValueError
-from ._base import ProceduralScene
-from .meshes import from_mesh_file, on_ground_plane, shared_scenes_dir
-from .outdoor import grass, sunset_city, terrain
-from .procedural import ground_sphere, hairball, tentacles, wires
+from izbshadow.errors import IzbValueError
+from izbshadow.scenes._base import ProceduralScene
+from izbshadow.scenes.meshes import from_mesh_file, on_ground_plane, shared_scenes_dir
+from izbshadow.scenes.outdoor import grass, sunset_city, terrain
+from izbshadow.scenes.procedural import ground_sphere, hairball, tentacles, wires
 
 NAMES: tuple[str, ...] = (
     "ground_sphere",

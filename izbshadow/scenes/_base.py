@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..camera import Camera
-from ..errors import IzbValueError
-from ..lights import DirectionalLight, Light
-from ..scene import Scene
+from izbshadow.camera import Camera
+from izbshadow.errors import IzbValueError
+from izbshadow.lights import DirectionalLight, Light
+from izbshadow.scene import Scene
 
 MAX_TRIANGLES = 20_000_000
 

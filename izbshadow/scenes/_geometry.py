@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scene import Scene
+from izbshadow.scene import Scene
 
 UP = np.array([0.0, 1.0, 0.0])
 

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import IzbValueError
-from ..lights import DirectionalLight
-from ..scene import Scene
-from ._base import ProceduralScene, check_seed, framing_camera
-from ._geometry import ground_grid, jitter_colors
+from izbshadow.errors import IzbValueError
+from izbshadow.lights import DirectionalLight
+from izbshadow.scene import Scene
+from izbshadow.scenes._base import ProceduralScene, check_seed, framing_camera
+from izbshadow.scenes._geometry import ground_grid, jitter_colors
 
 DEFAULT_LIGHT_DIRECTION = (0.35, -1.0, 0.45)
 ENV_SHARED_SCENES = "IZBSHADOW_SHARED_SCENES"

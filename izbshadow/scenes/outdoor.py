@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..camera import Camera
-from ..errors import IzbValueError
-from ._base import ProceduralScene, check_seed, check_triangles, orbit_camera, sun
-from ._geometry import MeshBuilder, blades, boxes, face_normals, quad_patches
-from ._noise import fbm
-from .procedural import checker_ground
+from izbshadow.camera import Camera
+from izbshadow.errors import IzbValueError
+from izbshadow.scenes._base import ProceduralScene, check_seed, check_triangles, orbit_camera, sun
+from izbshadow.scenes._geometry import MeshBuilder, blades, boxes, face_normals, quad_patches
+from izbshadow.scenes._noise import fbm
+from izbshadow.scenes.procedural import checker_ground
 
 
 def grass(triangles: int = 50_000, seed: int = 0) -> ProceduralScene:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._base import ProceduralScene, check_seed, check_triangles, orbit_camera, sun
-from ._geometry import (
+from izbshadow.scenes._base import ProceduralScene, check_seed, check_triangles, orbit_camera, sun
+from izbshadow.scenes._geometry import (
     MeshBuilder,
     boxes,
     ground_grid,

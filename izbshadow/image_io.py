@@ -1,0 +1,234 @@
+"""Image files: sRGB PNGs and multi-channel EXRs of a :class:`RenderResult`, through OpenImageIO.
+
+Every write goes to a temporary file beside the target and is then renamed onto it,
+so a killed process leaves either the old file or the complete new one, never a
+truncated one.
+
+EXR layout (one file, two parts, because OpenImageIO's Python API converts every
+channel through float32, which cannot hold a 32-bit mask exactly):
+
+``shading`` part, float32
+    ``R, G, B`` linear colour; ``lit``; ``Z`` eye-space depth (distance along the
+    camera's view axis, +inf where there is no surface); ``N.X, N.Y, N.Z`` normal
+    (0 where there is no surface). Its header holds ``izbshadow:*`` string
+    attributes, each JSON.
+``visibility`` part, uint32
+    ``visibility``: the raw per-pixel sample mask, bit-exact.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import uuid
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from izbshadow.errors import IzbError, IzbValueError
+
+__all__ = ["ATTRIBUTE_PREFIX", "ImageIOError", "linear_to_srgb8", "read_exr", "write_exr", "write_png"]
+
+ATTRIBUTE_PREFIX = "izbshadow:"
+SHADING_CHANNELS = ("R", "G", "B", "lit", "Z", "N.X", "N.Y", "N.Z")
+RESERVED_KEYS = (
+    "version", "settings", "counters", "timings_ms", "clock", "table1", "size",
+    "view", "proj", "light_view", "light_proj", "origin",
+)  # fmt: skip
+
+
+class ImageIOError(IzbError, OSError):
+    """An image file could not be written or read; the message names the path."""
+
+
+def linear_to_srgb8(rgb: np.ndarray) -> np.ndarray:
+    """(H, W, 3) linear RGB -> (H, W, 3) uint8 sRGB; values are clipped to [0, 1], NaN -> 0."""
+    arr = np.asarray(rgb)
+    if arr.ndim != 3 or arr.shape[2] != 3 or not np.issubdtype(arr.dtype, np.number):
+        raise IzbValueError(f"rgb must be an (H, W, 3) array of linear floats, got {arr.dtype} {arr.shape}")
+    with warnings.catch_warnings():  # colour warns about optional SciPy/Matplotlib on import
+        warnings.simplefilter("ignore")
+        import colour
+    clipped = np.clip(np.nan_to_num(arr.astype(np.float64), nan=0.0), 0.0, 1.0)
+    encoded = np.asarray(colour.cctf_encoding(clipped, function="sRGB"), np.float64)
+    return np.round(np.clip(encoded, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def write_png(path: str | os.PathLike, rgb_linear: np.ndarray) -> Path:
+    """Write linear RGB as an 8-bit sRGB PNG at ``path``; returns the path."""
+    import OpenImageIO as oiio
+
+    pixels = np.ascontiguousarray(linear_to_srgb8(rgb_linear))
+    spec = oiio.ImageSpec(pixels.shape[1], pixels.shape[0], 3, oiio.UINT8)
+    spec.attribute("oiio:ColorSpace", "sRGB")
+    target = _target(path, ".png")
+    with _atomic(target) as tmp:
+        _write_parts(tmp, target, [(spec, pixels)])
+    return target
+
+
+def write_exr(path: str | os.PathLike, result: Any, metadata: dict[str, Any] | None = None) -> Path:
+    """Write ``result`` (a :class:`~izbshadow.RenderResult`) as an EXR; returns the path.
+
+    The header gets ``izbshadow:<key>`` JSON strings for the version, settings,
+    counters, timings_ms, clock, table1, size and camera and light matrices, plus each
+    key of ``metadata`` (which must not reuse those names). See the module docstring
+    for the channel layout.
+    """
+    import OpenImageIO as oiio
+
+    from izbshadow import __version__
+
+    height, width = result.visibility.shape
+    attrs: dict[str, Any] = {
+        "version": __version__,
+        "settings": result.settings.as_dict(),
+        "counters": result.counters,
+        "timings_ms": result.timings_ms,
+        "clock": result.clock,
+        "table1": result.table1,
+        "size": [width, height],
+        "view": result.view,
+        "proj": result.proj,
+        "light_view": result.light_view,
+        "light_proj": result.light_proj,
+        "origin": result.origin,
+    }
+    for key, value in (metadata or {}).items():
+        if not isinstance(key, str) or not key or key in RESERVED_KEYS:
+            raise IzbValueError(
+                f"metadata key {key!r} is not allowed; use a non-empty string other than "
+                f"{', '.join(RESERVED_KEYS)}"
+            )
+        attrs[key] = value
+
+    view = np.asarray(result.view, np.float64)
+    local = np.asarray(result.position_local, np.float64)
+    # Eye depth from the scene-relative position: exact even far from the world origin.
+    offset = float(view[2, :3] @ np.asarray(result.origin, np.float64) + view[2, 3])
+    depth = -(local @ view[2, :3] + offset)
+    depth[~np.isfinite(depth)] = np.inf
+    normal = np.nan_to_num(np.asarray(result.normal, np.float32), nan=0.0)
+    color = np.asarray(result.color, np.float32)
+    planes = [color[..., 0], color[..., 1], color[..., 2], result.lit, depth]
+    planes += [normal[..., 0], normal[..., 1], normal[..., 2]]
+    shading = np.ascontiguousarray(np.stack([np.asarray(p, np.float32) for p in planes], axis=-1))
+
+    spec = oiio.ImageSpec(width, height, len(SHADING_CHANNELS), oiio.FLOAT)
+    spec.channelnames = SHADING_CHANNELS
+    spec.attribute("oiio:subimagename", "shading")
+    spec.attribute("compression", "zip")
+    for key, value in attrs.items():
+        spec.attribute(ATTRIBUTE_PREFIX + key, json.dumps(value, default=_jsonable))
+    vis_spec = oiio.ImageSpec(width, height, 1, oiio.UINT32)
+    vis_spec.channelnames = ("visibility",)
+    vis_spec.attribute("oiio:subimagename", "visibility")
+    vis_spec.attribute("compression", "zip")
+    visibility = np.ascontiguousarray(np.asarray(result.visibility, np.uint32)[..., None])
+
+    target = _target(path, ".exr")
+    with _atomic(target) as tmp:
+        _write_parts(tmp, target, [(spec, shading), (vis_spec, visibility)])
+    return target
+
+
+def read_exr(path: str | os.PathLike) -> dict[str, Any]:
+    """Read an EXR: every channel of every part by name as (H, W) arrays of their stored type
+    (float32, uint32, float16...), plus ``"metadata"``: the ``izbshadow:*`` header attributes
+    decoded from JSON, keyed without the prefix."""
+    import OpenImageIO as oiio
+
+    file = Path(path)
+    if not file.is_file():
+        raise FileNotFoundError(errno.ENOENT, "no such EXR file", str(file))
+    inp = oiio.ImageInput.open(str(file))
+    if inp is None:
+        raise ImageIOError(f"cannot read EXR {str(file)!r}: {oiio.geterror() or 'unknown error'}")
+    out: dict[str, Any] = {}
+    metadata: dict[str, Any] = {}
+    try:
+        part = 0
+        while inp.seek_subimage(part, 0):
+            spec = inp.spec()
+            formats = list(spec.channelformats) or [spec.format] * spec.nchannels
+            for c, name in enumerate(spec.channelnames):
+                pixels = inp.read_image(part, 0, c, c + 1, formats[c])
+                if pixels is None:
+                    raise ImageIOError(f"cannot read channel {name!r} of {str(file)!r}: {inp.geterror()}")
+                out[name] = np.asarray(pixels).reshape(spec.height, spec.width)
+            for attrib in spec.extra_attribs:
+                if attrib.name.startswith(ATTRIBUTE_PREFIX):
+                    key = attrib.name[len(ATTRIBUTE_PREFIX) :]
+                    try:
+                        metadata[key] = json.loads(attrib.value)
+                    except (TypeError, ValueError):
+                        metadata[key] = attrib.value
+            part += 1
+    finally:
+        inp.close()
+    out["metadata"] = metadata
+    return out
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (set, frozenset)):
+        return sorted(value)
+    raise TypeError(f"metadata value of type {type(value).__name__} is not JSON-serialisable")
+
+
+def _target(path: str | os.PathLike, suffix: str) -> Path:
+    target = Path(os.fspath(path))
+    if target.suffix.lower() != suffix:
+        raise IzbValueError(f"{str(target)!r} must end in {suffix} (the suffix picks the file format)")
+    return target
+
+
+@contextmanager
+def _atomic(target: Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``target``; rename it onto ``target`` if the block succeeds."""
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ImageIOError(f"cannot create the folder of {str(target)!r}: {exc.strerror or exc}") from exc
+    tmp = target.with_name(f".{target.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}{target.suffix}")
+    try:
+        yield tmp
+        with open(tmp, "rb+") as handle:
+            os.fsync(handle.fileno())
+        os.replace(tmp, target)
+    except OSError as exc:
+        if isinstance(exc, ImageIOError):
+            raise
+        raise ImageIOError(f"cannot write {str(target)!r}: {exc.strerror or exc}") from exc
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _write_parts(tmp: Path, target: Path, parts: list[tuple[Any, np.ndarray]]) -> None:
+    import OpenImageIO as oiio
+
+    out = oiio.ImageOutput.create(str(tmp))
+    if out is None:
+        raise ImageIOError(f"cannot write {str(target)!r}: {oiio.geterror() or 'no writer for it'}")
+    try:
+        specs = tuple(spec for spec, _ in parts)
+        for index, (spec, pixels) in enumerate(parts):
+            if index:
+                opened = out.open(str(tmp), spec, "AppendSubimage")
+            else:
+                opened = out.open(str(tmp), specs) if len(specs) > 1 else out.open(str(tmp), spec)
+            if not opened or not out.write_image(pixels):
+                raise ImageIOError(f"cannot write {str(target)!r}: {out.geterror() or 'unknown error'}")
+    finally:
+        closed = out.close()
+    if not closed:
+        raise ImageIOError(f"cannot write {str(target)!r}: {out.geterror() or 'close failed'}")

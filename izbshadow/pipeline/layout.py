@@ -1,0 +1,154 @@
+"""The one GPU layout the host and the shaders share: storage-block bindings, texture units,
+counter slots, node and struct sizes, frustum layouts.
+
+:func:`glsl_defines` turns it into the ``#define`` lines every program is compiled with
+(``BINDING_*``, ``UNIT_*``, ``CTR_*``, ...), so the GLSL side never restates a number; the
+layout test asks each compiled program for its blocks' bindings and measures the structs'
+strides on the GPU.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+
+class Binding(IntEnum):
+    """Storage-block binding points. Passes that never run together may share a point."""
+
+    NEXT_NODES = 0
+    OCCLUDED = 1
+    COUNTERS = 2
+    PCF_LIT = 3
+    SAMPLES = 4
+    HEADS = 5
+    FURTHEST_DEPTH = 6
+    LIST_LENGTH = 7
+    FRAMES = 8
+    EDGE_MASKS = 9
+    TEST_RECORDS = 10
+    OCCLUDER_PLANES = 11
+    SCENE_INDICES = 12
+    SCENE_POSITIONS = 13
+    WALK_TILES = 14
+    WALK_TILE_DEPTHS = 15
+    WALK_LARGE = 16
+    CULL_COMMAND = 17
+    CULL_KEPT = 18
+    CULL_TRIANGLES = 19
+    CULL_GROUPS = 20
+    # Bound by passes of their own: the bounds reduction and the G-buffer's per-face data.
+    BOUNDS = 0
+    FACE_COLORS = 0
+    FACE_NORMALS = 1
+
+
+# The GLSL block name at each binding (glsl/common/buffers.glsl and the passes' shaders).
+STORAGE_BLOCKS: dict[str, Binding] = {
+    "NextNodes": Binding.NEXT_NODES,
+    "OccludedMasks": Binding.OCCLUDED,
+    "Counters": Binding.COUNTERS,
+    "LitFractions": Binding.PCF_LIT,
+    "Samples": Binding.SAMPLES,
+    "Heads": Binding.HEADS,
+    "FurthestDepths": Binding.FURTHEST_DEPTH,
+    "ListLength": Binding.LIST_LENGTH,
+    "Frames": Binding.FRAMES,
+    "EdgeMasks": Binding.EDGE_MASKS,
+    "TestRecords": Binding.TEST_RECORDS,
+    "OccluderPlanes": Binding.OCCLUDER_PLANES,
+    "Indices": Binding.SCENE_INDICES,
+    "Positions": Binding.SCENE_POSITIONS,
+    "Tiles": Binding.WALK_TILES,
+    "TileDepths": Binding.WALK_TILE_DEPTHS,
+    "LargeFootprints": Binding.WALK_LARGE,
+    "DrawCommand": Binding.CULL_COMMAND,
+    "KeptIndices": Binding.CULL_KEPT,
+    "KeptTriangles": Binding.CULL_TRIANGLES,
+    "CullGroups": Binding.CULL_GROUPS,
+    "Bounds": Binding.BOUNDS,
+    "FaceColors": Binding.FACE_COLORS,
+    "FaceNormals": Binding.FACE_NORMALS,
+}
+
+
+class Unit(IntEnum):
+    """Texture units of the G-buffer and shadow-map samplers."""
+
+    GPOSITION = 0
+    GNORMAL = 1
+    GALBEDO = 2
+    SHADOW_DEPTH = 3
+
+
+# The GLSL sampler uniform at each unit.
+SAMPLERS: dict[str, Unit] = {
+    "u_gposition": Unit.GPOSITION,
+    "u_gnormal": Unit.GNORMAL,
+    "u_galbedo": Unit.GALBEDO,
+    "u_shadow_depth": Unit.SHADOW_DEPTH,
+}
+
+# Counter slots of the counters block, in slot order. The public counters are a separate list
+# (izbshadow.result.COUNTER_NAMES); every one of them has a slot here.
+COUNTER_SLOTS = (
+    "pixels",
+    "izb_nodes",
+    "light_fragments",
+    "visibility_tests",
+    "nodes_removed",
+    "mask_updates",
+    "max_list_length",
+    "overflow",
+    "valid_pixels",
+    "loops_cut",  # invocations whose loops a software driver cut short
+    "coarse_footprints",  # approximate 8-32 spp: footprints the dilation cannot cover
+    "light_triangles",  # triangles the per-frustum cull kept for the light raster
+)
+COUNTER_CAPACITY = 16  # uints in the counters block: room for a few more
+
+# Multi-sample pixels own this many preallocated list nodes; node handle = pixel * 8 + slot + 1.
+NODES_PER_PIXEL = 8
+
+# Light-frustum layouts (glsl/common/frusta.glsl).
+MAX_FRUSTA = 6
+LAYOUT_CASCADES = 0  # frusta split the visible eye-depth range (1 = a single frustum)
+LAYOUT_CUBE = 1  # the six faces of a cube around a point light
+
+# glsl/bounds.comp's struct Slot, one per light frustum: lo[SLOT_VALUES], hi[SLOT_VALUES],
+# count, behind, two pad.
+SLOT_VALUES = 16
+SLOT_BOX = slice(12, 15)  # a slot's scene-local box of its frustum's points (mode 1)
+SLOT_UINTS = 2 * SLOT_VALUES + 4
+
+# glsl/light_walk.comp's records: a stored large footprint (eight vec4 and a uvec4) and a
+# listed tile (footprint, tile).
+LARGE_FOOTPRINT_BYTES = 144
+TILE_RECORD_BYTES = 8
+WALK_TILE_SIDE = 16  # texels a side of the compute walk's tiles, a multiple of 8
+# glsl/triangle_cull.comp's struct CullGroup.
+CULL_GROUP_BYTES = 16
+INDEX_BYTES = 12  # three uint32 indices per triangle
+
+
+def counter_slot(name: str) -> int:
+    """The slot of counter ``name`` in the counters block."""
+    return COUNTER_SLOTS.index(name)
+
+
+def glsl_defines() -> dict[str, int | str]:
+    """The layout as ``#define`` values for every program."""
+    defines: dict[str, int | str] = {f"BINDING_{name}": int(b) for name, b in Binding.__members__.items()}
+    defines.update({f"UNIT_{name}": int(u) for name, u in Unit.__members__.items()})
+    defines.update({f"CTR_{name.upper()}": slot for slot, name in enumerate(COUNTER_SLOTS)})
+    defines.update(
+        {
+            "NODES_PER_PIXEL": f"{NODES_PER_PIXEL}u",
+            "MAX_FRUSTA": MAX_FRUSTA,
+            "LAYOUT_CASCADES": LAYOUT_CASCADES,
+            "LAYOUT_CUBE": LAYOUT_CUBE,
+            "SLOT_VALUES": SLOT_VALUES,
+            "SLOT_BOX_VALUE": SLOT_BOX.start,
+            "WALK_TILE_SIDE": WALK_TILE_SIDE,
+        }
+    )
+    return defines

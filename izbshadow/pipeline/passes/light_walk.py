@@ -1,0 +1,257 @@
+"""Pass 5 on compute: the light-space raster's footprints and list walks without the raster
+pipeline (``Settings.light_walk``).
+
+A thread per triangle finds its conservative light-space footprint, the same texels the
+raster's geometry stage would cover (glsl/common/light_footprint.glsl), and walks the lists of
+small footprints itself; large footprints are stored, a group per footprint lists the
+16 x 16-texel tiles it touches, and a group per listed tile walks them. Z-cull reads the
+furthest-node depths directly, so there is no z-cull prepass. For GPUs whose graphics pipeline
+is a small part of the chip; on llvmpipe the raster's early-z visits texels far more cheaply
+(docs/platform-notes.md).
+"""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from izbshadow.errors import IzbLimitError
+from izbshadow.gl.dispatch import dispatch_linear, set_uniforms
+from izbshadow.gl.limits import GLLimits
+from izbshadow.gl.shaders import ShaderLibrary
+from izbshadow.pipeline.frame import Frame
+from izbshadow.pipeline.layout import LARGE_FOOTPRINT_BYTES, TILE_RECORD_BYTES, WALK_TILE_SIDE, Binding
+from izbshadow.pipeline.passes.edge_masks import EdgeMaskTables
+from izbshadow.pipeline.passes.list_walk import bind_walk_inputs, frustum_walk_uniforms, walk_defines
+from izbshadow.pipeline.scene_buffers import bind_index_chunks, triangles_per_chunk
+
+# Footprints of at most this many texels are walked by their triangle's own thread.
+INLINE_TEXELS = 256
+FIRST_TILE_CAPACITY = 1 << 16
+
+# glsl/light_walk.comp's stages, in the order they run.
+STAGE_TILE_DEPTHS = 0  # a thread per grid tile: its furthest node (for the z-cull)
+STAGE_TRIANGLES = 1  # a thread per triangle: walk small footprints, store large ones
+STAGE_LIST_TILES = 2  # a group per stored footprint: list the tiles it touches
+STAGE_WALK_TILES = 3  # a group per listed tile: walk its texels
+
+Stages = dict[tuple[int, int], moderngl.ComputeShader]
+
+
+class LightWalkPass:
+    """Walk every triangle's conservative light-space footprint on compute; each texel that
+    may hold a shadowed node walks its list and tests the listed pixels (as LightRasterPass).
+
+    Reads: the scene's indices and positions, list heads, next pointers, furthest-node depths,
+    the sample image. Writes: occlusion masks, unlinked nodes, the fragment / test / update /
+    removal counters. Owns the tile list.
+    """
+
+    name = "light_walk"
+
+    def __init__(
+        self, ctx: moderngl.Context, shaders: ShaderLibrary, limits: GLLimits, edge_masks: EdgeMaskTables
+    ) -> None:
+        self.ctx = ctx
+        self.shaders = shaders
+        self.edge_masks = edge_masks
+        max_block_bytes = limits.max_block_bytes
+        self.max_block_bytes = max_block_bytes
+        self.max_bindings = limits.storage_bindings
+        # Indices are bound a chunk of triangles at a time, each chunk one storage block.
+        self.chunk_triangles = triangles_per_chunk(max_block_bytes)
+        # The tile list is one storage block too: (count, pad) and 8 bytes a tile.
+        self.max_tiles = (max_block_bytes - 8) // TILE_RECORD_BYTES
+        self.max_large = max_block_bytes // LARGE_FOOTPRINT_BYTES
+        self.tiles: moderngl.Buffer | None = None
+        self.tile_capacity = 0
+        self.larges: moderngl.Buffer | None = None  # each large footprint, stored once
+        self.large_capacity = 0
+        self.tile_depths: moderngl.Buffer | None = None  # each grid tile's furthest node
+        self.tile_overflows = 0  # times a footprint or tile list had to grow (and was filled again)
+
+    def check_fits(self, frame: Frame) -> None:
+        """The positions are one storage block, and the walk binds storage buffers up to
+        binding Binding.WALK_LARGE: refuse, clearly, a scene or a GL that cannot."""
+        if self.max_bindings <= Binding.WALK_LARGE:
+            raise IzbLimitError(
+                f"light_walk='compute' binds storage buffers up to binding {int(Binding.WALK_LARGE)}, and "
+                f"this GL has {self.max_bindings} (GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS); use "
+                "light_walk='raster'"
+            )
+        size = frame.scene_buffers.vertices.size
+        if size > self.max_block_bytes:
+            raise IzbLimitError(
+                f"light_walk='compute' reads the scene's {size:,} bytes of vertex positions as one "
+                f"storage block, over this GL's {self.max_block_bytes:,}-byte limit "
+                "(GL_MAX_SHADER_STORAGE_BLOCK_SIZE); use light_walk='raster'"
+            )
+
+    def execute(self, frame: Frame) -> None:
+        """Walk the grid of the frustum at ``frame.frustum_index``; while the speed of light
+        records (``frame.record``), also list every visibility test."""
+        settings = frame.settings
+        self.check_fits(frame)
+        # Its thread per triangle makes the footprint test itself: nothing to cull before it.
+        frame.counts.frustum_culling = "not used by light_walk='compute'"
+        defines = {**walk_defines(frame), "ZCULL": int(settings.zcull)}
+        grids = frame.grids
+        uniforms = {**frustum_walk_uniforms(frame), "u_inline_texels": INLINE_TEXELS}
+        stages = {
+            (stage, inline): self.shaders.compute(
+                "light_walk.comp",
+                {**defines, "STAGE": stage, "INLINE_WALKS": inline},
+                label="izb.light_walk",
+            )
+            for stage, inline in (
+                (STAGE_TRIANGLES, 1),
+                (STAGE_TRIANGLES, 0),
+                (STAGE_WALK_TILES, 1),
+                (STAGE_TILE_DEPTHS, 1),
+                (STAGE_LIST_TILES, 1),
+            )
+        }
+        for shader in stages.values():
+            set_uniforms(shader, uniforms)
+            bind_walk_inputs(shader, frame, self.edge_masks)  # buffers (bound again: cheap) and uniforms
+        grids.furthest_depth.bind_to_storage_buffer(Binding.FURTHEST_DEPTH)
+        frame.scene_buffers.vertices.bind_to_storage_buffer(Binding.SCENE_POSITIONS)
+
+        if settings.zcull:
+            # Each tile's furthest node first, so the triangles list no tile z-cull would empty.
+            tile = WALK_TILE_SIDE
+            grid_tiles = ((grids.resolution + tile - 1) // tile) ** 2
+            self._tile_depth_buffer(grid_tiles).bind_to_storage_buffer(Binding.WALK_TILE_DEPTHS)
+            dispatch_linear(stages[(STAGE_TILE_DEPTHS, 1)], grid_tiles, 64)
+            self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+
+        scene = frame.scene_buffers
+        for first, triangles in bind_index_chunks(scene.indices, scene.triangle_count, self.chunk_triangles):
+            listed = self._walk_chunk(stages, first, triangles)
+            frame.counts.light_walk_tiles = (frame.counts.light_walk_tiles or 0) + listed
+
+    def _walk_chunk(self, stages: Stages, first: int, triangles: int) -> int:
+        """Stage 0 over one chunk of triangles (walking the small footprints, storing the large
+        ones), then the large footprints' tiles. When the footprint list was too short, the
+        large ones are stored again in a longer list (or in parts of the chunk, when one
+        storage block cannot hold them), without walking the small ones twice. Returns the
+        tiles listed."""
+        larges = self._store_large(stages[(STAGE_TRIANGLES, 1)], first, 0, triangles)
+        if larges <= self.large_capacity:
+            return self._walk_large(stages, 0, larges)
+        self.tile_overflows += 1
+        return self._walk_range(stages, first, 0, triangles, larges)
+
+    def _walk_range(self, stages: Stages, first: int, start: int, end: int, larges: int) -> int:
+        """Store and walk the large footprints of the chunk's triangles [start, end), of which
+        there are ``larges``; halves of the range while one storage block cannot hold them."""
+        if larges > self.max_large and end - start > 1:
+            mid = (start + end) // 2
+            walked = 0
+            for a, b in ((start, mid), (mid, end)):
+                stored = self._store_large(stages[(STAGE_TRIANGLES, 0)], first, a, b)
+                walked += (
+                    self._walk_large(stages, 0, stored)
+                    if stored <= self.large_capacity
+                    else self._walk_range(stages, first, a, b, stored)
+                )
+            return walked
+        self._grow((0, larges))
+        self._store_large(stages[(STAGE_TRIANGLES, 0)], first, start, end)
+        return self._walk_large(stages, 0, larges)
+
+    def _walk_large(self, stages: Stages, start: int, end: int) -> int:
+        """List the tiles of stored footprints [start, end) and walk them;
+        halves of the footprints while one storage block cannot hold their tiles."""
+        tiles = self._list_tiles(stages[(STAGE_LIST_TILES, 1)], start, end)
+        if tiles > self.tile_capacity:
+            if tiles > self.max_tiles and end - start > 1:
+                mid = (start + end) // 2
+                return self._walk_large(stages, start, mid) + self._walk_large(stages, mid, end)
+            if tiles > self.max_tiles:
+                raise IzbLimitError(
+                    f"light_walk='compute': one triangle's footprint needs {tiles:,} tiles, more than "
+                    f"a storage block holds ({self.max_tiles:,}); lower light_resolution or use "
+                    "light_walk='raster'"
+                )
+            self.tile_overflows += 1
+            self._grow((tiles, 0))
+            self._list_tiles(stages[(STAGE_LIST_TILES, 1)], start, end)
+        if tiles:
+            walk = stages[(STAGE_WALK_TILES, 1)]
+            set_uniforms(walk, {"u_tiles": tiles})
+            dispatch_linear(walk, tiles, 1)
+            self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+        return tiles
+
+    def _store_large(self, shader: moderngl.ComputeShader, first: int, start: int, end: int) -> int:
+        """The triangle stage over the chunk's triangles [start, end); returns how many large footprints
+        they have (the list holds the first ``large_capacity``)."""
+        self._grow((0, 0))
+        assert self.tiles is not None and self.larges is not None
+        self.tiles.write(np.zeros(2, np.uint32).tobytes())
+        self.tiles.bind_to_storage_buffer(Binding.WALK_TILES)
+        self.larges.bind_to_storage_buffer(Binding.WALK_LARGE)
+        set_uniforms(
+            shader,
+            {
+                "u_triangles": end,
+                "u_first_listed": start,
+                "u_first_triangle": first,
+                "u_large_capacity": self.large_capacity,
+            },
+        )
+        dispatch_linear(shader, end - start, 64)
+        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+        return int(np.frombuffer(self.tiles.read(4, offset=4), np.uint32)[0])
+
+    def _list_tiles(self, shader: moderngl.ComputeShader, start: int, end: int) -> int:
+        """The tile-listing stage over stored footprints [start, end); returns the tiles they touch (the list
+        holds the first ``tile_capacity``)."""
+        assert self.tiles is not None and self.larges is not None
+        self.tiles.write(np.zeros(1, np.uint32).tobytes())
+        self.tiles.bind_to_storage_buffer(Binding.WALK_TILES)
+        self.larges.bind_to_storage_buffer(Binding.WALK_LARGE)
+        set_uniforms(
+            shader, {"u_first_large": start, "u_large_end": end, "u_tile_capacity": self.tile_capacity}
+        )
+        if end > start:
+            dispatch_linear(shader, end - start, 1)
+        self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+        return int(np.frombuffer(self.tiles.read(4), np.uint32)[0])
+
+    def _grow(self, need: tuple[int, int]) -> None:
+        """The tile and large-footprint lists, grown (to powers of two, each at most one
+        storage block) to hold at least ``need``."""
+
+        def size(wanted: int, most: int) -> int:
+            return min(max(FIRST_TILE_CAPACITY, 1 << (int(wanted) - 1).bit_length()), most)
+
+        if self.tiles is None or need[0] > self.tile_capacity:
+            if self.tiles is not None:
+                self.tiles.release()
+            self.tile_capacity = size(need[0], self.max_tiles)
+            self.tiles = self.ctx.buffer(reserve=8 + TILE_RECORD_BYTES * self.tile_capacity)
+        if self.larges is None or need[1] > self.large_capacity:
+            if self.larges is not None:
+                self.larges.release()
+            self.large_capacity = size(need[1], self.max_large)
+            self.larges = self.ctx.buffer(reserve=LARGE_FOOTPRINT_BYTES * self.large_capacity)
+
+    def _tile_depth_buffer(self, tiles: int) -> moderngl.Buffer:
+        if self.tile_depths is None or self.tile_depths.size < 4 * tiles:
+            if self.tile_depths is not None:
+                self.tile_depths.release()
+            self.tile_depths = self.ctx.buffer(reserve=4 * tiles)
+        return self.tile_depths
+
+    @property
+    def nbytes(self) -> int:
+        return sum(b.size for b in (self.tiles, self.larges, self.tile_depths) if b is not None)
+
+    def release(self) -> None:
+        for buffer in (self.tiles, self.larges, self.tile_depths):
+            if buffer is not None:
+                buffer.release()
+        self.tiles = self.larges = self.tile_depths = None
+        self.tile_capacity = self.large_capacity = 0

@@ -1,0 +1,64 @@
+"""Pass 6: final render (paper 5.6)."""
+
+from __future__ import annotations
+
+import moderngl
+
+from izbshadow.gl.dispatch import FullscreenTriangle, set_uniforms
+from izbshadow.gl.shaders import ShaderLibrary
+from izbshadow.pipeline.frame import Frame
+from izbshadow.pipeline.layout import Binding, Unit
+
+
+class ShadePass:
+    """Lambert shading times visibility; also writes the final masks and pixel flags.
+
+    Reads: G-buffer, sample kinds, occlusion masks (or the baseline's PCF fractions).
+    Writes: ``frame.screen.color`` and ``frame.screen.mask`` (visibility, flags).
+    """
+
+    name = "shade"
+
+    def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary) -> None:
+        self.ctx = ctx
+        self.shaders = shaders
+        self._triangles: dict[int, FullscreenTriangle] = {}
+
+    def execute(self, frame: Frame) -> None:
+        settings = frame.settings
+        # The shadow-map baseline's lit fractions where it ran (something faces the light).
+        pcf = settings.method != "izb" and frame.lit_at_all
+        defines = {**frame.light_defines, "SPP": settings.spp, "SHADOW_SOURCE_PCF": int(pcf)}
+        program = self.shaders.program("fullscreen.vert", "shade.frag", defines=defines, label="izb.shade")
+        set_uniforms(
+            program,
+            {
+                **frame.uniforms,
+                "u_light_color": frame.light.color,
+                "u_ambient": settings.ambient,
+                "u_background": tuple(float(c) for c in settings.background),
+            },
+        )
+        if program.glo not in self._triangles:
+            self._triangles[program.glo] = FullscreenTriangle(self.ctx, program)
+        screen = frame.screen
+        screen.output.use()
+        self.ctx.viewport = (0, 0, frame.width, frame.height)
+        self.ctx.disable(moderngl.DEPTH_TEST)
+        self.ctx.disable(moderngl.BLEND)
+        screen.position.use(Unit.GPOSITION)
+        screen.normal.use(Unit.GNORMAL)
+        screen.albedo.use(Unit.GALBEDO)
+        screen.samples.bind_to_storage_buffer(Binding.SAMPLES)
+        screen.occluded.bind_to_storage_buffer(Binding.OCCLUDED)
+        screen.pcf_lit.bind_to_storage_buffer(Binding.PCF_LIT)
+        self._triangles[program.glo].draw()
+
+    @property
+    def nbytes(self) -> int:
+        return 0
+
+    def release(self) -> None:
+        for tri in self._triangles.values():
+            tri.release()
+        self._triangles.clear()

@@ -1,0 +1,216 @@
+"""A render call worked out once: the settings for this image, the light frusta, the bands
+of rows the GL's storage-block limit allows, and a finer light grid when a walk is too long.
+Every refusal names the setting to change."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from izbshadow.errors import IzbLimitError
+from izbshadow.gl.limits import GLLimits
+from izbshadow.lights import Light, PointLight, SpotLight
+from izbshadow.pipeline.layout import LAYOUT_CASCADES, LAYOUT_CUBE, NODES_PER_PIXEL
+from izbshadow.settings import Settings
+
+Band = tuple[int, int]  # (first row, rows) of the image
+
+# Settings holds light grids up to this many texels a side.
+FINEST_LIGHT_GRID = 16384
+
+
+@dataclass(frozen=True)
+class FramePlan:
+    """What one render call renders: the passes read it, nothing changes it.
+
+    Attributes
+    ----------
+    settings : Settings
+        The caller's settings for this image: ``light_resolution`` resolved.
+    light : Light
+    width, height : int
+        The whole image.
+    bands : tuple of (first row, rows), or None
+        Equal bands of rows when the image's buffers pass one storage block; None renders the
+        image at once.
+    walk_limit : int or None
+        The longest list one invocation may walk on this driver (software rasterisers cap
+        loops); None where there is no cap.
+    """
+
+    settings: Settings
+    light: Light
+    width: int
+    height: int
+    bands: tuple[Band, ...] | None
+    walk_limit: int | None
+
+    @property
+    def frusta(self) -> int:
+        """Light frusta per frame (grids the IZB builds)."""
+        return frusta_for(self.light, self.settings)
+
+    @property
+    def cube(self) -> bool:
+        """True when the frusta are a point light's six cube faces."""
+        return isinstance(self.light, PointLight) and self.settings.method == "izb"
+
+    @property
+    def light_defines(self) -> dict[str, int]:
+        """Compile-time switches for the light's kind and frustum layout."""
+        return {
+            "FRUSTUM_LAYOUT": LAYOUT_CUBE if self.cube else LAYOUT_CASCADES,
+            "LIGHT_POSITIONAL": int(isinstance(self.light, (SpotLight, PointLight))),
+            "LIGHT_SPOT": int(isinstance(self.light, SpotLight)),
+        }
+
+    def with_settings(self, settings: Settings) -> FramePlan:
+        """The same frame with other settings (a retry over another light grid)."""
+        return replace(self, settings=settings)
+
+
+def plan_frame(
+    limits: GLLimits, width: int, height: int, settings: Settings, light: Light, walk_limit: int | None
+) -> FramePlan:
+    """The plan of a ``width`` x ``height`` render.
+
+    Raises
+    ------
+    IzbLimitError
+        Something bands cannot help passes a limit (the image's size, the light grids).
+    """
+    settings = settings.for_image(width, height)
+    rows = band_rows(limits, width, height, settings, light)
+    bands = None if rows >= height else tuple(band_windows(height, rows))
+    return FramePlan(settings, light, width, height, bands, walk_limit)
+
+
+def frusta_for(light: Light, settings: Settings) -> int:
+    """Light frusta of a frame: six cube faces for an IZB point light, else the cascades (one for
+    the shadow-map baseline)."""
+    if settings.method != "izb":
+        return 1
+    return 6 if isinstance(light, PointLight) else settings.cascades
+
+
+def storage_blocks(width: int, height: int, settings: Settings, light: Light) -> list[tuple[str, int, str]]:
+    """The renderer's largest storage buffers for these settings: (what, bytes, what to lower)."""
+    pixels = width * height
+    nodes = NODES_PER_PIXEL if settings.spp > 1 else 1
+    frusta = frusta_for(light, settings)
+    size = f"{width}x{height}"
+    return [
+        (
+            f"the list nodes of {size} at spp={settings.spp}",
+            pixels * 4 * nodes,
+            "lower width/height" + (" or spp" if settings.spp > 1 else ""),
+        ),
+        (f"the sample records of {size}", pixels * 16, "lower width/height"),
+        (
+            f"the light grids ({frusta} x {settings.light_resolution}^2)",
+            frusta * grid_side(settings) ** 2 * 4,
+            "lower light_resolution" + (" or cascades" if frusta > 1 and frusta != 6 else ""),
+        ),
+    ]
+
+
+def grid_side(settings: Settings) -> int:
+    """The light grid's side of settings resolved for an image (``Settings.for_image``)."""
+    if settings.light_resolution is None:
+        raise ValueError("settings.light_resolution is resolved by Settings.for_image first")
+    return settings.light_resolution
+
+
+def check_limits(limits: GLLimits, width: int, height: int, settings: Settings, light: Light) -> None:
+    """Raise :class:`IzbLimitError` when a texture or storage buffer would pass the GL's limits."""
+    max_tex = limits.max_texture_size
+    if max(width, height) > max_tex:
+        raise IzbLimitError(
+            f"image {width}x{height} exceeds this GL's texture limit {max_tex}; lower width/height"
+        )
+    for name, res in (
+        ("light_resolution", grid_side(settings)),
+        ("shadow_map_resolution", settings.effective_shadow_map_resolution),
+    ):
+        if res > max_tex:
+            raise IzbLimitError(
+                f"Settings.{name}={res} exceeds this GL's texture limit {max_tex}; lower {name}"
+            )
+    ssbo = limits.max_block_bytes
+    for what, size, fix in storage_blocks(width, height, settings, light):
+        if size > ssbo:
+            raise IzbLimitError(
+                f"{what} needs {size:,} bytes, over this GL's {ssbo:,}-byte storage-block limit "
+                f"(GL_MAX_SHADER_STORAGE_BLOCK_SIZE); {fix}"
+            )
+
+
+def finer_light_grid(
+    limits: GLLimits, width: int, height: int, settings: Settings, light: Light
+) -> Settings | None:
+    """``settings`` with a light grid twice as fine, or the finest that fits the GL's limits;
+    ``None`` when no finer grid fits."""
+
+    def fits(resolution: int) -> bool:
+        try:
+            check_limits(limits, width, height, settings.replace(light_resolution=resolution), light)
+            return True
+        except IzbLimitError:
+            return False
+
+    side = grid_side(settings)
+    fitting, too_fine = side, min(2 * side, FINEST_LIGHT_GRID) + 1
+    while too_fine - fitting > 1:
+        middle = (fitting + too_fine) // 2
+        fitting, too_fine = (middle, too_fine) if fits(middle) else (fitting, middle)
+    return settings.replace(light_resolution=fitting) if fitting > side else None
+
+
+def check_image_size(limits: GLLimits, width: int, height: int) -> None:
+    """Raise :class:`IzbLimitError` when the image passes the GL's texture or viewport size.
+
+    Bands cannot help there: every band draws its G-buffer through a viewport of the whole
+    image's height (an off-centre window of it), which a driver would clamp, silently.
+    """
+    largest = limits.max_image_size
+    if width > largest[0] or height > largest[1]:
+        raise IzbLimitError(
+            f"image {width}x{height} exceeds this GL's largest image {largest[0]}x{largest[1]} "
+            "(GL_MAX_TEXTURE_SIZE, GL_MAX_VIEWPORT_DIMS); lower width/height"
+        )
+
+
+def band_rows(limits: GLLimits, width: int, height: int, settings: Settings, light: Light) -> int:
+    """Rows per band: ``height`` when the whole image fits the GL's limits, else the most rows
+    whose buffers fit.
+
+    Raises
+    ------
+    IzbLimitError
+        Something bands cannot help passes a limit (the image's size, the light grids): the
+        message names the setting to lower.
+    """
+    check_image_size(limits, width, height)
+    try:
+        check_limits(limits, width, height, settings, light)
+        return height
+    except IzbLimitError:
+        # What even a one-row band passes is what to report: bands cannot fix it.
+        check_limits(limits, width, 1, settings, light)
+    # Per-pixel buffers grow linearly with the rows: bisect the largest band that fits.
+    fits, too_many = 1, height
+    while too_many - fits > 1:
+        mid = (fits + too_many) // 2
+        try:
+            check_limits(limits, width, mid, settings, light)
+            fits = mid
+        except IzbLimitError:
+            too_many = mid
+    return fits
+
+
+def band_windows(height: int, rows: int) -> list[Band]:
+    """(first row, rows) of each band, equal-height bands covering ``height`` rows."""
+    count = math.ceil(height / rows)
+    rows = math.ceil(height / count)  # as even as possible: the last band wastes least
+    return [(i * rows, rows) for i in range(count)]

@@ -1,0 +1,159 @@
+"""Read the frame's GPU outputs back into a RenderResult (row 0 = top of the image)."""
+
+from __future__ import annotations
+
+import time
+import warnings
+from typing import Any
+
+import moderngl
+import numpy as np
+
+from izbshadow.errors import IzbOverflowError, IzbOverflowWarning
+from izbshadow.pipeline.frame import Frame
+from izbshadow.pipeline.layout import COUNTER_SLOTS, NODES_PER_PIXEL
+from izbshadow.pipeline.list_statistics import list_statistics
+from izbshadow.result import COUNTER_NAMES, RenderResult, popcount32
+
+
+class Staging:
+    """Reusable host buffers: textures are ``read_into`` them instead of into fresh ``bytes``
+    (a fresh allocation of a whole image costs page faults on every read)."""
+
+    def __init__(self) -> None:
+        self._buffers: dict[tuple[str, ...], np.ndarray] = {}
+
+    def _buffer(self, key: tuple[str, ...], shape: tuple[int, ...], dtype: type) -> np.ndarray:
+        buf = self._buffers.get(key)
+        if buf is None or buf.shape != shape:
+            buf = self._buffers[key] = np.empty(shape, dtype)
+        return buf
+
+    def read(self, tex: moderngl.Texture, channels: int, dtype: type) -> np.ndarray:
+        """(H, W, channels) view of a texture, row 0 = top (GL rows start at the bottom)."""
+        key = ("tex", str(channels), np.dtype(dtype).str)
+        buf = self._buffer(key, (tex.height, tex.width, channels), dtype)
+        tex.read_into(buf)
+        return buf[::-1]
+
+    def read_buffer(self, buffer: moderngl.Buffer, dtype: type, height: int, width: int) -> np.ndarray:
+        """(H, W) view of a per-pixel storage buffer, row 0 = top."""
+        buf = self._buffer(("ssbo", np.dtype(dtype).str), (height, width), dtype)
+        buffer.read_into(buf)
+        return buf[::-1]
+
+
+def read_counters(buffer: moderngl.Buffer) -> dict[str, int]:
+    """Decode the counters block into named integers."""
+    raw = np.frombuffer(buffer.read(), dtype=np.uint32)
+    return {name: int(raw[i]) for i, name in enumerate(COUNTER_SLOTS)}
+
+
+def assemble_result(
+    frame: Frame,
+    counters: dict[str, int],
+    timings: dict[str, float],
+    clock: str,
+    staging: Staging,
+) -> RenderResult:
+    h, w = frame.height, frame.width
+    start = time.perf_counter()
+    screen = frame.screen
+    mask = staging.read(screen.mask, 2, np.uint32)
+    flags = mask[..., 1]
+    surface = (flags & 1) != 0
+    valid = (flags & 2) != 0
+    visibility = np.ascontiguousarray(mask[..., 0])
+    # One contiguous copy each: the G-buffer already holds NaN where no surface is.
+    local = np.array(staging.read(screen.position, 4, np.float32)[..., :3])
+    origin = frame.scene.origin
+    # World positions in float32 (what float32 can hold); position_local keeps the exact
+    # values. Both are read-only, so without an origin they can share one array.
+    position = local + origin.astype(np.float32) if origin.any() else local
+    normal = np.array(staging.read(screen.normal, 4, np.float32)[..., :3])
+    color = np.array(staging.read(screen.color, 4, np.float32)[..., :3])
+    settings = frame.settings
+    if settings.method == "shadow_map" and frame.lit_at_all:
+        pcf = staging.read_buffer(screen.pcf_lit, np.float32, h, w)
+        lit = np.where(valid, pcf, np.float32(1.0)).astype(np.float32)
+    else:
+        lit = (popcount32(visibility).astype(np.float32) / settings.spp).astype(np.float32)
+    timings = dict(timings)
+    timings["readback"] = (time.perf_counter() - start) * 1e3
+
+    all_counters = {name: int(counters.get(name, 0)) for name in COUNTER_NAMES}
+    # The raster counts its fragments with a query, the compute walk on the GPU.
+    all_counters["light_fragments"] = int(counters.get("light_fragments", 0)) + frame.counts.light_fragments
+    all_counters.update(
+        {
+            "valid_pixels": int(counters.get("valid_pixels", 0)),
+            "coarse_footprints": int(counters.get("coarse_footprints", 0)),
+            "light_triangles": int(counters.get("light_triangles", 0)) + frame.counts.light_triangles,
+            "triangles": frame.scene.triangle_count,
+            "dropped_degenerate": frame.scene.dropped_degenerate,
+            "light_resolution": frame.light_resolution,
+        }
+    )
+    if not settings.counters:
+        # Only what the host knows; GPU counting was switched off (overflow is always
+        # counted: it says a mask may be wrong).
+        for name in (*COUNTER_NAMES, "light_triangles"):
+            if name != "overflow":
+                all_counters[name] = 0
+        all_counters["pixels"] = int(surface.sum())
+        all_counters["valid_pixels"] = int(valid.sum())
+    if all_counters["overflow"]:
+        message = (
+            f"{all_counters['overflow']} IZB nodes did not fit the {NODES_PER_PIXEL} preallocated per "
+            "pixel (counters['overflow']); their samples may miss occluders. Lower "
+            "light_resolution, or use insertion='approximate'"
+        )
+        if settings.strict:
+            raise IzbOverflowError(message)
+        warnings.warn(message, IzbOverflowWarning, stacklevel=4)
+    statistics: dict[str, Any] = {}
+    lengths = None
+    if settings.statistics and settings.method == "izb":
+        grids = frame.grids
+        lengths = np.frombuffer(grids.list_length.read(), np.uint32).reshape(
+            grids.frusta, grids.resolution, grids.resolution
+        )
+        statistics = list_statistics(lengths, all_counters["izb_nodes"], all_counters["valid_pixels"])
+    frustum = next((f for f in frame.frusta if f is not None), None)
+    for arr in (visibility, lit, valid, position, local, normal, color):
+        arr.setflags(write=False)
+    return RenderResult(
+        visibility=visibility,
+        lit=lit,
+        valid=valid,
+        position=position,
+        position_local=local,
+        normal=normal,
+        color=color,
+        view=frame.view,
+        proj=frame.proj,
+        light_view=frustum.view if frustum is not None else np.eye(4),
+        light_proj=frustum.proj if frustum is not None else np.eye(4),
+        origin=np.array(origin, dtype=np.float64),
+        counters=all_counters,
+        timings_ms=timings,
+        clock=clock,
+        settings=settings,
+        frusta=frame.frusta,
+        statistics=statistics,
+        extra=_result_extra(frame, lengths),
+    )
+
+
+def _result_extra(frame: Frame, lengths: np.ndarray | None) -> dict[str, Any]:
+    """``RenderResult.extra``: the camera, the frusta's plan, and what the frame found."""
+    counts = frame.counts
+    found = {
+        "frustum_turns_deg": counts.frustum_turns_deg,
+        "light_walk_tiles": counts.light_walk_tiles,
+        "frustum_culling": counts.frustum_culling,
+        "list_lengths": lengths,
+    }
+    extra: dict[str, Any] = {"camera": frame.camera, "plan": frame.frustum_plan}
+    extra.update({name: value for name, value in found.items() if value is not None})
+    return extra

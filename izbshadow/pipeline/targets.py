@@ -1,0 +1,167 @@
+"""The GPU targets frames render into, owned and kept from frame to frame: the screen's
+(sized by the image), the light grids' (sized by the grid and the frusta), and the fixed
+counters and bounds slots."""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from izbshadow.pipeline.layout import COUNTER_CAPACITY, MAX_FRUSTA, NODES_PER_PIXEL, SLOT_UINTS
+
+
+class ScreenTargets:
+    """Everything sized by the image: G-buffer, samples, list nodes, masks, final outputs."""
+
+    def __init__(self, ctx: moderngl.Context, width: int, height: int, multisample: bool) -> None:
+        self.size = (width, height)
+        self.multisample = multisample
+        pixels = width * height
+        self.nodes_per_pixel = NODES_PER_PIXEL if multisample else 1
+        self.position = ctx.texture(self.size, 4, dtype="f4")
+        self.normal = ctx.texture(self.size, 4, dtype="f4")
+        self.albedo = ctx.texture(self.size, 4, dtype="f1")
+        self.depth = ctx.depth_texture(self.size)
+        for tex in (self.position, self.normal, self.albedo):
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.gbuffer = ctx.framebuffer([self.position, self.normal, self.albedo], self.depth)
+        # Clears the G-buffer in two parts: position and normal to NaN (what RenderResult
+        # reports where no surface is, so the readback copies them as they are), the rest to 0.
+        self.surface_attributes = ctx.framebuffer([self.position, self.normal])
+        self.albedo_depth = ctx.framebuffer([self.albedo], self.depth)
+        self.samples = ctx.buffer(reserve=pixels * 16)  # ray origin xyz, pixel kind w
+        self.next_nodes = ctx.buffer(reserve=pixels * 4 * self.nodes_per_pixel)
+        # Multi-sample footprint frames (N.D0, N.Dx, N.Dy, h); a stub for 1 spp.
+        self.frames = ctx.buffer(reserve=pixels * 16 if multisample else 16)
+        self.occluded = ctx.buffer(reserve=pixels * 4)
+        self.pcf_lit = ctx.buffer(reserve=pixels * 4)
+        self.color = ctx.texture(self.size, 4, dtype="f4")
+        self.mask = ctx.texture(self.size, 2, dtype="u4")
+        self.output = ctx.framebuffer([self.color, self.mask])
+
+    def clear_gbuffer(self) -> None:
+        """Position and normal to (NaN, NaN, NaN, 0): w = 0 says no surface; albedo to 0;
+        depth to the far plane."""
+        nan = float("nan")
+        self.surface_attributes.clear(nan, nan, nan, 0.0)
+        self.albedo_depth.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+
+    @property
+    def nbytes(self) -> int:
+        objects = (self.position, self.normal, self.albedo, self.depth, self.color, self.mask)
+        textures = sum(t.width * t.height * t.components * 4 for t in objects if t is not self.albedo)
+        textures += self.albedo.width * self.albedo.height * 4
+        buffers = (self.samples, self.next_nodes, self.occluded, self.pcf_lit, self.frames)
+        return textures + sum(b.size for b in buffers)
+
+    def release(self) -> None:
+        for obj in (
+            self.gbuffer,
+            self.surface_attributes,
+            self.albedo_depth,
+            self.output,
+            self.position,
+            self.normal,
+            self.albedo,
+            self.depth,
+            self.samples,
+            self.next_nodes,
+            self.frames,
+            self.occluded,
+            self.pcf_lit,
+            self.color,
+            self.mask,
+        ):
+            obj.release()
+
+
+class LightGrids:
+    """Everything sized by the light grids: list heads, furthest-node depth and list length per
+    texel of every frustum (frustum f's grid starts at texel f * resolution^2), and one z-cull
+    depth buffer per frustum."""
+
+    def __init__(self, ctx: moderngl.Context, resolution: int, frusta: int) -> None:
+        self.resolution = resolution
+        self.frusta = frusta
+        size = (resolution, resolution)
+        texels = resolution * resolution * frusta
+        self.heads = ctx.buffer(reserve=texels * 4)
+        self.furthest_depth = ctx.buffer(reserve=texels * 4)
+        self.list_length = ctx.buffer(reserve=texels * 4)
+        self.zcull_depths = [ctx.depth_texture(size) for _ in range(frusta)]
+        self.framebuffers = [ctx.framebuffer(depth_attachment=d) for d in self.zcull_depths]
+
+    def grid_offset(self, frustum: int) -> int:
+        """First texel of a frustum's grid in the per-texel buffers."""
+        return frustum * self.resolution * self.resolution
+
+    @property
+    def nbytes(self) -> int:
+        return self.resolution**2 * 16 * self.frusta  # heads, furthest depth, length, z-cull
+
+    def release(self) -> None:
+        grids = (self.heads, self.furthest_depth, self.list_length)
+        for obj in (*self.framebuffers, *grids, *self.zcull_depths):
+            obj.release()
+
+
+class TargetCache:
+    """The screen and light-grid targets, kept from frame to frame and remade only when a frame
+    needs another size (its owner: release them with :meth:`release`)."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self.screen: ScreenTargets | None = None
+        self.grids: LightGrids | None = None
+
+    def screen_for(self, width: int, height: int, multisample: bool) -> ScreenTargets:
+        """Screen targets of this size. A 1-spp frame keeps multi-sample ones (a superset: more
+        node slots per pixel, the sub-pixel frames), so frames alternating 1 and 32 spp do not
+        remake them each time."""
+        current = self.screen
+        fits = current is not None and current.size == (width, height)
+        if not (fits and (current.multisample == multisample or current.multisample)):
+            if current is not None:
+                self.screen = None  # never hand out released targets, even if the next line raises
+                current.release()
+            self.screen = ScreenTargets(self.ctx, width, height, multisample)
+        return self.screen
+
+    def grids_for(self, resolution: int, frusta: int, or_more: bool = False) -> LightGrids:
+        """Light grids of ``frusta`` frusta (with ``or_more``, those held if they have at least
+        that many: the shadow-map baseline, which reads no grid of its own, keeps the IZB's
+        instead of remaking them whenever a frame alternates methods)."""
+        current = self.grids
+        held = current is not None and current.resolution == resolution
+        enough = held and (current.frusta == frusta or (or_more and current.frusta > frusta))
+        if not enough:
+            if current is not None:
+                self.grids = None
+                current.release()
+            self.grids = LightGrids(self.ctx, resolution, frusta)
+        return self.grids
+
+    def release(self) -> None:
+        for owned in (self.screen, self.grids):
+            if owned is not None:
+                owned.release()
+        self.screen = self.grids = None
+
+
+class FixedBuffers:
+    """The small buffers every frame reuses: the counters and the bounds reduction's slots."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.counters = ctx.buffer(reserve=COUNTER_CAPACITY * 4)
+        self.bounds = ctx.buffer(reserve=MAX_FRUSTA * SLOT_UINTS * 4)
+
+    @property
+    def nbytes(self) -> int:
+        return self.counters.size + self.bounds.size
+
+    def clear_counters(self) -> None:
+        self.counters.write(np.zeros(COUNTER_CAPACITY, np.uint32).tobytes())
+
+    def release(self) -> None:
+        self.counters.release()
+        self.bounds.release()
