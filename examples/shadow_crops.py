@@ -18,6 +18,7 @@ import numpy as np
 
 import izbshadow as izb
 from izbshadow import image_io, reference, scenes
+from izbshadow.result import popcount32
 
 CROP = 80
 ZOOM = 3
@@ -61,7 +62,7 @@ def scene_row(r: izb.ShadowRenderer, name: str) -> np.ndarray:
         ps.scene, ps.camera, ps.light, izb.Settings(method="shadow_map", shadow_map_resolution=8192, pcf=5)
     )
     truth = reference.visibility(ps.scene, many, ps.light)
-    truth_lit = reference._popcount32(truth).astype(np.float32) / 32
+    truth_lit = popcount32(truth).astype(np.float32) / 32
     y, x = busiest_window(many.lit, many.valid, CROP)
     columns = [
         clay(one, one.lit, ps.light),

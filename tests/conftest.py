@@ -13,8 +13,8 @@ from collections.abc import Iterator
 
 import pytest
 
-from izbshadow.gl.context import GLContext, create_context
 from izbshadow.errors import IzbContextError
+from izbshadow.gl.context import GLContext, create_context
 
 GL_SKIP = re.compile(r"no GL:|OpenGL|EGL|GL context|embreex", re.IGNORECASE)
 _gl_skips: list[str] = []

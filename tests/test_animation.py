@@ -9,6 +9,7 @@ import pytest
 import izbshadow as izb
 from izbshadow import reference, scenes
 from izbshadow.animation import Keyframe, frame_times, interpolate, temporal_instability
+from izbshadow.result import popcount32
 
 
 def _keys():
@@ -69,7 +70,7 @@ def test_izb_is_stable_where_a_shadow_map_crawls(renderer, report_rate) -> None:
     for name, (settings, threshold) in runs.items():
         results = list(renderer.render_sequence(ps.scene, keys, frames, settings))
         truth = [
-            reference._popcount32(reference.visibility(ps.scene, res, light, embree=embree))
+            popcount32(reference.visibility(ps.scene, res, light, embree=embree))
             / res.settings.spp
             for res, light in zip(results, lights, strict=True)
         ]

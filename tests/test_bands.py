@@ -6,14 +6,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+from gl_limits import limits_with
 
 import izbshadow as izb
 from izbshadow import reference, scenes
-from gl_limits import limits_with
-
-from izbshadow.pipeline.plan import band_rows, band_windows
 from izbshadow.errors import IzbLimitError
-from izbshadow.pipeline.plan import storage_blocks
+from izbshadow.pipeline.plan import band_rows, band_windows, storage_blocks
 
 pytestmark = [pytest.mark.gl]
 

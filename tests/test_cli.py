@@ -13,8 +13,8 @@ import pytest
 
 from izbshadow import scenes
 from izbshadow.cli import main
-from izbshadow.gl.context import create_context
 from izbshadow.errors import IzbContextError
+from izbshadow.gl.context import create_context
 from izbshadow.image_io import read_exr
 
 REPO = Path(__file__).resolve().parents[1]

@@ -19,7 +19,8 @@ from pathlib import Path
 import moderngl
 import pytest
 
-from izbshadow import context as ctxmod
+from izbshadow.errors import IzbContextError, IzbValueError
+from izbshadow.gl import context as ctxmod
 from izbshadow.gl.context import (
     PIPELINE_EXTENSIONS,
     GLContext,
@@ -27,7 +28,6 @@ from izbshadow.gl.context import (
     create_context,
     timers_meaningful,
 )
-from izbshadow.errors import IzbContextError, IzbValueError
 
 REPO = Path(__file__).resolve().parents[1]
 ENV_VARS = ("IZBSHADOW_BACKEND", "IZBSHADOW_EGL_LIBRARY", "IZBSHADOW_OSMESA_LIBRARY")

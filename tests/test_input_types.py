@@ -177,11 +177,10 @@ def test_speed_of_light_refuses_bad_settings_like_render(renderer) -> None:
         renderer.speed_of_light(ps.scene, ps.camera, ps.light, "spp=8", repeats=1)  # type: ignore[arg-type]
 
 
-def test_check_scene_fits_refuses_a_non_scene() -> None:
-    from izbshadow.pipeline.passes.speed_of_light import check_scene_fits
-
+def test_speed_of_light_refuses_a_non_scene(renderer) -> None:
+    ps = scenes.get("wires", triangles=500)
     with pytest.raises(IzbValueError, match=r"scene must be an izbshadow\.Scene"):
-        check_scene_fits("wires", 1 << 30)  # type: ignore[arg-type]
+        renderer.speed_of_light("wires", ps.camera, ps.light, repeats=1)  # type: ignore[arg-type]
 
 
 # -- animation --------------------------------------------------------------------------------

@@ -11,6 +11,7 @@ from conftest import shared_mesh_params
 import izbshadow as izb
 from izbshadow import reference, scenes
 from izbshadow.errors import IzbOverflowWarning
+from izbshadow.result import popcount32
 
 pytestmark = [pytest.mark.gl, pytest.mark.reference]
 pytest.importorskip("embreex")
@@ -19,7 +20,7 @@ SIZE = 192
 
 
 def _popcount(masks: np.ndarray) -> np.ndarray:
-    return reference._popcount32(masks)
+    return popcount32(masks)
 
 
 def _compare(renderer, ps, settings, report_rate, label):

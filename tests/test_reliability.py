@@ -252,7 +252,7 @@ def test_a_finer_grid_for_long_lists_is_the_finest_that_fits() -> None:
     assert one is not None and one.light_resolution == 4096
     assert finer_light_grid(limits, 1920, 1080, izb.Settings(light_resolution=2896), sun) is None
     # Past half the largest grid Settings holds (16384), the search stops there.
-    huge = {"max_texture_size": 16384, "max_ssbo_block_size": 2**40}
+    huge = limits_with(max_block_bytes=2**40)
     one_huge = izb.Settings(cascades=1, light_resolution=9000)
     assert finer_light_grid(huge, 64, 64, one_huge, sun).light_resolution == 16384
 
