@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+from collections.abc import Callable
 
 import moderngl
 
@@ -143,7 +144,7 @@ def _glsl_version(ctx: moderngl.Context) -> str:
                 proto = ctypes.CFUNCTYPE(ctypes.c_char_p, ctypes.c_uint)
                 value = proto(address)(_GL_SHADING_LANGUAGE_VERSION)
                 if value:
-                    return value.decode("ascii", "replace")
+                    return str(value.decode("ascii", "replace"))
         except Exception:
             pass
     major, minor = divmod(int(ctx.version_code), 100)
@@ -182,8 +183,12 @@ def _create_egl(require: int) -> GLContext:
                 "unset one of them"
             )
         settings["libegl"] = path
-    ctx = moderngl.create_context(standalone=True, backend="egl", require=require, **settings)
+    ctx = _create_context(standalone=True, backend="egl", require=require, **settings)
     return _checked(GLContext(ctx, "egl", owned=True), require)
+
+
+# moderngl's stubs type create_context's backend keywords (libegl=, context=) as a dict.
+_create_context: Callable[..., moderngl.Context] = moderngl.create_context
 
 
 def _create_osmesa(require: int) -> GLContext:
@@ -191,7 +196,7 @@ def _create_osmesa(require: int) -> GLContext:
     try:
         # With context= moderngl skips glcontext and resolves GL through the loader;
         # version checking is ours (below), so a too-old context is released, not leaked.
-        ctx = moderngl.create_context(standalone=True, require=0, context=loader)
+        ctx = _create_context(standalone=True, require=0, context=loader)
     except BaseException:
         loader.release()
         raise

@@ -23,9 +23,9 @@ def set_uniforms(program: Program, values: Mapping[str, object]) -> None:
     float[] uniform.
     """
     for name, value in values.items():
-        if name not in program:
+        member = uniform(program, name)
+        if member is None:
             continue
-        member = program[name]
         if isinstance(value, np.ndarray) and value.shape == (4, 4):
             member.write(np.ascontiguousarray(value.T, dtype=np.float32).tobytes())
         elif isinstance(value, np.ndarray) and value.ndim == 3 and value.shape[1:] == (4, 4):
@@ -42,6 +42,15 @@ def set_uniforms(program: Program, values: Mapping[str, object]) -> None:
             member.value = value
 
 
+def uniform(program: Program, name: str) -> moderngl.Uniform | None:
+    """The program's uniform ``name``, or None where the compiler dropped it (or it names a
+    block, not a uniform)."""
+    if name not in program:
+        return None
+    member = program[name]
+    return member if isinstance(member, moderngl.Uniform) else None
+
+
 def dispatch_2d(
     shader: moderngl.ComputeShader, groups_x: int, groups_y: int, limit: int = MAX_GROUPS_PER_DIMENSION
 ) -> int:
@@ -50,10 +59,11 @@ def dispatch_2d(
     The shader adds ``u_group_offset`` to ``gl_WorkGroupID.xy``. Returns the dispatch count.
     """
     dispatches = 0
+    offset = uniform(shader, "u_group_offset")
     for y0 in range(0, groups_y, limit):
         for x0 in range(0, groups_x, limit):
-            if "u_group_offset" in shader:
-                shader["u_group_offset"].value = (x0, y0)
+            if offset is not None:
+                offset.value = (x0, y0)
             shader.run(min(limit, groups_x - x0), min(limit, groups_y - y0), 1)
             dispatches += 1
     return dispatches
@@ -65,7 +75,7 @@ def dispatch_linear(shader: moderngl.ComputeShader, items: int, group_size: int)
     ``u_groups_x`` and ``u_group_offset``."""
     groups = max(1, groups_for(items, group_size))
     groups_x = min(groups, 4096)
-    shader["u_groups_x"].value = groups_x
+    set_uniforms(shader, {"u_groups_x": groups_x})
     return dispatch_2d(shader, groups_x, groups_for(groups, groups_x))
 
 

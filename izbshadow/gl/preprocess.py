@@ -14,6 +14,7 @@ import math
 import numbers
 import posixpath
 import re
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -25,7 +26,10 @@ import numpy as np
 from izbshadow.errors import IzbValueError, ShaderCompileError
 
 if TYPE_CHECKING:
-    from importlib.resources.abc import Traversable
+    if sys.version_info >= (3, 11):
+        from importlib.resources.abc import Traversable
+    else:
+        from importlib.abc import Traversable
 
 __all__ = ["Loader", "PreprocessedSource", "glsl_root", "preprocess"]
 
@@ -96,7 +100,9 @@ def _format_define(name: str, value: object) -> str:
 
 
 def define_lines(defines: Mapping[str, object] | None) -> tuple[str, ...]:
-    return tuple(_format_define(k, defines[k]) for k in sorted(defines or {}))
+    """The ``#define`` lines of ``defines``, sorted by name (a program cache key)."""
+    given = defines or {}
+    return tuple(_format_define(k, given[k]) for k in sorted(given))
 
 
 def _strip_comments(line: str, in_block: bool) -> tuple[str, bool]:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import contextlib
 import re
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import moderngl
 
@@ -25,6 +25,8 @@ from izbshadow.gl.preprocess import (
 )
 
 __all__ = ["PreprocessedSource", "ShaderLibrary", "glsl_root", "preprocess"]
+
+_Compiled = TypeVar("_Compiled", moderngl.Program, moderngl.ComputeShader)
 
 _STAGE_RE = re.compile(r"^(\w+)\n=+\n", re.M)
 # First-error patterns: Mesa, NVIDIA, AMD / Intel (Windows) / Apple.
@@ -107,7 +109,7 @@ class ShaderLibrary:
         self.ctx = ctx
         self._loader = loader
         self._base_defines = dict(defines or {})
-        self._cache: dict[tuple, moderngl.Program | moderngl.ComputeShader] = {}
+        self._cache: dict[tuple[object, ...], moderngl.Program | moderngl.ComputeShader] = {}
 
     @property
     def cache_size(self) -> int:
@@ -131,7 +133,14 @@ class ShaderLibrary:
         """
         names = {"vertex_shader": vertex, "fragment_shader": fragment, "geometry_shader": geometry}
         stages = {k: v for k, v in names.items() if v is not None}
-        return self._get("program", stages, defines, label, lambda src: self.ctx.program(**src))
+        def make(src: dict[str, str]) -> moderngl.Program:
+            return self.ctx.program(
+                vertex_shader=src["vertex_shader"],
+                fragment_shader=src.get("fragment_shader"),
+                geometry_shader=src.get("geometry_shader"),
+            )
+
+        return self._get("program", stages, defines, label, make)
 
     def compute(
         self,
@@ -154,6 +163,10 @@ class ShaderLibrary:
             lambda src: self.ctx.compute_shader(src["compute_shader"]),
         )
 
+    def compiled(self) -> list[tuple[str, moderngl.Program | moderngl.ComputeShader]]:
+        """Every program compiled so far, with its stage files (for inspection and tests)."""
+        return [(" + ".join(path for _, path in key[1]), program) for key, program in self._cache.items()]
+
     def release(self) -> None:
         """Release every cached program. Safe to call more than once."""
         cache, self._cache = self._cache, {}
@@ -166,14 +179,14 @@ class ShaderLibrary:
         stages: dict[str, str],
         defines: Mapping[str, object] | None,
         label: str | None,
-        make: Callable[[dict[str, str]], Any],
-    ) -> Any:
+        make: Callable[[dict[str, str]], _Compiled],
+    ) -> _Compiled:
         defines = {**self._base_defines, **(defines or {})}
         define_key = define_lines(defines)
         key = (kind, tuple((k, normalize_path(v)) for k, v in stages.items()), define_key)
         cached = self._cache.get(key)
         if cached is not None:
-            return cached
+            return cast(_Compiled, cached)  # the key's kind says which type it is
         pre = {k: preprocess(v, defines, loader=self._loader) for k, v in stages.items()}
         try:
             obj = make({k: p.text for k, p in pre.items()})

@@ -41,7 +41,6 @@ def stitch(bands: list[RenderResult], height: int) -> RenderResult:
         out.setflags(write=False)
         return out
 
-    images = ("visibility", "lit", "valid", "position", "position_local", "normal", "color")
     counters: dict[str, int] = {}
     for name in first.counters:
         values = [b.counters[name] for b in bands]
@@ -67,7 +66,13 @@ def stitch(bands: list[RenderResult], height: int) -> RenderResult:
         }
     return dataclasses.replace(
         first,
-        **{name: stack(name) for name in images},
+        visibility=stack("visibility"),
+        lit=stack("lit"),
+        valid=stack("valid"),
+        position=stack("position"),
+        position_local=stack("position_local"),
+        normal=stack("normal"),
+        color=stack("color"),
         counters=counters,
         timings_ms=timings,
         frusta=tuple(f for b in bands for f in b.frusta),

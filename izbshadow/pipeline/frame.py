@@ -152,17 +152,16 @@ def camera_light_uniforms(
     to_world[:3, 3] = origin
     forward = (camera.target - camera.eye) / np.linalg.norm(camera.target - camera.eye)
     ray_base, ray_dx, ray_dy = pixel_ray_steps(camera.view, screen_proj, width, rows)
-    positional = isinstance(light, (SpotLight, PointLight))
-    spot = isinstance(light, SpotLight)
+    light_pos = np.asarray(light.position) - origin if isinstance(light, (SpotLight, PointLight)) else None
     uniforms: dict[str, Any] = {
         "u_eye_local": camera.eye - origin,
         "u_view_forward": forward,
         "u_pixel_angle": 2.0 / (proj[1, 1] * height),
         "u_ray_offset": settings.ray_offset,
         "u_light_dir": np.asarray(getattr(light, "direction", (0.0, -1.0, 0.0)), np.float64),
-        "u_light_pos": (np.asarray(light.position) - origin) if positional else np.zeros(3),
+        "u_light_pos": light_pos if light_pos is not None else np.zeros(3),
         # Cosine of the spot's half angle; -2 (below any cosine) lights every direction.
-        "u_spot_cos": float(np.cos(np.radians(light.angle) / 2)) if spot else -2.0,
+        "u_spot_cos": float(np.cos(np.radians(light.angle) / 2)) if isinstance(light, SpotLight) else -2.0,
         "u_ray_base": ray_base,
         "u_ray_dx": ray_dx,
         "u_ray_dy": ray_dy,

@@ -18,7 +18,7 @@ import numpy as np
 
 from izbshadow.camera import look_at_matrix
 from izbshadow.errors import IzbValueError
-from izbshadow.lights import DirectionalLight, Light, PointLight
+from izbshadow.lights import DirectionalLight, Light, PointLight, SpotLight
 from izbshadow.pipeline.layout import LAYOUT_CASCADES, LAYOUT_CUBE
 from izbshadow.result import LightFrustum
 
@@ -52,21 +52,23 @@ def _up_for(axis: np.ndarray) -> np.ndarray:
 
 def light_axis(light: Light, origin: np.ndarray, sample_center: np.ndarray | None) -> np.ndarray:
     """Unit axis of a single frustum: the light's direction, or (point lights) towards the samples."""
-    if not isinstance(light, PointLight):
+    if isinstance(light, (DirectionalLight, SpotLight)):
         return np.asarray(light.direction, np.float64)
+    assert isinstance(light, PointLight)
     if sample_center is None:
         raise IzbValueError("a point light needs the visible samples' bounds to aim its frustum")
     axis = sample_center - (light.position - origin)
     norm = np.linalg.norm(axis)
     if norm == 0.0:
         return np.array([0.0, -1.0, 0.0])
-    return axis / norm
+    return np.asarray(axis / norm, np.float64)
 
 
 def light_view(light: Light, origin: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """Scene-local light view matrix looking along ``axis`` (4, 4) float64."""
     if isinstance(light, DirectionalLight):
         return look_at_matrix(np.zeros(3), axis, _up_for(axis))
+    assert isinstance(light, (SpotLight, PointLight))
     position = np.asarray(light.position, np.float64) - origin
     return look_at_matrix(position, position + axis, _up_for(axis))
 
@@ -100,6 +102,7 @@ def plan_frusta(
     splits of the visible eye depths (at ``split_fractions``, see :func:`cascade_splits`),
     all looking along the light's axis."""
     if cube:
+        assert isinstance(light, PointLight)  # only point lights get cube faces
         position = np.asarray(light.position, np.float64) - origin
         views = np.stack([look_at_matrix(position, position + a, _up_for(a)) for a in CUBE_AXES])
         return FrustumPlan(LAYOUT_CUBE, views, np.array([-np.inf, np.inf]))
@@ -160,7 +163,8 @@ def _padded(lo: float, hi: float, resolution: int, floor: float) -> tuple[float,
 
 def box_corners(bounds: np.ndarray) -> np.ndarray:
     """The eight corners (8, 3) float64 of an axis-aligned box given as (2, 3) (min, max)."""
-    return np.array(np.meshgrid(*np.asarray(bounds, np.float64).T)).reshape(3, -1).T
+    corners: np.ndarray = np.array(np.meshgrid(*np.asarray(bounds, np.float64).T)).reshape(3, -1).T
+    return corners
 
 
 # A frustum fitted to footprints may be clamped to the scene's outline in the light's image

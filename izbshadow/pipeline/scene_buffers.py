@@ -27,7 +27,8 @@ FACE_NORMAL_BYTES = 12  # three float32: the largest per-face record a storage b
 def pack_rgba8(colors: np.ndarray) -> np.ndarray:
     """(M, 3) float colours in [0, 1] to (M,) uint32 RGBA8 (GLSL ``unpackUnorm4x8``)."""
     c = np.clip(np.round(np.asarray(colors, np.float64) * 255.0), 0, 255).astype(np.uint32)
-    return c[:, 0] | (c[:, 1] << 8) | (c[:, 2] << 16) | (np.uint32(255) << 24)
+    packed: np.ndarray = c[:, 0] | (c[:, 1] << 8) | (c[:, 2] << 16) | (np.uint32(255) << 24)
+    return packed
 
 
 def face_normals(scene: Scene) -> np.ndarray:
@@ -36,7 +37,7 @@ def face_normals(scene: Scene) -> np.ndarray:
         return np.zeros((1, 3), np.float32)
     tri = scene.triangles_local().astype(np.float64)
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    return (n / np.linalg.norm(n, axis=1, keepdims=True)).astype(np.float32)
+    return np.asarray(n / np.linalg.norm(n, axis=1, keepdims=True), np.float32)
 
 
 def triangles_per_chunk(max_block_bytes: int) -> int:

@@ -100,9 +100,12 @@ class LightGrids:
         return self.resolution**2 * 16 * self.frusta  # heads, furthest depth, length, z-cull
 
     def release(self) -> None:
-        grids = (self.heads, self.furthest_depth, self.list_length)
-        for obj in (*self.framebuffers, *grids, *self.zcull_depths):
-            obj.release()
+        for framebuffer in self.framebuffers:
+            framebuffer.release()
+        for buffer in (self.heads, self.furthest_depth, self.list_length):
+            buffer.release()
+        for depth in self.zcull_depths:
+            depth.release()
 
 
 class TargetCache:
@@ -119,12 +122,13 @@ class TargetCache:
         node slots per pixel, the sub-pixel frames), so frames alternating 1 and 32 spp do not
         remake them each time."""
         current = self.screen
-        fits = current is not None and current.size == (width, height)
-        if not (fits and (current.multisample == multisample or current.multisample)):
-            if current is not None:
-                self.screen = None  # never hand out released targets, even if the next line raises
-                current.release()
-            self.screen = ScreenTargets(self.ctx, width, height, multisample)
+        sized = current is not None and current.size == (width, height)
+        if current is not None and sized and (current.multisample == multisample or current.multisample):
+            return current
+        if current is not None:
+            self.screen = None  # never hand out released targets, even if the next line raises
+            current.release()
+        self.screen = ScreenTargets(self.ctx, width, height, multisample)
         return self.screen
 
     def grids_for(self, resolution: int, frusta: int, or_more: bool = False) -> LightGrids:
@@ -132,13 +136,13 @@ class TargetCache:
         that many: the shadow-map baseline, which reads no grid of its own, keeps the IZB's
         instead of remaking them whenever a frame alternates methods)."""
         current = self.grids
-        held = current is not None and current.resolution == resolution
-        enough = held and (current.frusta == frusta or (or_more and current.frusta > frusta))
-        if not enough:
-            if current is not None:
-                self.grids = None
-                current.release()
-            self.grids = LightGrids(self.ctx, resolution, frusta)
+        enough = current is not None and (current.frusta == frusta or (or_more and current.frusta > frusta))
+        if current is not None and enough and current.resolution == resolution:
+            return current
+        if current is not None:
+            self.grids = None
+            current.release()
+        self.grids = LightGrids(self.ctx, resolution, frusta)
         return self.grids
 
     def release(self) -> None:

@@ -22,6 +22,7 @@ from izbshadow.pipeline.light_fit import (
     turned_view,
     widen_sparse_extents,
 )
+from izbshadow.result import LightFrustum
 
 # Where each direction of light_fit.FIT_ANGLES sits among a slot's 12 values: x, y, then the
 # six turned ones (values 2 and 3 are depth and an unused one).
@@ -150,7 +151,8 @@ class BoundsPass:
         # The frustum is padded by a texel of the grid it is drawn into: the baseline's depth map.
         izb = settings.method == "izb"
         texels = frame.light_resolution if izb else settings.effective_shadow_map_resolution
-        fitted, turns = [], []
+        fitted: list[LightFrustum | None] = []
+        turns: list[float] = []
         for f, (lo, hi, count, behind) in enumerate(slots):
             view, sample_min, sample_max, angle = plan.views[f], lo[:3], hi[:3], 0.0
             if rotated and count:

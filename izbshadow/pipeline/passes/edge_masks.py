@@ -6,7 +6,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from izbshadow.gl.dispatch import Program, set_uniforms
+from izbshadow.gl.dispatch import Program, set_uniforms, uniform
 from izbshadow.pipeline.layout import Binding
 from izbshadow.sampling import build_edge_mask_table
 from izbshadow.settings import Settings
@@ -41,8 +41,9 @@ class EdgeMaskTables:
             return
         self.table(settings).bind_to_storage_buffer(Binding.EDGE_MASKS)
         set_uniforms(program, {"u_edge_mask_size": tuple(settings.lut_resolution[::-1])})
-        if "u_sample_offsets" in program:
-            program["u_sample_offsets"].write(np.ascontiguousarray(settings.pattern, np.float32).tobytes())
+        offsets = uniform(program, "u_sample_offsets")
+        if offsets is not None:
+            offsets.write(np.ascontiguousarray(settings.pattern, np.float32).tobytes())
 
     @property
     def nbytes(self) -> int:

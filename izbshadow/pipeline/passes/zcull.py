@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import moderngl
 
-from izbshadow.gl.dispatch import FullscreenTriangle
+from izbshadow.gl.dispatch import FullscreenTriangle, set_uniforms
 from izbshadow.gl.shaders import ShaderLibrary
 from izbshadow.pipeline.frame import Frame
 from izbshadow.pipeline.layout import Binding
@@ -35,8 +35,8 @@ class ZCullPass:
         self.ctx.depth_func = "1"  # always: the blit overwrites every texel
         fbo.depth_mask = True
         grids.furthest_depth.bind_to_storage_buffer(Binding.FURTHEST_DEPTH)
-        self.program["u_light_res"].value = grids.resolution
-        self.program["u_grid_offset"].value = grids.grid_offset(frustum)
+        uniforms = {"u_light_res": grids.resolution, "u_grid_offset": grids.grid_offset(frustum)}
+        set_uniforms(self.program, uniforms)
         self.triangle.draw()
 
     @property

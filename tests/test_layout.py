@@ -1,0 +1,157 @@
+"""GL tier: the one GPU layout (izbshadow/pipeline/layout.py) is what the compiled programs
+use: every storage block at its binding, every sampler at its unit, the structs the host
+sizes as wide as the GPU lays them out."""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import moderngl
+import numpy as np
+import pytest
+
+import izbshadow as izb
+from izbshadow import scenes
+from izbshadow.errors import IzbOverflowWarning
+from izbshadow.gl.preprocess import define_lines
+from izbshadow.pipeline import layout
+from izbshadow.result import COUNTER_NAMES
+
+pytestmark = [pytest.mark.gl]
+
+GLSL = Path(__file__).resolve().parents[1] / "glsl"
+
+# Frames that between them compile every program of the pipeline.
+FRAMES = [
+    ("sun", {}),
+    ("sun", {"spp": 32}),
+    ("sun", {"spp": 8, "insertion": "exact", "light_walk": "compute"}),
+    ("sun", {"light_walk": "compute"}),
+    ("sun", {"method": "shadow_map", "pcf": 3}),
+    ("point", {}),
+]
+
+
+@pytest.fixture(scope="module")
+def compiled(session_renderer, gl_context) -> list[tuple[str, dict[str, object]]]:
+    """Every program the pipeline compiled for FRAMES and speed-of-light measurements, with
+    its blocks' bindings and its samplers' units, read while the context is current."""
+    renderer = session_renderer
+    renderer.resize(64, 48)
+    ps = scenes.get("wires", triangles=300)
+    lights = {"sun": ps.light, "point": izb.PointLight((0.0, 6.0, 0.0))}
+    for light, changes in FRAMES:
+        settings = izb.Settings(light_resolution=64, **changes)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", IzbOverflowWarning)  # exact insertion on a coarse grid
+            renderer.render(ps.scene, ps.camera, lights[light], settings)
+    renderer.speed_of_light(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=64), repeats=1)
+    for spp in (1, 32):
+        renderer.speed_of_light(
+            ps.scene, ps.camera, ps.light, izb.Settings(spp=spp, light_resolution=64), repeats=1
+        )
+    out = []
+    with gl_context.ctx:
+        for files, program in renderer.pipeline.shaders.compiled():
+            found: dict[str, object] = {}
+            for name in program:
+                member = program[name]
+                if isinstance(member, moderngl.StorageBlock):
+                    found[name] = ("block", member.binding)
+                elif isinstance(member, moderngl.Uniform) and name in layout.SAMPLERS:
+                    found[name] = ("sampler", member.value)
+            out.append((files, found))
+    return out
+
+
+def test_every_storage_block_is_at_its_layout_binding(compiled) -> None:
+    seen: set[str] = set()
+    wrong = []
+    for files, found in compiled:
+        for name, (kind, binding) in found.items():
+            if kind != "block":
+                continue
+            seen.add(name)
+            expected = layout.STORAGE_BLOCKS.get(name)
+            if expected is None or binding != expected:
+                wrong.append(f"{files}: block {name} at binding {binding}, layout says {expected}")
+    print(f"{len(compiled)} programs, {len(seen)} storage blocks checked")
+    assert not wrong, "\n".join(wrong)
+    assert seen == set(layout.STORAGE_BLOCKS), f"never compiled: {set(layout.STORAGE_BLOCKS) - seen}"
+
+
+def test_every_sampler_is_at_its_layout_unit(compiled) -> None:
+    seen: set[str] = set()
+    for files, found in compiled:
+        for name, (kind, unit) in found.items():
+            if kind == "sampler":
+                seen.add(name)
+                assert unit == layout.SAMPLERS[name], f"{files}: {name} at unit {unit}"
+    assert seen == set(layout.SAMPLERS)
+
+
+def _struct(file: str, name: str) -> str:
+    match = re.search(rf"struct {name} \{{[^}}]*\}};", (GLSL / file).read_text())
+    assert match, f"struct {name} not found in glsl/{file}"
+    return match.group(0)
+
+
+@pytest.mark.parametrize(
+    "file, name, nbytes",
+    [
+        ("bounds.comp", "Slot", layout.SLOT_UINTS * 4),
+        ("light_walk.comp", "LargeFootprint", layout.LARGE_FOOTPRINT_BYTES),
+        ("triangle_cull.comp", "CullGroup", layout.CULL_GROUP_BYTES),
+    ],
+)
+def test_struct_strides_on_the_gpu_are_the_layouts(gl_context, file, name, nbytes) -> None:
+    """Copy element 0 of an array of the shader's own struct over element 1 of a buffer
+    numbered word by word: element 1 starts where the copied numbering starts again."""
+    source = "\n".join(
+        [
+            "#version 430",
+            *define_lines(layout.glsl_defines()),
+            "layout(local_size_x = 1) in;",
+            _struct(file, name),
+            f"layout(std430, binding = 0) buffer Probe {{ {name} items[]; }};",
+            "void main() { items[1] = items[0]; }",
+        ]
+    )
+    ctx = gl_context.ctx
+    with ctx:
+        words = 4 * nbytes // 4
+        buffer = ctx.buffer(np.arange(words, dtype=np.uint32).tobytes())
+        shader = ctx.compute_shader(source)
+        try:
+            buffer.bind_to_storage_buffer(0)
+            shader.run(1)
+            ctx.finish()
+            data = np.frombuffer(buffer.read(), np.uint32)
+        finally:
+            shader.release()
+            buffer.release()
+    stride_words = int(np.flatnonzero(data[1:] == 0)[0]) + 1
+    assert stride_words * 4 == nbytes, f"struct {name}: GPU stride {stride_words * 4} bytes"
+
+
+def test_no_shader_restates_a_binding_or_unit() -> None:
+    literal = re.compile(r"binding\s*=\s*\d")
+    found = [
+        f"{path.relative_to(GLSL)}:{number}: {line.strip()}"
+        for path in sorted(GLSL.rglob("*"))
+        if path.is_file()
+        for number, line in enumerate(path.read_text().splitlines(), 1)
+        if literal.search(line)
+    ]
+    assert not found, "literal bindings (use the layout's BINDING_* / UNIT_*):\n" + "\n".join(found)
+
+
+def test_every_public_counter_has_a_slot() -> None:
+    assert set(COUNTER_NAMES) <= set(layout.COUNTER_SLOTS)
+    assert len(layout.COUNTER_SLOTS) <= layout.COUNTER_CAPACITY
+    defines = layout.glsl_defines()
+    assert [defines[f"CTR_{name.upper()}"] for name in layout.COUNTER_SLOTS] == list(
+        range(len(layout.COUNTER_SLOTS))
+    )
