@@ -184,10 +184,10 @@ def clamp_to_scene(
 
     A sample whose shadow ray leaves the scene's outline has no occluder, so the grid need
     not cover it. Points on surfaces never lie outside; 8-32 spp footprints seen nearly edge-on
-    reach far beyond, and one of them can stretch a cascade 50x (terrain animation, frame 39:
-    a 1,546 x 1,256 frustum, lists of 5,760 nodes, a 30 s frame). Cutting only large stretches
-    keeps ordinary frames as they were: a tighter grid there adds approximate-insertion nodes
-    (docs/benchmarks.md, Experiments). Extents as in :func:`fit_light_frustum`.
+    reach far beyond, and one of them can stretch a cascade many times over (coarse texels,
+    very long lists). Cutting only large stretches keeps ordinary frames as they were: a
+    tighter grid there adds approximate-insertion nodes (docs/experiments.md). Extents as in
+    :func:`fit_light_frustum`.
     """
     lv = box_corners(scene_bounds_local) @ view[:3, :3].T + view[:3, 3]
     if isinstance(light, DirectionalLight):

@@ -110,10 +110,10 @@ class SceneBuffers:
     ) -> None:
         """Draw every triangle with its per-face colour and normal bound as storage blocks.
 
-        One block may hold at most ``max_block_bytes`` (GL_MAX_SHADER_STORAGE_BLOCK_SIZE, 128 MiB
-        on llvmpipe: 11 M faces of normals), so a larger scene is drawn in chunks, each with
-        its own ranges of the two buffers; ``gl_PrimitiveID`` restarts at every draw, so the
-        shader indexes its chunk as it would the whole scene.
+        One block may hold at most ``max_block_bytes`` (GL_MAX_SHADER_STORAGE_BLOCK_SIZE), so a
+        larger scene is drawn in chunks, each with its own ranges of the two buffers;
+        ``gl_PrimitiveID`` restarts at every draw, so the shader indexes its chunk as it would
+        the whole scene.
         """
         count = self.triangle_count
         if not count:

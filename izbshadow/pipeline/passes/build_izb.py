@@ -38,7 +38,7 @@ class BuildIzbPass:
         # List lengths also guard drivers that cap loops (FramePlan.walk_limit).
         list_lengths = settings.counters or frame.plan.walk_limit is not None
         # Empty lists (head 0 = end of list), no furthest depth, zero lengths, no occlusion:
-        # all zero bits, cleared by the driver (~20x a compute clear). Next pointers need no
+        # all zero bits, cleared by the driver (far cheaper than a compute clear). Next pointers need no
         # clear: a node's is written as it is linked, and only linked nodes are ever read.
         # The shadow-map baseline (no nodes) reads no grid: it leaves them as they are.
         cleared = [frame.screen.occluded]
