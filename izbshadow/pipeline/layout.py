@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from enum import IntEnum
 
+from izbshadow.result import COUNTER_NAMES
+
 
 class Binding(IntEnum):
     """Storage-block binding points. Passes that never run together may share a point."""
@@ -88,17 +90,10 @@ SAMPLERS: dict[str, Unit] = {
     "u_shadow_depth": Unit.SHADOW_DEPTH,
 }
 
-# Counter slots of the counters block, in slot order. The public counters are a separate list
-# (izbshadow.result.COUNTER_NAMES); every one of them has a slot here.
+# Counter slots of the counters block, in slot order: the public counters
+# (RenderResult.counters) first, then the ones the host reads for itself.
 COUNTER_SLOTS = (
-    "pixels",
-    "izb_nodes",
-    "light_fragments",
-    "visibility_tests",
-    "nodes_removed",
-    "mask_updates",
-    "max_list_length",
-    "overflow",
+    *COUNTER_NAMES,
     "valid_pixels",
     "loops_cut",  # invocations whose loops a software driver cut short
     "coarse_footprints",  # approximate 8-32 spp: footprints the dilation cannot cover
