@@ -27,6 +27,8 @@ from izbshadow.gl.preprocess import (
 __all__ = ["PreprocessedSource", "ShaderLibrary", "glsl_root", "preprocess"]
 
 _Compiled = TypeVar("_Compiled", moderngl.Program, moderngl.ComputeShader)
+# A program's cache key: its kind, (stage, file) pairs and define lines.
+_Key = tuple[str, tuple[tuple[str, str], ...], tuple[str, ...]]
 
 _STAGE_RE = re.compile(r"^(\w+)\n=+\n", re.M)
 # First-error patterns: Mesa, NVIDIA, AMD / Intel (Windows) / Apple.
@@ -109,7 +111,7 @@ class ShaderLibrary:
         self.ctx = ctx
         self._loader = loader
         self._base_defines = dict(defines or {})
-        self._cache: dict[tuple[object, ...], moderngl.Program | moderngl.ComputeShader] = {}
+        self._cache: dict[_Key, moderngl.Program | moderngl.ComputeShader] = {}
 
     @property
     def cache_size(self) -> int:
@@ -183,7 +185,7 @@ class ShaderLibrary:
     ) -> _Compiled:
         defines = {**self._base_defines, **(defines or {})}
         define_key = define_lines(defines)
-        key = (kind, tuple((k, normalize_path(v)) for k, v in stages.items()), define_key)
+        key: _Key = (kind, tuple((k, normalize_path(v)) for k, v in stages.items()), define_key)
         cached = self._cache.get(key)
         if cached is not None:
             return cast(_Compiled, cached)  # the key's kind says which type it is

@@ -16,6 +16,7 @@ import moderngl
 import numpy as np
 
 from izbshadow.errors import IzbLimitError
+from izbshadow.gl.buffers import ReusedBuffer
 from izbshadow.gl.dispatch import dispatch_linear, set_uniforms
 from izbshadow.gl.limits import GLLimits
 from izbshadow.gl.shaders import ShaderLibrary
@@ -63,11 +64,11 @@ class LightWalkPass:
         # The tile list is one storage block too: (count, pad) and 8 bytes a tile.
         self.max_tiles = (max_block_bytes - 8) // TILE_RECORD_BYTES
         self.max_large = max_block_bytes // LARGE_FOOTPRINT_BYTES
-        self.tiles: moderngl.Buffer | None = None
+        self.tiles = ReusedBuffer(ctx)
         self.tile_capacity = 0
-        self.larges: moderngl.Buffer | None = None  # each large footprint, stored once
+        self.larges = ReusedBuffer(ctx)  # each large footprint, stored once
         self.large_capacity = 0
-        self.tile_depths: moderngl.Buffer | None = None  # each grid tile's furthest node
+        self.tile_depths = ReusedBuffer(ctx)  # each grid tile's furthest node
         self.tile_overflows = 0  # times a footprint or tile list had to grow (and was filled again)
 
     def check_fits(self, frame: Frame) -> None:
@@ -188,10 +189,10 @@ class LightWalkPass:
         """The triangle stage over the chunk's triangles [start, end); returns how many large footprints
         they have (the list holds the first ``large_capacity``)."""
         self._grow((0, 0))
-        assert self.tiles is not None and self.larges is not None
-        self.tiles.write(np.zeros(2, np.uint32).tobytes())
-        self.tiles.bind_to_storage_buffer(Binding.WALK_TILES)
-        self.larges.bind_to_storage_buffer(Binding.WALK_LARGE)
+        tiles = self.tiles.held()
+        tiles.write(np.zeros(2, np.uint32).tobytes())
+        tiles.bind_to_storage_buffer(Binding.WALK_TILES)
+        self.larges.held().bind_to_storage_buffer(Binding.WALK_LARGE)
         set_uniforms(
             shader,
             {
@@ -203,22 +204,22 @@ class LightWalkPass:
         )
         dispatch_linear(shader, end - start, 64)
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
-        return int(np.frombuffer(self.tiles.read(4, offset=4), np.uint32)[0])
+        return int(np.frombuffer(tiles.read(4, offset=4), np.uint32)[0])
 
     def _list_tiles(self, shader: moderngl.ComputeShader, start: int, end: int) -> int:
         """The tile-listing stage over stored footprints [start, end); returns the tiles they touch (the list
         holds the first ``tile_capacity``)."""
-        assert self.tiles is not None and self.larges is not None
-        self.tiles.write(np.zeros(1, np.uint32).tobytes())
-        self.tiles.bind_to_storage_buffer(Binding.WALK_TILES)
-        self.larges.bind_to_storage_buffer(Binding.WALK_LARGE)
+        tiles = self.tiles.held()
+        tiles.write(np.zeros(1, np.uint32).tobytes())
+        tiles.bind_to_storage_buffer(Binding.WALK_TILES)
+        self.larges.held().bind_to_storage_buffer(Binding.WALK_LARGE)
         set_uniforms(
             shader, {"u_first_large": start, "u_large_end": end, "u_tile_capacity": self.tile_capacity}
         )
         if end > start:
             dispatch_linear(shader, end - start, 1)
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
-        return int(np.frombuffer(self.tiles.read(4), np.uint32)[0])
+        return int(np.frombuffer(tiles.read(4), np.uint32)[0])
 
     def _grow(self, need: tuple[int, int]) -> None:
         """The tile and large-footprint lists, grown (to powers of two, each at most one
@@ -227,31 +228,21 @@ class LightWalkPass:
         def size(wanted: int, most: int) -> int:
             return min(max(FIRST_TILE_CAPACITY, 1 << (int(wanted) - 1).bit_length()), most)
 
-        if self.tiles is None or need[0] > self.tile_capacity:
-            if self.tiles is not None:
-                self.tiles.release()
+        if self.tiles.buffer is None or need[0] > self.tile_capacity:
             self.tile_capacity = size(need[0], self.max_tiles)
-            self.tiles = self.ctx.buffer(reserve=8 + TILE_RECORD_BYTES * self.tile_capacity)
-        if self.larges is None or need[1] > self.large_capacity:
-            if self.larges is not None:
-                self.larges.release()
+            self.tiles.exactly(8 + TILE_RECORD_BYTES * self.tile_capacity)
+        if self.larges.buffer is None or need[1] > self.large_capacity:
             self.large_capacity = size(need[1], self.max_large)
-            self.larges = self.ctx.buffer(reserve=LARGE_FOOTPRINT_BYTES * self.large_capacity)
+            self.larges.exactly(LARGE_FOOTPRINT_BYTES * self.large_capacity)
 
     def _tile_depth_buffer(self, tiles: int) -> moderngl.Buffer:
-        if self.tile_depths is None or self.tile_depths.size < 4 * tiles:
-            if self.tile_depths is not None:
-                self.tile_depths.release()
-            self.tile_depths = self.ctx.buffer(reserve=4 * tiles)
-        return self.tile_depths
+        return self.tile_depths.at_least(4 * tiles)
 
     @property
     def nbytes(self) -> int:
-        return sum(b.size for b in (self.tiles, self.larges, self.tile_depths) if b is not None)
+        return self.tiles.nbytes + self.larges.nbytes + self.tile_depths.nbytes
 
     def release(self) -> None:
         for buffer in (self.tiles, self.larges, self.tile_depths):
-            if buffer is not None:
-                buffer.release()
-        self.tiles = self.larges = self.tile_depths = None
+            buffer.release()
         self.tile_capacity = self.large_capacity = 0

@@ -14,6 +14,7 @@ import moderngl
 import numpy as np
 
 from izbshadow.errors import IzbLimitError
+from izbshadow.gl.buffers import ReusedBuffer
 from izbshadow.gl.dispatch import dispatch_linear, set_uniforms
 from izbshadow.gl.shaders import ShaderLibrary
 from izbshadow.gl.timing import PassTimer
@@ -55,44 +56,35 @@ class SpeedOfLightPass:
         self.ctx = ctx
         self.shaders = shaders
         self.edge_masks = edge_masks
-        self.records: moderngl.Buffer | None = None
-        self.planes: moderngl.Buffer | None = None
+        self.records = ReusedBuffer(ctx)
+        self.planes = ReusedBuffer(ctx)
 
     @property
     def nbytes(self) -> int:
         """Bytes of the test records and occluder planes held from the last measurement."""
-        return sum(b.size for b in (self.records, self.planes) if b is not None)
+        return self.records.nbytes + self.planes.nbytes
 
     def record_buffer(self, capacity: int) -> moderngl.Buffer:
         """A test-record buffer for ``capacity`` tests, its counter zeroed."""
-        size = 8 + 8 * capacity
-        if self.records is None or self.records.size != size:
-            if self.records is not None:
-                self.records.release()
-            self.records = self.ctx.buffer(reserve=size)
-        self.records.write(np.zeros(2, np.uint32).tobytes())
-        return self.records
+        records = self.records.exactly(8 + 8 * capacity)
+        records.write(np.zeros(2, np.uint32).tobytes())
+        return records
 
     def recorded(self) -> int:
-        assert self.records is not None
-        return int(np.frombuffer(self.records.read(4), np.uint32)[0])
+        return int(np.frombuffer(self.records.held().read(4), np.uint32)[0])
 
     def replay(self, frame: Frame, tests: int, timer: PassTimer) -> None:
         """Run ``tests`` recorded tests, timing the test dispatch alone as ``timer``'s
         ``"speed_of_light"`` (on the clock the frame's passes were timed with)."""
-        assert self.records is not None
         settings = frame.settings
         scene = frame.scene_buffers
         plane_bytes = max(scene.triangle_count, 1) * PLANE_BYTES
-        if self.planes is None or self.planes.size != plane_bytes:
-            if self.planes is not None:
-                self.planes.release()
-            self.planes = self.ctx.buffer(reserve=plane_bytes)
+        occluder_planes = self.planes.exactly(plane_bytes)
         planes = self.shaders.compute("sol_planes.comp", frame.light_defines, label="izb.sol_planes")
         set_uniforms(planes, {**frame.uniforms, "u_triangles": scene.triangle_count})
         scene.indices.bind_to_storage_buffer(Binding.SCENE_INDICES)
         scene.vertices.bind_to_storage_buffer(Binding.SCENE_POSITIONS)
-        self.planes.bind_to_storage_buffer(Binding.OCCLUDER_PLANES)
+        occluder_planes.bind_to_storage_buffer(Binding.OCCLUDER_PLANES)
         dispatch_linear(planes, scene.triangle_count, 64)
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
@@ -101,7 +93,7 @@ class SpeedOfLightPass:
             defines["MASK_TEST_EXACT"] = int(settings.mask_test == "exact")
         test = self.shaders.compute("sol_test.comp", defines, label="izb.sol_test")
         set_uniforms(test, {**frame.uniforms, "u_tests": tests})
-        self.records.bind_to_storage_buffer(Binding.TEST_RECORDS)
+        self.records.held().bind_to_storage_buffer(Binding.TEST_RECORDS)
         frame.screen.samples.bind_to_storage_buffer(Binding.SAMPLES)
         frame.screen.occluded.bind_to_storage_buffer(Binding.OCCLUDED)
         bind_multisample(test, frame, self.edge_masks)
@@ -110,10 +102,8 @@ class SpeedOfLightPass:
         self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
     def release(self) -> None:
-        for buf in (self.records, self.planes):
-            if buf is not None:
-                buf.release()
-        self.records = self.planes = None
+        self.records.release()
+        self.planes.release()
 
 
 def speed_of_light_summary(
