@@ -24,6 +24,7 @@ from izbshadow.pipeline.loop_budget import (
     check_loops_cut,
     walk_budget_advice,
 )
+from izbshadow.pipeline.passes import Pass
 from izbshadow.pipeline.passes.bounds import BoundsPass, frustum_uniforms
 from izbshadow.pipeline.passes.build_izb import BuildIzbPass
 from izbshadow.pipeline.passes.edge_masks import EdgeMaskTables
@@ -65,6 +66,17 @@ class Pipeline:
         self.shade = ShadePass(ctx, self.shaders)
         self.shadow_map = ShadowMapPass(ctx, self.shaders)
         self.speed_of_light = SpeedOfLightPass(ctx, self.shaders, self.edge_masks)
+        # The frame's passes, in the order run_passes may run them.
+        self.passes: tuple[Pass, ...] = (
+            self.gbuffer,
+            self.bounds,
+            self.build_izb,
+            self.zcull,
+            self.light_raster,
+            self.light_walk,
+            self.shadow_map,
+            self.shade,
+        )
         self.fixed = FixedBuffers(ctx)
         self.targets = TargetCache(ctx)
         self.scenes = SceneCache(ctx, SCENE_CACHE_SIZE)
@@ -235,20 +247,9 @@ class Pipeline:
     def release(self) -> None:
         """Release every GL object the pipeline made (the caller makes the context current)."""
         self.parking_fbo.use()
-        for part in (
-            self.scenes,
-            self.targets,
-            self.gbuffer,
-            self.bounds,
-            self.build_izb,
-            self.zcull,
-            self.light_raster,
-            self.light_walk,
-            self.shade,
-            self.shadow_map,
-            self.speed_of_light,
-            self.edge_masks,
-            self.fixed,
-            self.shaders,
-        ):
+        self.scenes.release()
+        self.targets.release()
+        for frame_pass in self.passes:
+            frame_pass.release()
+        for part in (self.speed_of_light, self.edge_masks, self.fixed, self.shaders):
             part.release()

@@ -1,21 +1,25 @@
-"""The pipeline's passes, one module each, named like their GLSL files (docs/pipeline.md)."""
+"""The pipeline's passes, one module each, named like their GLSL files (docs/pipeline.md).
 
-from izbshadow.pipeline.passes.bounds import BoundsPass
-from izbshadow.pipeline.passes.build_izb import BuildIzbPass
-from izbshadow.pipeline.passes.gbuffer import GBufferPass
-from izbshadow.pipeline.passes.light_raster import LightRasterPass
-from izbshadow.pipeline.passes.light_walk import LightWalkPass
-from izbshadow.pipeline.passes.shade import ShadePass
-from izbshadow.pipeline.passes.shadow_map import ShadowMapPass
-from izbshadow.pipeline.passes.zcull import ZCullPass
+Every pass of a frame has the shape of :class:`Pass`."""
 
-__all__ = [
-    "BoundsPass",
-    "BuildIzbPass",
-    "GBufferPass",
-    "LightRasterPass",
-    "LightWalkPass",
-    "ShadePass",
-    "ShadowMapPass",
-    "ZCullPass",
-]
+from __future__ import annotations
+
+from typing import Protocol
+
+from izbshadow.pipeline.frame import Frame
+
+
+class Pass(Protocol):
+    """One pass of a frame: it owns its GL objects and releases them."""
+
+    name: str
+
+    def execute(self, frame: Frame) -> None:
+        """Read what earlier passes left in ``frame`` and write what this pass makes."""
+
+    @property
+    def nbytes(self) -> int:
+        """GPU memory the pass holds of its own (targets it reads belong to the frame)."""
+
+    def release(self) -> None:
+        """Release the pass's GL objects; idempotent."""

@@ -188,5 +188,9 @@ class BoundsPass:
         if rotated:
             frame.counts.frustum_turns_deg = turns
 
+    @property
+    def nbytes(self) -> int:
+        return 0
+
     def release(self) -> None:
         """Nothing of its own."""
