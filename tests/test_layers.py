@@ -176,3 +176,16 @@ def test_the_checks_catch_a_lazy_cycle(tmp_path) -> None:
     (root / "renderer.py").write_text("from izbshadow import helper\n")
     (root / "helper.py").write_text("def f():\n    from izbshadow.renderer import R\n")
     assert cycles(import_graph(root)) == [["izbshadow.helper", "izbshadow.renderer"]]
+
+
+if __name__ == "__main__":
+    # python tests/test_layers.py [PACKAGE_DIR]: the cycles and layer violations of a tree.
+    import sys
+
+    root = Path(sys.argv[1]).resolve() if len(sys.argv) > 1 else PACKAGE
+    graph = import_graph(root)
+    for group in cycles(graph):
+        print("cycle:", " <-> ".join(group))
+    for line in violations(graph):
+        print("layer:", line)
+    print(f"{len(graph)} modules, {len(cycles(graph))} cycles, {len(violations(graph))} layer violations")
