@@ -6,6 +6,7 @@ every table names the device and the command that made it.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
@@ -184,19 +185,46 @@ def device_line(device: dict[str, Any]) -> str:
     )
 
 
-def bench_parser(
-    doc: str, *, size: str | None = "1920x1080", scenes: list[str] | None = None, repeats: int | None = 3
-) -> Any:
-    """The options every benchmark shares: --size, --scenes, --repeats, --no-docs, --docs-only."""
-    import argparse
+class _BenchParser(argparse.ArgumentParser):
+    """argparse with ``--quick``: the benchmark's smoke-run arguments go before the command line's
+    (so options given there win), and it implies ``--no-docs``."""
 
-    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    quick_args: tuple[str, ...] = ()
+
+    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:
+        argv = list(sys.argv[1:] if args is None else args)
+        parsed, rest = super().parse_known_args(argv, namespace)
+        if getattr(parsed, "quick", False):
+            parsed, rest = super().parse_known_args([*self.quick_args, *argv], namespace)
+            if parsed.docs_only:
+                self.error("--quick runs the benchmark; --docs-only does not: give one of them")
+            parsed.no_docs = True
+        return parsed, rest
+
+
+def bench_parser(
+    doc: str,
+    *,
+    size: str | None = "1920x1080",
+    scenes: list[str] | None = None,
+    repeats: int | None = 3,
+    quick: tuple[str, ...] = (),
+) -> Any:
+    """The options every benchmark shares: --size, --scenes, --repeats, --no-docs, --docs-only and
+    --quick, whose arguments are a tiny --size, --scenes wires and --repeats 1 (those of them the
+    benchmark has) and then ``quick`` (the benchmark's own options; later ones win)."""
+    parser = _BenchParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    shared: list[str] = []
     if size is not None:
         parser.add_argument("--size", default=size, help=f"image size, WxH (default {size})")
+        shared += ["--size", "160x90"]
     if scenes is not None:
         parser.add_argument("--scenes", default=",".join(scenes), help="comma-separated scene names")
+        shared += ["--scenes", "wires"]
     if repeats is not None:
         parser.add_argument("--repeats", type=int, default=repeats, help="frames per measurement (median)")
+        shared += ["--repeats", "1"]
+    parser.quick_args = (*shared, *quick)
     parser.add_argument(
         "--no-docs",
         action="store_true",
@@ -207,6 +235,11 @@ def bench_parser(
         "--docs-only",
         action="store_true",
         help="rewrite the docs section (and plot) from the last JSON without running",
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"a smoke run, implies --no-docs: {' '.join(parser.quick_args)} (options given win)",
     )
     return parser
 

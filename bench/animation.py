@@ -34,7 +34,7 @@ from _common import (
 import izbshadow as izb
 from izbshadow import scenes
 
-PARSER = {"repeats": None}  # bench_parser options
+PARSER = {"repeats": None, "quick": ("--frames", "8")}  # bench_parser options
 SUMMARY = ("mean", "min", "max", "max_over_min")
 
 
@@ -58,7 +58,7 @@ def keyframe(ps: scenes.ProceduralScene, t: float) -> tuple[izb.Camera, izb.Dire
 
 
 def runs_of(payload: dict) -> list[dict]:
-    """Each spp's run ({spp, frame_ms, summary}); a one-spp payload of older runs is one run."""
+    """Each spp's run ({spp, frame_ms, summary}); a payload without ``runs`` (one spp) is one run."""
     if "runs" in payload:
         return payload["runs"]
     return [{"spp": payload["spp"], "frame_ms": payload["frame_ms"], "summary": payload["summary"]}]

@@ -129,7 +129,7 @@ def write_docs(payload: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = bench_parser(__doc__, repeats=2)
+    parser = bench_parser(__doc__, repeats=2, quick=("--grid", "3", "--refine", "0", "--spps", "1"))
     parser.add_argument("--grid", type=int, default=8, help="lattice of split fractions, 1/GRID")
     parser.add_argument("--refine", type=int, default=3, help="refinement sweeps at most")
     parser.add_argument("--spps", default="1,32", help="comma-separated samples per pixel")

@@ -1,9 +1,9 @@
 """Where cascades pay: the longest list against the cascade count, by view (paper 6.4).
 
 Cascades split the visible depth range, so what they can cut depends on how far that range
-spreads. This runs 1-4 cascades over the sunset city from above (its default view, distances
-spanning 2.9x), from the ground at four sides of the city (its ``view="ground"`` camera turned
-about the city's centre, distances spanning 8x, with the sun behind, beside and ahead of the
+spreads. This runs 1-4 cascades over the sunset city from above (its default view: the visible
+distances spread little), from the ground at four sides of the city (its ``view="ground"`` camera
+turned about the city's centre: they spread far; the sun behind, beside and ahead of the
 viewer), and the terrain; 1 spp and 32 spp at 1920x1080. Reports the longest list, the tests
 per pixel, the frame time and the visible distances' spread. Writes bench/results/cascades.json,
 a plot and the "cascades" section of docs/benchmarks.md.
@@ -148,7 +148,7 @@ def plot(payload: dict) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = bench_parser(__doc__, repeats=2)
+    parser = bench_parser(__doc__, repeats=2, quick=("--spps", "1"))
     parser.add_argument("--spps", default="1,32", help="comma-separated samples per pixel")
     args = parser.parse_args(argv)
     if args.docs_only:

@@ -199,7 +199,7 @@ def write_docs(payload: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = bench_parser(__doc__, scenes=None)
+    parser = bench_parser(__doc__, scenes=None, quick=("--scenes", "wires"))
     parser.add_argument("--scenes", default=None, help="comma-separated names (default: the full suite)")
     parser.add_argument("--light-resolution", type=int, default=2048)
     parser.add_argument(

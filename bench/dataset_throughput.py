@@ -9,6 +9,7 @@ docs/benchmarks.md (docs/datasets.md points there).
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 import tempfile
 from pathlib import Path
@@ -22,6 +23,7 @@ from _common import (
     make_payload,
     markdown_table,
     publish,
+    republish,
     update_docs_section,
 )
 
@@ -67,10 +69,14 @@ def write_docs(payload: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = bench_parser(__doc__, size="320x240", repeats=None)
+    parser = bench_parser(__doc__, size="320x240", repeats=None, quick=("--frames", "2"))
     parser.add_argument("--frames", type=int, default=24)
     parser.add_argument("--spp", type=int, default=1)
     args = parser.parse_args(argv)
+    if args.docs_only:
+        return republish("dataset_throughput", None, write_docs)
+    if importlib.util.find_spec("ray") is None:
+        raise SystemExit('dataset_throughput runs Ray actors too: pip install "izbshadow[ray]"')
     width, height = (int(v) for v in args.size.split("x"))
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -95,8 +95,8 @@ run() {
     step gpu_table2_compute.log bench/table2.py --light-walk compute
     # Switches whose worth depends on divergence, which llvmpipe does not have (cascades,
     # turned cascade grids): their gain on a GPU. Its last row times the compute walk against
-    # the raster walk: on GPUs whose graphics pipeline is a small part of the chip (the device
-    # notes saw fragment arithmetic 30x slower than compute there) the compute walk may win.
+    # the raster walk: where the graphics pipeline is a small part of the chip, fragment
+    # arithmetic runs far slower than compute and the compute walk may win.
     step gpu_ablation.log bench/ablation.py --scenes sunset_city,terrain
     # Last: where cascades cut the longest list most (the city from the ground), whether the
     # frame follows on a GPU, where divergence costs.

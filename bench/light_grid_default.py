@@ -96,7 +96,7 @@ def write_docs(payload: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = bench_parser(__doc__, size=None, scenes=SCENES, repeats=3)
+    parser = bench_parser(__doc__, size=None, scenes=SCENES, repeats=3, quick=("--sizes", "160x90"))
     parser.add_argument("--sizes", default="320x240,640x480,1280x720", help="comma-separated WxH")
     parser.add_argument("--spps", default="1,32", help="comma-separated samples per pixel")
     args = parser.parse_args(argv)

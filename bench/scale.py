@@ -100,7 +100,7 @@ def measure_case(r: izb.ShadowRenderer, name: str, triangles: int, repeats: int)
 
 
 def _cull_cell(d: dict) -> str:
-    """'0.41× (+16 %)': the share of triangles the cull kept, and the frame's gain."""
+    """'SHARE× (+GAIN %)': the share of triangles the cull kept, and the frame's gain."""
     if "light_triangles" not in d:
         return "—"
     share = d["light_triangles"] / max(d["unculled_light_triangles"], 1)
@@ -197,7 +197,7 @@ def parse_cases(text: str) -> list[tuple[str, int]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = bench_parser(__doc__, repeats=2)
+    parser = bench_parser(__doc__, repeats=2, quick=("--cases", "tentacles:5000"))
     parser.add_argument("--cases", default=CASES, help="comma-separated scene:triangles")
     args = parser.parse_args(argv)
     if args.docs_only:

@@ -38,7 +38,9 @@ from izbshadow.errors import IzbLimitError
 RESOLUTIONS = "256,512,1024,1400,2048,2500,4096"
 
 
-PARSER = {}  # bench_parser options
+PARSER = {  # bench_parser options
+    "quick": ("--size", "320x180", "--resolutions", "256,512", "--scenes", "wires"),
+}
 
 
 def settings_for(r: izb.ShadowRenderer, spp: int, res: int, light) -> izb.Settings:

@@ -39,7 +39,7 @@ SIZES = "1280x720,1920x1080,2560x1440,3840x2160"
 GRID = 2048  # light grid side at every screen size: the sweep varies the screen alone
 
 
-PARSER = {"size": None}  # bench_parser options
+PARSER = {"size": None, "quick": ("--sizes", "160x90,320x180", "--scenes", "wires")}  # bench_parser options
 
 
 def cell(row: dict | None) -> str:

@@ -96,7 +96,7 @@ def write_docs(payload: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = bench_parser(__doc__, scenes=SCENES, repeats=2)
+    parser = bench_parser(__doc__, scenes=SCENES, repeats=2, quick=("--limits", "4"))
     parser.add_argument("--limits", default="16,4", help="caps, comma-separated (None always runs)")
     args = parser.parse_args(argv)
     if args.docs_only:

@@ -13,10 +13,13 @@ import re
 import sys
 import traceback
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from izbshadow.cli.batch import BENCHES, UsageError, run_bench, run_dataset
+from izbshadow.cli.batch import BENCH_DIR_ENV, BENCH_EXTRA, UsageError, run_bench, run_dataset
 from izbshadow.errors import IzbError
+
+if TYPE_CHECKING:
+    from izbshadow.scenes import ProceduralScene
 
 EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
 
@@ -52,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = Settings()
 
-    common = argparse.ArgumentParser(add_help=False)
+    common = _Parser(add_help=False)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks")
     common.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     common.add_argument(
@@ -138,14 +141,24 @@ def build_parser() -> argparse.ArgumentParser:
     dataset.set_defaults(handler=run_dataset)
 
     bench = sub.add_parser(
-        "bench", help="run the benchmark suite (bench/*.py in a clone of the repository)",
-        description="Run benchmarks from the repository's bench/ folder, each writing "
-        "bench/results/*.json, a plot and its section of docs/benchmarks.md.",
+        "bench", help="list or run the benchmarks (bench/*.py of a clone of the repository)",
+        description="List the benchmarks of a source checkout's bench/ folder, or run them: each "
+        "writes bench/results/*.json, a plot and its section of docs/benchmarks.md. The scripts are "
+        "not in the wheel: run from a clone of the repository (or an editable install of one), or "
+        f"name one with --bench-dir or ${BENCH_DIR_ENV}. Running them needs "
+        f'pip install "izbshadow[{BENCH_EXTRA}]".',
+    )  # fmt: skip
+    bench.add_argument("names", nargs="*", metavar="NAME", help="benchmarks to run (none: list them)")
+    bench.add_argument("--all", action="store_true", help="run every benchmark found")
+    bench.add_argument(
+        "--quick", action="store_true",
+        help="tiny sizes and one repeat, results in a temporary folder, docs untouched: a smoke run",
     )  # fmt: skip
     bench.add_argument(
-        "names", nargs="*", metavar="NAME", help=f"benchmarks to run (default: {' '.join(BENCHES)})"
-    )
-    bench.add_argument("--quick", action="store_true", help="tiny sizes and one repeat, no docs: a smoke run")
+        "--bench-dir", metavar="DIR",
+        help=f"a clone's root or its bench/ folder (default: ${BENCH_DIR_ENV}, else the checkout "
+        "holding the working directory, else the one izbshadow is installed from)",
+    )  # fmt: skip
     bench.set_defaults(handler=run_bench)
     return parser
 
@@ -183,7 +196,7 @@ def _fail(code: int, message: str, debug: bool) -> int:
     return code
 
 
-def _load_scene(args: argparse.Namespace):
+def _load_scene(args: argparse.Namespace) -> ProceduralScene:
     from izbshadow import scenes
 
     value = args.scene

@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import ast
+import importlib.metadata
+import importlib.util
 import json
 import os
+import re
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 EXIT_OK, EXIT_FAILURE = 0, 1
@@ -14,33 +19,6 @@ EXIT_OK, EXIT_FAILURE = 0, 1
 
 class UsageError(Exception):
     """Bad command-line input; the CLI exits with code 2."""
-
-
-BENCHES = (
-    "core",
-    "spp32",
-    "table1",
-    "table2",
-    "ablation",
-    "sweep_resolution",
-    "sweep_light_resolution",
-    "animation",
-    "scale",
-    "cascade_splits",
-    "cascades",
-    "light_grid_default",
-    "texels_per_pixel",
-)
-QUICK = {
-    "sweep_resolution": ["--sizes", "160x90,320x180", "--scenes", "wires"],
-    "sweep_light_resolution": ["--size", "320x180", "--resolutions", "256,512", "--scenes", "wires"],
-    "animation": ["--size", "160x90", "--frames", "8"],
-    "scale": ["--size", "160x90", "--cases", "tentacles:5000", "--repeats", "1"],
-    "cascade_splits": ["--size", "160x90", "--grid", "3", "--refine", "0", "--spps", "1", "--repeats", "1"],
-    "cascades": ["--size", "160x90", "--spps", "1", "--repeats", "1"],
-    "light_grid_default": ["--sizes", "160x90", "--scenes", "wires", "--repeats", "1"],
-    "texels_per_pixel": ["--size", "160x90", "--scenes", "wires", "--repeats", "1", "--limits", "4"],
-}
 
 
 def run_dataset(args: argparse.Namespace) -> int:
@@ -52,7 +30,7 @@ def run_dataset(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     if getattr(args, "ray", None) is not None:
-        from izbshadow.dataset import generate_on_ray
+        from izbshadow.dataset.ray_runner import generate_on_ray
 
         address = None if args.ray == "local" else args.ray
         report = generate_on_ray(
@@ -84,32 +62,146 @@ def run_dataset(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# -- bench --------------------------------------------------------------------------------------
+# The benchmark scripts are not part of the package: they live in bench/ of a source checkout.
+BENCH_DIR_ENV = "IZBSHADOW_BENCH_DIR"
+BENCH_EXTRA = "bench"
+_PROJECT = re.compile(r"""(?m)^\s*name\s*=\s*["']izbshadow["']""")
+PACKAGE = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Bench:
+    """One benchmark script: bench/NAME.py with a module docstring and a ``main()``."""
+
+    name: str
+    path: Path
+    summary: str
+
+
+def _is_checkout(root: Path) -> bool:
+    """Whether ``root`` is a source checkout of izbshadow (its pyproject.toml and bench/)."""
+    try:
+        return (root / "bench").is_dir() and bool(_PROJECT.search((root / "pyproject.toml").read_text()))
+    except OSError:
+        return False
+
+
+def discover_benches(folder: Path) -> dict[str, Bench]:
+    """The benchmark scripts in ``folder``, by name: every ``*.py`` not starting with ``_`` whose
+    module has a docstring and a top-level ``main()``. Read with ``ast``, not imported."""
+    found: dict[str, Bench] = {}
+    for path in sorted(folder.glob("*.py")):
+        if path.name.startswith("_"):
+            continue
+        try:
+            module = ast.parse(path.read_text(encoding="utf-8"), str(path))
+        except (OSError, SyntaxError, ValueError):
+            continue
+        doc = ast.get_docstring(module)
+        has_main = any(isinstance(n, ast.FunctionDef) and n.name == "main" for n in module.body)
+        if doc and has_main:
+            found[path.stem] = Bench(path.stem, path, doc.strip().splitlines()[0])
+    return found
+
+
+def find_bench_dir(option: str | None) -> tuple[Path, str]:
+    """The bench/ folder to run from, and where it was found.
+
+    In order: ``--bench-dir``, ``$IZBSHADOW_BENCH_DIR`` (the repository's root or its bench/
+    folder), the checkout holding the working directory, the checkout izbshadow is installed
+    from (an editable install). A wheel has none of these: UsageError says what to do.
+    """
+    for value, source in ((option, "--bench-dir"), (os.environ.get(BENCH_DIR_ENV), f"${BENCH_DIR_ENV}")):
+        if not value:
+            continue
+        given = Path(value).expanduser().resolve()
+        for folder in (given, given / "bench"):
+            if folder.is_dir() and discover_benches(folder):
+                return folder, f"{source} {value}"
+        raise UsageError(
+            f"{source} {value}: no benchmark scripts there (bench/*.py with a docstring and main()); "
+            "give the root of a clone of the izbshadow repository or its bench/ folder"
+        )
+    cwd = Path.cwd().resolve()
+    for root in (cwd, *cwd.parents):
+        if _is_checkout(root):
+            return root / "bench", "the checkout holding the working directory"
+    if _is_checkout(PACKAGE.parent):
+        return PACKAGE.parent / "bench", "the checkout izbshadow is installed from"
+    raise UsageError(
+        "the benchmark scripts are not installed with the package (they live in bench/ of the "
+        "source repository): clone the repository and run 'izbshadow bench' from it, or pass "
+        f"--bench-dir DIR (or set {BENCH_DIR_ENV}) naming a clone's bench/ folder"
+    )
+
+
+def missing_bench_packages() -> list[str]:
+    """The packages of the ``izbshadow[bench]`` extra that are not importable here."""
+    names = ["embreex", "matplotlib"]  # the extra as pyproject.toml declares it, if metadata is missing
+    try:
+        requires = importlib.metadata.requires("izbshadow") or []
+    except importlib.metadata.PackageNotFoundError:
+        requires = []
+    declared = [r for r in requires if re.search(rf"""extra\s*==\s*["']{BENCH_EXTRA}["']""", r)]
+    if declared:
+        names = [re.split(r"[\s<>=!~\[;(]", r, maxsplit=1)[0] for r in declared]
+    return [n for n in names if importlib.util.find_spec(n.replace("-", "_").lower()) is None]
+
+
+def _print_benches(folder: Path, source: str, benches: dict[str, Bench]) -> None:
+    print(f"benchmarks in {folder} ({source}):")
+    width = max(len(n) for n in benches)
+    for bench in benches.values():
+        print(f"  {bench.name:<{width}}  {bench.summary}")
+    usage = {
+        "izbshadow bench NAME...": "full size; writes bench/results and docs/benchmarks.md",
+        "izbshadow bench --quick NAME...": "tiny sizes, one repeat; results in a temporary folder",
+        "izbshadow bench [--quick] --all": "every one of them",
+        f"python {folder / 'NAME.py'} --help": "a benchmark's own options",
+    }
+    width = max(len(k) for k in usage)
+    print("\nrun:")
+    for command, what in usage.items():
+        print(f"  {command:<{width}}  {what}")
+    missing = missing_bench_packages()
+    if missing:
+        print(f'\nmissing to run them: {", ".join(missing)} (pip install "izbshadow[{BENCH_EXTRA}]")')
+
+
 def run_bench(args: argparse.Namespace) -> int:
     import subprocess
 
-    folder = Path.cwd() / "bench"
-    if not (folder / "_common.py").exists():
-        folder = Path(__file__).resolve().parents[1] / "bench"
-    if not (folder / "_common.py").exists():
-        raise UsageError("the benchmarks live in the repository's bench/ folder: run from a clone")
-    names = args.names or list(BENCHES)
-    unknown = [n for n in names if n not in BENCHES]
+    folder, source = find_bench_dir(args.bench_dir)
+    benches = discover_benches(folder)
+    if args.all and args.names:
+        raise UsageError("give benchmark names or --all, not both")
+    if not (args.all or args.names):
+        _print_benches(folder, source, benches)
+        return EXIT_OK
+    names = list(benches) if args.all else list(dict.fromkeys(args.names))
+    unknown = [n for n in names if n not in benches]
     if unknown:
-        raise UsageError(f"unknown benchmark(s) {unknown}; choose from {', '.join(BENCHES)}")
+        raise UsageError(f"unknown benchmark(s) {', '.join(unknown)}; choose from {', '.join(benches)}")
+    missing = missing_bench_packages()
+    if missing:
+        raise UsageError(
+            f"the benchmarks need {' and '.join(missing)}, not installed here: "
+            f'pip install "izbshadow[{BENCH_EXTRA}]"'
+        )
+    print(f"benchmarks in {folder} ({source})")
+    if folder.parent.resolve() / "izbshadow" != PACKAGE:
+        print(f"note: they measure the installed izbshadow ({PACKAGE}), not {folder.parent / 'izbshadow'}")
     env = dict(os.environ)
+    extra = []
     if args.quick:
         # Smoke runs write their results aside, never over the measured ones.
         env["IZBSHADOW_BENCH_RESULTS"] = tempfile.mkdtemp(prefix="izbshadow-bench-")
         print(f"quick run: results go to {env['IZBSHADOW_BENCH_RESULTS']}")
+        extra = ["--quick"]
     for name in names:
-        extra = []
-        if args.quick:
-            extra = [
-                *QUICK.get(name, ["--size", "160x90", "--scenes", "wires", "--repeats", "1"]),
-                "--no-docs",
-            ]
-        print(f"== bench/{name}.py {' '.join(extra)}", flush=True)
-        done = subprocess.run([sys.executable, str(folder / f"{name}.py"), *extra], check=False, env=env)
+        print(f"== bench/{name}.py {' '.join(extra)}".rstrip(), flush=True)
+        done = subprocess.run([sys.executable, str(benches[name].path), *extra], check=False, env=env)
         if done.returncode != 0:
             print(f"izbshadow: error: bench/{name}.py exited with {done.returncode}", file=sys.stderr)
             return EXIT_FAILURE
