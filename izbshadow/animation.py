@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import numbers
 import operator
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -53,7 +54,8 @@ def _nlerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
     n = np.linalg.norm(v)
     if n == 0.0:
         raise IzbValueError("two keyframes' light directions are opposite; add a keyframe between them")
-    return v / n
+    unit: np.ndarray = v / n
+    return unit
 
 
 def _blend_light(a: Light, b: Light, s: float) -> Light:
@@ -63,6 +65,7 @@ def _blend_light(a: Light, b: Light, s: float) -> Light:
         )
     color = _lerp(a.color, b.color, s)
     if isinstance(a, DirectionalLight):
+        assert isinstance(b, DirectionalLight)
         return DirectionalLight(_nlerp(a.direction, b.direction, s), color)
     if isinstance(a, SpotLight):
         assert isinstance(b, SpotLight)
@@ -120,8 +123,10 @@ def frame_times(keyframes: Sequence[Keyframe], frames: int) -> np.ndarray:
 
 def _check_keyframes(keyframes: object, caller: str) -> list[Keyframe]:
     """``keyframes`` as a list, or an :class:`IzbValueError` saying what to pass instead."""
+    # Not iterable: iter() raises TypeError, answered below.
+    iterable = cast(Iterable[object], keyframes)
     try:
-        one_shot = iter(keyframes) is keyframes  # type: ignore[call-overload]
+        one_shot = iter(iterable) is keyframes
     except TypeError:
         raise IzbValueError(
             f"{caller} needs keyframes as a list of Keyframe, got {type(keyframes).__name__}"
@@ -130,7 +135,7 @@ def _check_keyframes(keyframes: object, caller: str) -> list[Keyframe]:
         raise IzbValueError(
             f"{caller} needs keyframes as a list of Keyframe, not a one-shot iterator; wrap it in list()"
         )
-    keys = list(keyframes)  # type: ignore[call-overload]
+    keys = list(iterable)
     if not keys:
         raise IzbValueError(
             f"{caller} needs at least one keyframe, got none; pass [Keyframe(time, camera, light), ...]"
@@ -141,7 +146,7 @@ def _check_keyframes(keyframes: object, caller: str) -> list[Keyframe]:
                 f"keyframes[{i}] must be an izbshadow.animation.Keyframe(time, camera, light), "
                 f"got {type(key).__name__}"
             )
-    return keys
+    return cast(list[Keyframe], keys)  # every item checked above
 
 
 def temporal_instability(

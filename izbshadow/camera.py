@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from izbshadow.errors import IzbValueError
 
@@ -12,7 +14,8 @@ from izbshadow.errors import IzbValueError
 def _vec3(value: object, name: str) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64).reshape(-1)
     if arr.shape != (3,):
-        raise IzbValueError(f"{name} must be 3 numbers, got shape {np.shape(value)}")
+        # np.asarray accepted it above, so it is array-like.
+        raise IzbValueError(f"{name} must be 3 numbers, got shape {np.shape(cast(npt.ArrayLike, value))}")
     if not np.all(np.isfinite(arr)):
         raise IzbValueError(f"{name} must be finite, got {arr.tolist()}")
     return arr
@@ -27,7 +30,7 @@ def look_at_matrix(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.nd
     forward = forward / norm
     side = np.cross(forward, up)
     side_norm = np.linalg.norm(side)
-    if side_norm < 1e-9 * max(np.linalg.norm(up), 1e-300):
+    if side_norm < 1e-9 * max(float(np.linalg.norm(up)), 1e-300):
         raise IzbValueError(
             "up is parallel to the view direction; pass an up vector that is not along target - eye"
         )

@@ -8,9 +8,9 @@ import contextlib
 import math
 import numbers
 import operator
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from itertools import pairwise
-from typing import Any
+from typing import Any, SupportsIndex, cast
 
 import numpy as np
 
@@ -25,7 +25,7 @@ def integer(name: str, value: object, hint: str = "an integer") -> int:
     """``value`` as an int: Python or NumPy integers; floats, bools and strings are refused."""
     if not isinstance(value, (bool, np.bool_)):
         try:
-            return operator.index(value)  # type: ignore[arg-type]
+            return operator.index(cast(SupportsIndex, value))  # TypeError without __index__
         except TypeError:
             pass
     fix = f"; write {name}={int(value)}" if isinstance(value, float) and value.is_integer() else ""
@@ -87,7 +87,8 @@ def numeric_array(name: str, value: object) -> np.ndarray:
 
 def split_fractions(value: object, cascades: int) -> tuple[float, ...]:
     try:
-        fractions = tuple(real("cascade_splits", v) for v in value)  # type: ignore[union-attr]
+        # A value that is not iterable raises TypeError, refused below.
+        fractions = tuple(real("cascade_splits", v) for v in cast(Iterable[object], value))
     except (TypeError, IzbValueError):
         fractions = ()
         valid = False

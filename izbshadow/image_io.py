@@ -26,7 +26,7 @@ import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -59,7 +59,7 @@ def linear_to_srgb8(rgb: np.ndarray) -> np.ndarray:
     return np.round(np.clip(encoded, 0.0, 1.0) * 255.0).astype(np.uint8)
 
 
-def write_png(path: str | os.PathLike, rgb_linear: np.ndarray) -> Path:
+def write_png(path: str | os.PathLike[str], rgb_linear: np.ndarray) -> Path:
     """Write linear RGB as an 8-bit sRGB PNG at ``path``; returns the path."""
     import OpenImageIO as oiio
 
@@ -72,7 +72,7 @@ def write_png(path: str | os.PathLike, rgb_linear: np.ndarray) -> Path:
     return target
 
 
-def write_exr(path: str | os.PathLike, result: Any, metadata: dict[str, Any] | None = None) -> Path:
+def write_exr(path: str | os.PathLike[str], result: Any, metadata: dict[str, Any] | None = None) -> Path:
     """Write ``result`` (a :class:`~izbshadow.RenderResult`) as an EXR; returns the path.
 
     The header gets ``izbshadow:<key>`` JSON strings for the version, settings,
@@ -137,7 +137,7 @@ def write_exr(path: str | os.PathLike, result: Any, metadata: dict[str, Any] | N
     return target
 
 
-def read_exr(path: str | os.PathLike) -> dict[str, Any]:
+def read_exr(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read an EXR: every channel of every part by name as (H, W) arrays of their stored type
     (float32, uint32, float16...), plus ``"metadata"``: the ``izbshadow:*`` header attributes
     decoded from JSON, keyed without the prefix."""
@@ -164,8 +164,8 @@ def read_exr(path: str | os.PathLike) -> dict[str, Any]:
             for attrib in spec.extra_attribs:
                 if attrib.name.startswith(ATTRIBUTE_PREFIX):
                     key = attrib.name[len(ATTRIBUTE_PREFIX) :]
-                    try:
-                        metadata[key] = json.loads(attrib.value)
+                    try:  # a value that is not a string raises TypeError and is kept as it is
+                        metadata[key] = json.loads(cast(str, attrib.value))
                     except (TypeError, ValueError):
                         metadata[key] = attrib.value
             part += 1
@@ -185,7 +185,7 @@ def _jsonable(value: Any) -> Any:
     raise TypeError(f"metadata value of type {type(value).__name__} is not JSON-serialisable")
 
 
-def _target(path: str | os.PathLike, suffix: str) -> Path:
+def _target(path: str | os.PathLike[str], suffix: str) -> Path:
     target = Path(os.fspath(path))
     if target.suffix.lower() != suffix:
         raise IzbValueError(f"{str(target)!r} must end in {suffix} (the suffix picks the file format)")

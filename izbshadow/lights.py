@@ -18,9 +18,9 @@ def _unit(value: object, name: str) -> np.ndarray:
     norm = np.linalg.norm(vec)
     if norm == 0.0:
         raise IzbValueError(f"{name} has zero length; give the way the light travels, e.g. (0, -1, 0)")
-    vec = vec / norm
-    vec.setflags(write=False)
-    return vec
+    unit: np.ndarray = vec / norm
+    unit.setflags(write=False)
+    return unit
 
 
 def _color(value: object) -> np.ndarray:

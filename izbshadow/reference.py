@@ -130,7 +130,7 @@ def ray_origins(res: Any, settings_ray_offset: float | None = None) -> np.ndarra
     bias = offset * footprint + RELATIVE_BIAS * np.abs(pos).max(axis=-1)
     eye = -view[:3, :3].T @ view[:3, 3] - origin
     bias = np.minimum(bias, 0.5 * np.einsum("hwc,hwc->hw", nrm, eye - pos))
-    out = pos + nrm * bias[..., None]
+    out: np.ndarray = pos + nrm * bias[..., None]
     out[~np.isfinite(pos).all(-1)] = np.nan
     return out
 
@@ -171,7 +171,8 @@ def _lit_bits(spp: int) -> int:
 
 def _eye_local(res: Any) -> np.ndarray:
     view = np.asarray(res.view, np.float64)
-    return -view[:3, :3].T @ view[:3, 3] - np.asarray(res.origin, np.float64)
+    eye: np.ndarray = -view[:3, :3].T @ view[:3, 3] - np.asarray(res.origin, np.float64)
+    return eye
 
 
 def sample_origins(res: Any, pattern: np.ndarray, rows: slice = slice(None)) -> np.ndarray:
@@ -204,7 +205,7 @@ def sample_origins(res: Any, pattern: np.ndarray, rows: slice = slice(None)) -> 
     facing = np.einsum("hwc,hwsc->hws", nrm, dirs)
     with np.errstate(invalid="ignore", divide="ignore"):
         scale = plane / facing
-    out = eye + dirs * scale[..., None]
+    out: np.ndarray = eye + dirs * scale[..., None]
     out[~(scale > 0)] = np.nan
     return out
 
@@ -262,7 +263,7 @@ def visibility(
     return mask
 
 
-def _pairs(a: np.ndarray, b: np.ndarray, valid: np.ndarray, spp: int):
+def _pairs(a: np.ndarray, b: np.ndarray, valid: np.ndarray, spp: int) -> tuple[np.ndarray, np.ndarray]:
     if not 1 <= int(spp) <= 32:
         raise IzbValueError(f"spp must be in [1, 32], got {spp}")
     a = np.asarray(a).astype(np.uint32)

@@ -69,9 +69,8 @@ class LightFrustum:
         """One texel's width in linear-depth units (per unit distance for positional lights)."""
         width = 2.0 * float(self.half_extent.max()) / resolution
         near, far = self.depth_range
-        return width / (far if self.positional else (far - near))
-
-
+        depth: float = width / (far if self.positional else (far - near))
+        return depth
 
 
 @dataclass(frozen=True)
@@ -165,7 +164,8 @@ class RenderResult:
     @property
     def surface(self) -> np.ndarray:
         """(H, W) bool: True where a surface was seen."""
-        return ~np.isnan(self.position[..., 0])
+        seen: np.ndarray = ~np.isnan(self.position[..., 0])
+        return seen
 
     @property
     def table1(self) -> dict[str, float]:

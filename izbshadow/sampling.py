@@ -20,7 +20,9 @@ import numpy as np
 from izbshadow.errors import IzbValueError
 
 SUPPORTED_SPP = (1, 8, 16, 32)
-DEFAULT_LUT_RESOLUTION = (1024, 1024)  # (normal angles, distances): 0.043 % misclassified, 4 MB
+# (normal angles, distances), 4 MB: fine enough that the table rarely misclassifies a sample
+# (table_error measures it; docs/pipeline.md has the figure).
+DEFAULT_LUT_RESOLUTION = (1024, 1024)
 
 
 def _radical_inverse_base2(i: np.ndarray, bits: int) -> np.ndarray:
@@ -48,7 +50,8 @@ def default_pattern(spp: int) -> np.ndarray:
     x = (i + 0.5) / spp
     shift = 0b10110 & (spp - 1)
     y = _radical_inverse_base2(i ^ shift, bits) + 0.5 / spp
-    return (np.stack([x, y], axis=1) - 0.5).astype(np.float32)
+    offsets: np.ndarray = (np.stack([x, y], axis=1) - 0.5).astype(np.float32)
+    return offsets
 
 
 def validate_pattern(pattern: object, spp: int) -> np.ndarray:
@@ -70,7 +73,8 @@ def diamond_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     b = np.asarray(b, np.float64)
     l1 = np.abs(a) + np.abs(b)
     t = np.divide(b, l1, out=np.zeros_like(l1), where=l1 > 0)
-    return np.where(a >= 0, np.where(b >= 0, t, 4 + t), 2 - t) % 4
+    angle: np.ndarray = np.where(a >= 0, np.where(b >= 0, t, 4 + t), 2 - t) % 4
+    return angle
 
 
 def diamond_direction(angle: np.ndarray) -> np.ndarray:
@@ -117,7 +121,8 @@ class EdgeMaskTable:
         out = self.masks[ia, idist]
         full = np.uint32(self.full_mask)
         out = np.where(dist >= 0.5, full, np.where(dist <= -0.5, np.uint32(0), out))
-        return np.where(l1 > 0, out, np.where(c >= 0, full, np.uint32(0))).astype(np.uint32)
+        masks: np.ndarray = np.where(l1 > 0, out, np.where(c >= 0, full, np.uint32(0))).astype(np.uint32)
+        return masks
 
 
 def build_edge_mask_table(

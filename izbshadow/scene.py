@@ -21,7 +21,8 @@ DEFAULT_COLOR = (0.7, 0.7, 0.7)
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
     """sRGB-encoded values in [0, 1] to linear (IEC 61966-2-1)."""
     c = np.asarray(c, dtype=np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    linear: np.ndarray = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return linear
 
 
 @dataclass(frozen=True, init=False)
@@ -193,8 +194,8 @@ class Scene:
                 geom = mesh.geometry[geom_name]
                 if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
                     continue
-                verts = trimesh.transform_points(np.asarray(geom.vertices, np.float64), transform)
-                parts.append((verts, np.asarray(geom.faces), _trimesh_face_colors(geom)))
+                world = trimesh.transform_points(np.asarray(geom.vertices, np.float64), transform)
+                parts.append((world, np.asarray(geom.faces), _trimesh_face_colors(geom)))
             label = name or "trimesh-scene"
         elif isinstance(mesh, trimesh.Trimesh):
             parts = [
@@ -239,14 +240,15 @@ def _face_colors(colors: Any, n_vertices: int, faces: np.ndarray) -> np.ndarray:
 def _trimesh_face_colors(geom: Any) -> np.ndarray:
     """(M, 3) linear base colours of a trimesh geometry."""
     n = len(geom.faces)
-    visual = getattr(geom, "visual", None)
+    visual: Any = getattr(geom, "visual", None)  # a trimesh visual (untyped), or None
     kind = getattr(visual, "kind", None)
     try:
         if kind == "face":
             return srgb_to_linear(np.asarray(visual.face_colors)[:, :3] / 255.0)
         if kind == "vertex":
             vc = srgb_to_linear(np.asarray(visual.vertex_colors)[:, :3] / 255.0)
-            return vc[np.asarray(geom.faces)].mean(axis=1)
+            per_face: np.ndarray = vc[np.asarray(geom.faces)].mean(axis=1)
+            return per_face
         material = getattr(visual, "material", None)
         factor = getattr(material, "baseColorFactor", None)
         if factor is not None:

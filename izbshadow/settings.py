@@ -75,25 +75,24 @@ class Settings:
         are smaller: shorter lists (``RenderResult.extra["frustum_turns_deg"]``). Changes
         speed, never the mask.
     light_resolution
-        Side of each light-space grid of IZB list heads, in texels (paper 6.3: 1400-2500
-        is the sweet spot at 1080p). ``None`` (the default) scales it with the image
-        (:func:`izbshadow.settings.auto_light_resolution`): 2048 at 1920x1080 and above, the same texels per
-        pixel below (320x240: 400), at least 16; ``RenderResult.settings`` and
-        ``counters["light_resolution"]`` give the side used. At 1 spp and with exact
-        insertion it changes speed, never the mask; approximate 8-32-spp insertion needs
-        footprints about a texel wide, so a grid much finer than the image moves its few
-        leaking samples (docs/quality.md).
+        Side of each light-space grid of IZB list heads, in texels: a finer grid shortens the
+        lists but costs more clears and fragments (paper 6.3 finds the balance at 1080p; this
+        renderer's figures: docs/benchmarks.md, light-grid sweep). ``None`` (the default) scales
+        it with the image (:func:`izbshadow.settings.auto_light_resolution`): 2048 at 1920x1080
+        and above, the same texels per pixel below (320x240: 400), at least 16;
+        ``RenderResult.settings`` and ``counters["light_resolution"]`` give the side used. At
+        1 spp and with exact insertion it changes speed, never the mask; approximate 8-32-spp
+        insertion needs footprints about a texel wide, so a grid much finer than the image
+        moves its few leaking samples (docs/quality.md).
     texels_per_pixel
         At 8-32 spp, the most light texels a frustum's grid may spend per pixel it lists: a
         frustum fitted to fewer pixels (a small subject, a grid much finer than the image, a
         cascade holding a thin slice of the view) is widened about them until it has this
-        many, so footprints stay a few texels wide, as approximate insertion needs (fuzzed
-        small views: worst agreement with Embree 72 % -> 97 % of samples). At 1080p the
-        default 16 widens only the thinnest of the four 2048² cascades (about 8 texels per
-        pixel each on average): frames 0.93-0.99x, longest lists +0-1; 4 (about the paper's
-        1400² per cascade at 1080p) took 0.73-0.84x the 32-spp frame time on llvmpipe, with
-        lists 1.2-2.1x longer (docs/benchmarks.md, texels_per_pixel). ``None``: grids always
-        fit their samples. 1 spp ignores it.
+        many, so footprints stay a few texels wide, as approximate insertion needs (without
+        the cap, small views disagree with Embree on far more samples). At 1080p the default
+        widens only the thinnest cascades; a lower cap widens most of them, which saves texels
+        but lengthens the lists that cascades exist to keep short (figures: docs/benchmarks.md,
+        texels_per_pixel). ``None``: grids always fit their samples. 1 spp ignores it.
     shadow_map_resolution
         Side of the baseline's depth map, 16 to 16384 and at most the GL's texture limit;
         ``None`` uses ``light_resolution`` where that is given, else 2048 at every image size
@@ -147,9 +146,10 @@ class Settings:
         ``"raster"`` (the paper: a conservative rasterisation whose fragments walk the lists)
         or ``"compute"`` (a compute thread per triangle walks the same texels without the
         raster pipeline; large footprints are shared out in 16 x 16-texel tiles). For GPUs
-        whose graphics pipeline is a small part of the chip; on llvmpipe frames take 1.1-3.1x
-        as long (docs/benchmarks.md). Changes speed, never the mask (approximate 32-spp
-        insertion: a few samples in ten million differ).
+        whose graphics pipeline is a small part of the chip; on llvmpipe it is slower
+        (docs/benchmarks.md, ablation). Changes speed, never the mask, but for rare samples of
+        approximate 32-spp insertion, whose coverage depends on which texels a footprint's
+        edge reaches.
     conservative
         Conservative raster: ``"geometry"`` (geometry-shader dilation, Hasselgren et al.),
         ``"nv"`` (``GL_NV_conservative_raster``; an error where the context lacks it) or ``"auto"``
@@ -341,12 +341,13 @@ AUTO_LIGHT_RESOLUTION = (1920 * 1080, 2048)
 def auto_light_resolution(width: int, height: int) -> int:
     """The light grid side for a ``width`` x ``height`` image: 2048 at 1920x1080 and above
     (paper 6.3's sweet spot at 1080p; finer grids cost more clears and fragments than their
-    shorter lists save), below that the same
-    texels per pixel, rounded up to a multiple of 16 and at least 16. Smaller images then
-    keep the lists, z-cull and clears that 1080p has per pixel (at 320x240 a 2048² grid spent
-    half the frame on the z-cull prepass), and at 8-32 spp the footprints about as many
-    texels wide as at 1080p, which approximate insertion needs (a 46x14 terrain over a 256²
-    grid agreed with Embree on 76 % of samples, over the 48² of this rule on 98 %)."""
+    shorter lists save), below that the same texels per pixel, rounded up to a multiple of 16
+    and at least 16. Smaller images then keep the lists, z-cull and clears that 1080p has per
+    pixel (a fixed 2048² grid would spend much of a small frame clearing and z-culling texels
+    that few pixels use), and at 8-32 spp footprints about as many texels wide as at 1080p,
+    which approximate insertion needs (over a grid much finer than the image, small views
+    disagree with Embree on far more samples). Figures: docs/benchmarks.md, the default light
+    grid below 1080p."""
     check.image_size(width, height)
     pixels, side = AUTO_LIGHT_RESOLUTION
     scaled = side * math.sqrt(width * height / pixels)

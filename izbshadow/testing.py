@@ -66,7 +66,7 @@ def _node_path(request: Any) -> Path | None:
     return None
 
 
-def is_test_file(path: str | os.PathLike, patterns: Any = None) -> bool:
+def is_test_file(path: str | os.PathLike[str], patterns: Any = None) -> bool:
     """Whether pytest would collect ``path`` as a test module (``python_files``: by default
     ``test_*.py`` and ``*_test.py``; the running session's setting under the plugin) or it is
     a ``conftest.py``."""
@@ -146,7 +146,8 @@ def diff_image(result: Any, reference: dict[str, Any]) -> np.ndarray:
     out = np.repeat(grey[..., None], 3, axis=-1) * 0.5
     out[..., 0] = np.maximum(out[..., 0], newly_shadowed)
     out[..., 1] = np.maximum(out[..., 1], newly_lit)
-    return out.astype(np.float32)
+    image: np.ndarray = out.astype(np.float32)
+    return image
 
 
 def assert_matches_golden(

@@ -39,6 +39,7 @@ def build_scene(entry: SceneEntry) -> Any:
 
     # Scale the bare mesh (about the origin), then add the ground plane and frame the camera
     # once, so both fit the scaled size.
+    assert entry.mesh is not None  # an entry names a procedural scene or a mesh
     mesh = load_mesh_file(entry.mesh)
     if entry.scale != 1.0:
         mesh = Scene(mesh.vertices * entry.scale, mesh.faces, mesh.face_colors, name=mesh.name)

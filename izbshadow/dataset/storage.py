@@ -44,7 +44,7 @@ TEMP_PATTERN = ".*.tmp-*"
 Writer = Callable[[Path], object]
 
 
-def is_url(location: str | os.PathLike) -> bool:
+def is_url(location: str | os.PathLike[str]) -> bool:
     """True for an fsspec URL (``proto://...``, also chained ``a::b://...``), False for a path."""
     return "://" in os.fspath(location)
 
@@ -112,7 +112,7 @@ class Storage(ABC):
 class LocalStorage(Storage):
     """A folder on this machine (or a shared mount): temp file, fsync, ``os.replace``."""
 
-    def __init__(self, root: str | os.PathLike) -> None:
+    def __init__(self, root: str | os.PathLike[str]) -> None:
         self.root = Path(root)
         self.location = str(self.root)
 
@@ -207,7 +207,8 @@ class FsspecStorage(Storage):
 
     def read_text(self, rel: str) -> str | None:
         try:
-            return self.fs.cat_file(self._path(rel)).decode()
+            data: bytes = self.fs.cat_file(self._path(rel))
+            return data.decode()
         except FileNotFoundError:
             return None
 
@@ -233,7 +234,7 @@ class FsspecStorage(Storage):
                 os.fsync(f.fileno())
 
 
-def storage_for(location: str | os.PathLike, options: dict[str, Any] | None = None) -> Storage:
+def storage_for(location: str | os.PathLike[str], options: dict[str, Any] | None = None) -> Storage:
     """:class:`FsspecStorage` for a URL (``options`` go to its filesystem, e.g. ``anon``,
     ``endpoint_url``), :class:`LocalStorage` for a path. Raises
     :class:`~izbshadow.errors.IzbValueError` for a URL whose filesystem cannot be opened."""

@@ -76,7 +76,7 @@ def view_from_pyrender(pr_scene: Any) -> tuple[Camera | None, Light | None]:
         camera = Camera.look_at(
             eye, eye - pose[:3, 2], up=pose[:3, 1], fov_y=float(np.degrees(node.camera.yfov))
         )
-    light = None
+    light: Light | None = None
     for node in pr_scene.light_nodes:
         pose, src = pr_scene.get_pose(node), node.light
         color = np.asarray(src.color, np.float64)
@@ -114,6 +114,7 @@ def _pyrender_scene(scene: Scene, camera: Camera, light: Light, aspect: float, a
         lpose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
         pr.add(pyrender.DirectionalLight(color=light.color, intensity=3.0), pose=lpose)
     else:
+        assert isinstance(light, (SpotLight, PointLight))  # the light types with a position
         lpose[:3, 3] = light.position
         if isinstance(light, SpotLight):
             z = -np.asarray(light.direction)

@@ -9,6 +9,7 @@ triangle.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 from izbshadow.scene import Scene
 
@@ -47,21 +48,21 @@ class MeshBuilder:
 
 
 def quad_patches(
-    origin: np.ndarray, u: np.ndarray, v: np.ndarray, nu: int = 1, nv: int = 1
+    origin: npt.ArrayLike, u: npt.ArrayLike, v: npt.ArrayLike, nu: int = 1, nv: int = 1
 ) -> tuple[np.ndarray, np.ndarray]:
     """B parallelograms ``origin + s*u + t*v`` (s, t in [0, 1]), each split into nu x nv quads.
 
     ``origin``, ``u`` and ``v`` are (B, 3) (or (3,) for one patch); the faces face
     ``cross(u, v)``. Returns B*(nu+1)*(nv+1) vertices and B*2*nu*nv triangles.
     """
-    origin, u, v = (np.atleast_2d(np.asarray(a, np.float64)) for a in (origin, u, v))
-    n_patch = len(origin)
+    o, du, dv = (np.atleast_2d(np.asarray(a, np.float64)) for a in (origin, u, v))
+    n_patch = len(o)
     s = np.linspace(0.0, 1.0, nu + 1)
     t = np.linspace(0.0, 1.0, nv + 1)
     verts = (
-        origin[:, None, None, :]
-        + s[None, :, None, None] * u[:, None, None, :]
-        + t[None, None, :, None] * v[:, None, None, :]
+        o[:, None, None, :]
+        + s[None, :, None, None] * du[:, None, None, :]
+        + t[None, None, :, None] * dv[:, None, None, :]
     ).reshape(-1, 3)
     i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
     a = (i * (nv + 1) + j).reshape(-1)
@@ -99,9 +100,10 @@ def boxes(
     zero = np.zeros_like(size)
     ex, ey, ez = zero.copy(), zero.copy(), zero.copy()
     ex[:, 0], ey[:, 1], ez[:, 2] = size[:, 0], size[:, 1], size[:, 2]
-    at = lambda x, y, z: np.stack(  # noqa: E731
-        [(bmin, bmax)[x][:, 0], (bmin, bmax)[y][:, 1], (bmin, bmax)[z][:, 2]], 1
-    )
+
+    def at(x: int, y: int, z: int) -> np.ndarray:
+        return np.stack([(bmin, bmax)[x][:, 0], (bmin, bmax)[y][:, 1], (bmin, bmax)[z][:, 2]], 1)
+
     parts = [
         quad_patches(at(0, 1, 0), ez, ex),  # top, +y
         quad_patches(at(1, 0, 0), ey, ez, floors, cols),  # +x
@@ -159,7 +161,8 @@ def sphere_lat_for(triangles: int) -> int:
 
 def _normalize(x: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(x, axis=-1, keepdims=True)
-    return x / np.where(n > 0, n, 1.0)
+    unit: np.ndarray = x / np.where(n > 0, n, 1.0)
+    return unit
 
 
 def transport_frames(paths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -240,11 +243,12 @@ def blades(
     side = np.stack([np.cos(facing), np.zeros(n_b), np.sin(facing)], 1)
 
     def centre(tt: np.ndarray) -> np.ndarray:
-        return (
+        points: np.ndarray = (
             base[:, None, :]
             + (height[:, None] * tt[None])[..., None] * UP
             + (height[:, None] * tt[None] ** 2)[..., None] * lean[:, None, :]
         )
+        return points
 
     half = 0.5 * width[:, None] * (1.0 - t[None]) ** 0.8
     c = centre(t)

@@ -8,7 +8,8 @@ _PERIOD = 256
 
 
 def _fade(t: np.ndarray) -> np.ndarray:
-    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+    faded: np.ndarray = t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+    return faded
 
 
 def value_noise(lattice: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -21,7 +22,8 @@ def value_noise(lattice: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray
     i1, j1 = (i0 + 1) % period, (j0 + 1) % period
     a = lattice[i0, j0] + tx * (lattice[i1, j0] - lattice[i0, j0])
     b = lattice[i0, j1] + tx * (lattice[i1, j1] - lattice[i0, j1])
-    return a + tz * (b - a)
+    noise: np.ndarray = a + tz * (b - a)
+    return noise
 
 
 def fbm(

@@ -31,7 +31,7 @@ def shared_scenes_dir() -> Path | None:
     return folder if folder.is_dir() else None
 
 
-def from_mesh_file(path: str | os.PathLike, seed: int = 0) -> ProceduralScene:
+def from_mesh_file(path: str | os.PathLike[str], seed: int = 0) -> ProceduralScene:
     """Load a mesh file with trimesh and put it on a ground plane (see :func:`on_ground_plane`).
 
     Missing, truncated or unreadable files and files without triangles raise
@@ -45,7 +45,7 @@ def from_mesh_file(path: str | os.PathLike, seed: int = 0) -> ProceduralScene:
     return ProceduralScene(result.scene, result.camera, result.light, result.name, params)
 
 
-def load_mesh_file(path: str | os.PathLike) -> Scene:
+def load_mesh_file(path: str | os.PathLike[str]) -> Scene:
     """The bare mesh of a mesh file (no ground plane, no camera), named after the file.
 
     Raises ``ValueError`` naming the file, as :func:`from_mesh_file` does.

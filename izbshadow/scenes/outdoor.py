@@ -133,7 +133,9 @@ def sunset_city(
     if view == "aerial":
         camera = orbit_camera((-2.0, 0.0, 6.0), 56.0, 100.0, 42.0, fov_y=50.0)
     else:
-        eye, target = SUNSET_VIEWS[view]
+        ground_view = SUNSET_VIEWS[view]
+        assert ground_view is not None  # only "aerial" has no fixed eye and target
+        eye, target = ground_view
         camera = Camera.look_at(eye, target, fov_y=55.0)
     return ProceduralScene(
         b.build("sunset_city"),

@@ -122,7 +122,8 @@ def _strands(rng: np.random.Generator, n: int, points: int, radius: float) -> np
         phase = rng.uniform(0.0, 2 * np.pi, (n, 1, 3))
         p += amp * np.sin(2 * np.pi * freq * t[None, :, None] + phase)
     r = np.linalg.norm(p, axis=-1, keepdims=True)
-    return p * (radius * np.tanh(r / radius) / np.maximum(r, 1e-12))
+    curves: np.ndarray = p * (radius * np.tanh(r / radius) / np.maximum(r, 1e-12))
+    return curves
 
 
 def hairball(triangles: int = 100_000, seed: int = 0) -> ProceduralScene:
@@ -171,7 +172,9 @@ def _tentacle_paths(rng: np.random.Generator, n: int, points: int, spread: float
     step = np.stack([np.sin(bend) * np.cos(turn), np.cos(bend), np.sin(bend) * np.sin(turn)], -1) * (
         length[:, None, None] / (points - 1)
     )
-    paths = root[:, None, :] + np.concatenate([np.zeros((n, 1, 3)), np.cumsum(step[:, :-1], 1)], 1)
+    paths: np.ndarray = root[:, None, :] + np.concatenate(
+        [np.zeros((n, 1, 3)), np.cumsum(step[:, :-1], 1)], 1
+    )
     paths[..., 1] = np.maximum(paths[..., 1], 0.0)  # a curl never dips under the ground
     return paths
 
