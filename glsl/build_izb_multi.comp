@@ -177,8 +177,6 @@ bool coarse_footprint(vec2 q[4], uint budget) {
     return across > float(max(budget, 1u));
 }
 
-float cross2(vec2 a, vec2 b) { return a.x * b.y - a.y * b.x; }
-
 // Does the convex quad q (counter-clockwise or clockwise) overlap the unit square at t?
 bool quad_touches_texel(vec2 q[4], vec2 t) {
     float orient = cross2(q[1] - q[0], q[2] - q[0]) + cross2(q[2] - q[0], q[3] - q[0]) >= 0.0 ? 1.0 : -1.0;

@@ -31,8 +31,6 @@ struct Footprint {
     vec3 depth_plane;
 };
 
-float cross2(vec2 a, vec2 b) { return a.x * b.y - a.y * b.x; }
-
 // The footprint's cheap first part: the corners in light NDC (`p`; clamped to the light plane
 // for a clipped positional triangle), the nearest linear depth, and the NDC box grown by `h`.
 // False when the triangle lies beyond the frustum's furthest sample or off its grid; the

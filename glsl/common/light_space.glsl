@@ -15,3 +15,7 @@ ivec2 light_texel(vec4 lc) {
     vec2 uv = lc.xy / lc.w * 0.5 + 0.5;
     return clamp(ivec2(floor(uv * float(u_light_res))), ivec2(0), ivec2(u_light_res - 1));
 }
+
+// The 2-D cross product (z of the 3-D one) of two vectors in the light's image plane: twice the
+// signed area they span, positive when b turns counter-clockwise from a.
+float cross2(vec2 a, vec2 b) { return a.x * b.y - a.y * b.x; }
