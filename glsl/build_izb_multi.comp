@@ -19,6 +19,7 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #include "common/light_space.glsl"
 #include "common/footprint.glsl"
 #include "common/frusta.glsl"
+#include "common/counters.glsl"
 #ifndef NL_CULLING
 #error "NL_CULLING must be defined (0/1)"
 #endif
@@ -43,7 +44,6 @@ HEADS_BUFFER();
 FURTHEST_DEPTH_BUFFER();
 LIST_LENGTH_BUFFER();
 NEXT_NODES_BUFFER(writeonly);
-COUNTERS_BUFFER;
 uniform ivec2 u_screen;
 uniform ivec2 u_group_offset;
 

@@ -6,8 +6,9 @@
 //  SPP > 1:  the frustum-triangle test: each of the four planes becomes a line in the pixel's
 //            sub-pixel offset space, looked up in the edge-mask table, and the masks ANDed.
 layout(early_fragment_tests) in;
-#include "common/encode.glsl"
-#include "common/buffers.glsl"
+#include "common/visibility_test.glsl"
+#include "common/list_walk.glsl"
+#include "common/loop_budget.glsl"
 #ifndef SPP
 #error "SPP must be defined (samples per pixel)"
 #endif
@@ -37,20 +38,8 @@ flat in vec4 g_plane;
 flat in vec4 g_bounds;
 flat in uint g_triangle;
 
-HEADS_BUFFER();
-NEXT_NODES_BUFFER();
-OCCLUDED_BUFFER();
-COUNTERS_BUFFER;
 uniform int u_light_res;
 uniform uint u_grid_offset;     // this frustum's first texel in the per-texel buffers
-#if RECORD_TESTS
-TEST_RECORDS_BUFFER;
-uniform uint u_record_capacity;
-#endif
-
-#include "common/visibility_test.glsl"
-#include "common/list_walk.glsl"
-#include "common/loop_budget.glsl"
 
 void main() {
 #if PROFILE_STAGE == 2

@@ -13,10 +13,7 @@ layout(triangle_strip, max_vertices = 7) out;
 #ifndef CULLED
 #error "CULLED must be defined (1: drawn from glsl/triangle_cull.comp's list of kept triangles)"
 #endif
-#include "common/buffers.glsl"
-#include "common/light.glsl"
 #include "common/light_space.glsl"
-#include "common/occluder_planes.glsl"
 #include "common/light_footprint.glsl"
 
 in vec3 v_local[];

@@ -34,26 +34,16 @@ layout(local_size_x = LISTERS) in;
 #else
 layout(local_size_x = 64) in;
 #endif
-#include "common/encode.glsl"
 #include "common/buffers.glsl"
-#include "common/light.glsl"
+#include "common/counters.glsl"
+#include "common/dispatch.glsl"
 #include "common/light_space.glsl"
-#include "common/occluder_planes.glsl"
 #include "common/light_footprint.glsl"
 #include "common/scene_triangles.glsl"
-#include "common/dispatch.glsl"
 #include "common/visibility_test.glsl"
-HEADS_BUFFER();
-NEXT_NODES_BUFFER();
-OCCLUDED_BUFFER();
-FURTHEST_DEPTH_BUFFER(readonly);
-COUNTERS_BUFFER;
-#if RECORD_TESTS
-TEST_RECORDS_BUFFER;
-uniform uint u_record_capacity;
-#endif
 #include "common/list_walk.glsl"
 #include "common/loop_budget.glsl"
+FURTHEST_DEPTH_BUFFER(readonly);
 
 // (large footprint, tile y << 16 | tile x) of every large footprint's tiles.
 layout(std430, binding = BINDING_WALK_TILES) buffer Tiles { uint tile_count; uint large_count; uvec2 tiles[]; };
@@ -166,6 +156,13 @@ Footprint stored_footprint(uint record, out uint triangle) {
     fp.line_count = int(stored.info.y);
     triangle = stored.info.z;
     return fp;
+}
+
+// Triangle t of the bound chunk: its conservative footprint in this light frustum.
+bool triangle_footprint(uint t, out Footprint fp) {
+    vec3 a, b, c;
+    triangle_corners(t, a, b, c);
+    return light_footprint(a, b, c, fp);
 }
 
 #if STAGE == 1

@@ -3,6 +3,7 @@
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
 #include "common/light.glsl"
+#include "common/visibility_mask.glsl"
 #ifndef SPP
 #error "SPP must be defined (visibility samples per pixel)"
 #endif
@@ -23,8 +24,6 @@ uniform vec3 u_background;
 
 layout(location = 0) out vec4 out_color;    // linear RGB
 layout(location = 1) out uvec2 out_mask;    // (visibility mask, flags: 1 surface, 2 valid)
-
-const uint FULL_MASK = SPP == 32 ? 0xffffffffu : ((1u << SPP) - 1u);
 
 void main() {
     ivec2 pix = ivec2(gl_FragCoord.xy);

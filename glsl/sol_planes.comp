@@ -3,7 +3,6 @@
 // so the test pass reads them like the light raster gets them from its geometry stage.
 layout(local_size_x = 64) in;
 #include "common/buffers.glsl"
-#include "common/light.glsl"
 #include "common/occluder_planes.glsl"
 #include "common/scene_triangles.glsl"
 #include "common/dispatch.glsl"

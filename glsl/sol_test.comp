@@ -2,7 +2,6 @@
 // Speed of light (paper Table 2), step 2: one recorded visibility test per thread, no list
 // walk and no divergence: the same test and mask update as the light raster's inner loop.
 layout(local_size_x = 64) in;
-#include "common/encode.glsl"
 #include "common/buffers.glsl"
 #include "common/visibility_test.glsl"
 #include "common/dispatch.glsl"

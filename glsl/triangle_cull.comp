@@ -24,14 +24,11 @@ layout(local_size_x = SCANNERS) in;
 #else
 layout(local_size_x = 64) in;
 #endif
-#include "common/encode.glsl"
-#include "common/buffers.glsl"
-#include "common/light.glsl"
-#include "common/light_space.glsl"
+#include "common/counters.glsl"
+#include "common/dispatch.glsl"
 #include "common/occluder_planes.glsl"
 #include "common/light_footprint.glsl"
 #include "common/scene_triangles.glsl"
-#include "common/dispatch.glsl"
 
 // DrawElementsIndirectCommand: index count (3 a kept triangle), instance count, first index,
 // base vertex, base instance; the host writes (0, 1, 0, 0, 0) before each chunk, stage 1 the count.
@@ -44,7 +41,6 @@ layout(std430, binding = BINDING_CULL_TRIANGLES) writeonly buffer KeptTriangles 
 struct CullGroup { uvec2 kept; uint count; uint first; };
 layout(std430, binding = BINDING_CULL_GROUPS) buffer CullGroups { CullGroup cull_groups[]; };
 
-COUNTERS_BUFFER;
 uniform uint u_triangles;       // in this chunk
 uniform uint u_first_triangle;  // the chunk's first triangle in the scene
 uniform uint u_groups;          // groups of 64 triangles in this chunk

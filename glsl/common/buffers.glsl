@@ -28,9 +28,6 @@
 #define OCCLUDED_BUFFER(qualifier) \
     layout(std430, binding = BINDING_OCCLUDED) qualifier buffer OccludedMasks { uint occluded[]; }
 
-#define COUNTERS_BUFFER \
-    layout(std430, binding = BINDING_COUNTERS) buffer Counters { uint counters[]; }
-
 #define PCF_LIT_BUFFER(qualifier) \
     layout(std430, binding = BINDING_PCF_LIT) qualifier buffer LitFractions { float pcf_lit[]; }
 

@@ -2,16 +2,18 @@
 // light raster's geometry stage and the compute walk (glsl/light_walk.comp): the triangle
 // dilated by a square of `u_dilation` texels (Hasselgren et al., GPU Gems 2, ch. 42), as a
 // bounding box cut by up to three offset edge lines. A texel is visited when its centre lies in
-// the footprint. Requires common/light.glsl, common/light_space.glsl, common/occluder_planes.glsl,
-// PLANE_CULLING (1: Settings.plane_culling) and SLOPED_ZCULL (1: Settings.sloped_zcull applies).
+// the footprint. PLANE_CULLING is Settings.plane_culling, SLOPED_ZCULL whether
+// Settings.sloped_zcull applies.
+#include "common/light.glsl"
+#include "common/light_space.glsl"
+#include "common/occluder_planes.glsl"
+
 #ifndef PLANE_CULLING
 #error "PLANE_CULLING must be defined (1: skip occluders with every sample on their light side)"
 #endif
 #ifndef SLOPED_ZCULL
 #error "SLOPED_ZCULL must be defined (1: the z-cull depth follows the occluder's slope)"
 #endif
-
-#define HAS_LIGHT_FOOTPRINT 1   // common/scene_triangles.glsl then adds triangle_footprint()
 
 uniform float u_dilation;       // texels
 uniform float u_clip_w;         // positional lights: geometry with w below this is clipped

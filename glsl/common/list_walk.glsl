@@ -1,8 +1,18 @@
 // One occluder triangle against one texel's list (paper 4, 5.5, 6.6-6.8), shared by the light
-// raster's fragment stage and the compute walk (glsl/light_walk.comp). Requires
-// common/visibility_test.glsl, HEADS_BUFFER, NEXT_NODES_BUFFER, OCCLUDED_BUFFER, and
-// NODE_REMOVAL, SKIP_UNCHANGED, PIPELINED, RECORD_TESTS (with TEST_RECORDS_BUFFER and
-// u_record_capacity).
+// raster's fragment stage and the compute walk (glsl/light_walk.comp). RECORD_TESTS also lists
+// every test run, for the speed-of-light pass.
+#include "common/encode.glsl"
+#include "common/buffers.glsl"
+#include "common/counters.glsl"
+#include "common/visibility_test.glsl"
+
+HEADS_BUFFER();
+NEXT_NODES_BUFFER();
+OCCLUDED_BUFFER();
+#if RECORD_TESTS
+TEST_RECORDS_BUFFER;
+uniform uint u_record_capacity;
+#endif
 
 // What one walk did, for the counters; `visited` (nodes walked) for the loop-budget canary.
 struct WalkCounts { uint tests; uint updates; uint removed; uint visited; };

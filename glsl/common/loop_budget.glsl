@@ -6,7 +6,9 @@
 // loop: cut to one, it counts the invocation in CTR_LOOPS_CUT, and the renderer renders the
 // frame again over a finer grid (izbshadow/renderer.py). The budget belongs to the SIMD
 // vector, so the check may be skipped in lanes whose loops ran short: one lane that runs it
-// sees the vector's budget. Requires COUNTERS_BUFFER.
+// sees the vector's budget.
+#include "common/counters.glsl"
+
 #ifndef LOOP_CANARY
 #error "LOOP_CANARY must be defined (1: count invocations whose loops a software driver cut short)"
 #endif

@@ -1,6 +1,8 @@
 // An occluder triangle's shadow-volume planes (paper 3, 4): three edge planes through the
 // light and the triangle's own plane. Shared by the light raster's geometry stage and the
-// speed-of-light plane pass. Requires common/light.glsl.
+// speed-of-light plane pass.
+#include "common/light.glsl"
+
 //
 // Edge planes are oriented so the inside of the triangle's shadow is positive; the triangle
 // plane so the light's side is positive (a sample is shadowed behind it, where it is negative).

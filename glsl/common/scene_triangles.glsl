@@ -13,12 +13,3 @@ void triangle_corners(uint t, out vec3 a, out vec3 b, out vec3 c) {
     b = vertex(indices[3u * t + 1u]);
     c = vertex(indices[3u * t + 2u]);
 }
-
-#ifdef HAS_LIGHT_FOOTPRINT
-// Triangle t's conservative footprint in the bound light frustum (common/light_footprint.glsl).
-bool triangle_footprint(uint t, out Footprint fp) {
-    vec3 a, b, c;
-    triangle_corners(t, a, b, c);
-    return light_footprint(a, b, c, fp);
-}
-#endif

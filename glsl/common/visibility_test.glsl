@@ -1,10 +1,13 @@
 // The visibility test of one listed pixel against one occluder triangle (paper 3, 4), shared
-// by the light raster's fragment stage and the speed-of-light pass. Requires SPP,
-// NODES_PER_PIXEL (common/buffers.glsl); for SPP > 1 also MASK_TEST_EXACT.
+// by the light raster's fragment stage and the speed-of-light pass.
 //  SPP == 1: the exact four-plane ray-triangle test on the pixel's shadow-ray origin;
 //  SPP > 1:  the frustum-triangle test: each of the four planes becomes a line in the pixel's
-//            sub-pixel offset space, looked up in the edge-mask table, and the masks ANDed.
-const uint FULL_MASK = SPP == 32 ? 0xffffffffu : ((1u << SPP) - 1u);
+//            sub-pixel offset space, looked up in the edge-mask table (or with MASK_TEST_EXACT
+//            tested at every sample), and the masks ANDed.
+#include "common/encode.glsl"
+#include "common/buffers.glsl"
+#include "common/visibility_mask.glsl"
+#include "common/edge_masks.glsl"
 
 SAMPLES_BUFFER(readonly);
 
@@ -41,7 +44,6 @@ uint occluded_samples(Occluder o, SampleRecord s) {
 #ifndef MASK_TEST_EXACT
 #error "MASK_TEST_EXACT must be defined (0: edge-mask table, 1: every sample tested exactly)"
 #endif
-#include "common/edge_masks.glsl"
 FRAMES_BUFFER(readonly);
 uniform vec2 u_sample_offsets[SPP];
 uniform vec3 u_eye_local;
