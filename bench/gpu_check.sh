@@ -17,11 +17,14 @@
 # glcontext, embreex and trimesh (carried as wheels) and the GL loader libraries (carried as .debs,
 # as the device tool's README describes). docs/benchmarks.md says which device made which
 # numbers: add the printed tables there with the device named.
-# Dry run on llvmpipe: `prepare`, then `run` with OUT set and, first on PATH, no-op `dpkg` and
-# `ldconfig` and a `python3` that skips `-m pip` (the wheel installed beforehand into a
-# PYTHONPATH folder) and runs the benches small: the tests pass against the wheel and the
-# tarball holds every log, JSON and plot (without ../shared/scenes the shared-mesh tests skip,
-# as they will there).
+#
+#   bench/gpu_check.sh dry-run    # here, after `prepare`, with a python3 that has the
+#                                 # dependencies (the venv active): `run` on llvmpipe
+#
+# The dry run puts first on PATH no-op `dpkg` and `ldconfig` and a `python3` that skips
+# `-m pip` (the wheel is installed into /tmp/site beforehand) and gives the benches --quick:
+# the tests pass against the wheel and the tarball ($OUT, else a temporary folder) holds every
+# log, JSON and plot (without ../shared/scenes the shared-mesh tests skip, as they will there).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -104,8 +107,27 @@ run() {
     echo "gpu_check: results in $out/gpu_results.tar.gz"
 }
 
+dry_run() {
+    local real stubs
+    real="$(command -v python3)"
+    stubs="$(mktemp -d)"
+    printf '#!/bin/sh\nexit 0\n' > "$stubs/dpkg"
+    cp "$stubs/dpkg" "$stubs/ldconfig"
+    cat > "$stubs/python3" <<EOF
+#!/usr/bin/env bash
+if [ "\${1:-}" = -m ] && [ "\${2:-}" = pip ]; then exit 0; fi
+case "\${1:-}" in bench/*.py) exec "$real" "\$1" --quick "\${@:2}" ;; esac
+exec "$real" "\$@"
+EOF
+    chmod +x "$stubs"/*
+    rm -rf /tmp/site
+    "$real" -m pip install -q --no-deps --no-compile --target /tmp/site .whl/izbshadow-*.whl
+    OUT="${OUT:-$(mktemp -d)}" PATH="$stubs:$PATH" run
+}
+
 case "${1:-run}" in
     prepare) prepare ;;
     run) run ;;
-    *) echo "usage: bench/gpu_check.sh prepare|run" >&2; exit 2 ;;
+    dry-run) dry_run ;;
+    *) echo "usage: bench/gpu_check.sh prepare|run|dry-run" >&2; exit 2 ;;
 esac
