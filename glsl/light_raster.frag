@@ -9,24 +9,6 @@ layout(early_fragment_tests) in;
 #include "common/visibility_test.glsl"
 #include "common/list_walk.glsl"
 #include "common/loop_budget.glsl"
-#ifndef SPP
-#error "SPP must be defined (samples per pixel)"
-#endif
-#ifndef NODE_REMOVAL
-#error "NODE_REMOVAL must be defined (0/1)"
-#endif
-#ifndef SKIP_UNCHANGED
-#error "SKIP_UNCHANGED must be defined (0/1)"
-#endif
-#ifndef PIPELINED
-#error "PIPELINED must be defined (0/1)"
-#endif
-#ifndef COUNTERS
-#error "COUNTERS must be defined (0/1)"
-#endif
-#ifndef RECORD_TESTS
-#error "RECORD_TESTS must be defined (1: also list every test for the speed-of-light pass)"
-#endif
 #ifndef PROFILE_STAGE
 #error "PROFILE_STAGE must be defined (0 full; profiling only: 1 walk no list, 2 discard all)"
 #endif

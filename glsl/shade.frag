@@ -4,9 +4,6 @@
 #include "common/buffers.glsl"
 #include "common/light.glsl"
 #include "common/visibility_mask.glsl"
-#ifndef SPP
-#error "SPP must be defined (visibility samples per pixel)"
-#endif
 #ifndef SHADOW_SOURCE_PCF
 #error "SHADOW_SOURCE_PCF must be defined (0: IZB masks, 1: shadow-map PCF fractions)"
 #endif

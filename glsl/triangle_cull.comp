@@ -18,6 +18,9 @@
 #ifndef STAGE
 #error "STAGE must be defined (0: mark, 1: scan, 2: write)"
 #endif
+#ifndef COUNTERS
+#error "COUNTERS must be defined (0/1)"
+#endif
 #if STAGE == 1
 #define SCANNERS 1024
 layout(local_size_x = SCANNERS) in;

@@ -5,6 +5,21 @@
 #include "common/buffers.glsl"
 #include "common/counters.glsl"
 #include "common/visibility_test.glsl"
+#ifndef NODE_REMOVAL
+#error "NODE_REMOVAL must be defined (0/1)"
+#endif
+#ifndef SKIP_UNCHANGED
+#error "SKIP_UNCHANGED must be defined (0/1)"
+#endif
+#ifndef PIPELINED
+#error "PIPELINED must be defined (0/1)"
+#endif
+#ifndef COUNTERS
+#error "COUNTERS must be defined (0/1)"
+#endif
+#ifndef RECORD_TESTS
+#error "RECORD_TESTS must be defined (1: also list every test for the speed-of-light pass)"
+#endif
 
 HEADS_BUFFER();
 NEXT_NODES_BUFFER();
