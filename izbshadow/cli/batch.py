@@ -129,11 +129,25 @@ def find_bench_dir(option: str | None) -> tuple[Path, str]:
             return root / "bench", "the checkout holding the working directory"
     if _is_checkout(PACKAGE.parent):
         return PACKAGE.parent / "bench", "the checkout izbshadow is installed from"
+    url = _repository_url()
     raise UsageError(
         "the benchmark scripts are not installed with the package (they live in bench/ of the "
-        "source repository): clone the repository and run 'izbshadow bench' from it, or pass "
-        f"--bench-dir DIR (or set {BENCH_DIR_ENV}) naming a clone's bench/ folder"
+        f"source repository): clone the repository{f' ({url})' if url else ''} and run "
+        f"'izbshadow bench' from it, or pass --bench-dir DIR (or set {BENCH_DIR_ENV}) naming a "
+        "clone's bench/ folder"
     )
+
+
+def _repository_url() -> str | None:
+    """The source repository's address from the package metadata (pyproject's [project.urls])."""
+    try:
+        urls: list[str] = importlib.metadata.metadata("izbshadow").get_all("Project-URL") or []
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for label, _, url in (u.partition(",") for u in urls):
+        if url and label.strip().lower() in ("source", "repository", "code", "homepage"):
+            return url.strip()
+    return None
 
 
 def missing_bench_packages() -> list[str]:
