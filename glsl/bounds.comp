@@ -26,6 +26,9 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #endif
 const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE * STRIDE;   // pixels per group side (passes/bounds.py)
 #include "common/encode.glsl"
+#include "common/dispatch.glsl"
+#include "common/gbuffer.glsl"
+#include "common/camera.glsl"
 #include "common/light.glsl"
 #include "common/sample.glsl"
 #include "common/footprint.glsl"
@@ -40,11 +43,7 @@ const int GROUP_PIXELS = 8 * PIXELS_PER_SIDE * STRIDE;   // pixels per group sid
 #error "ROTATED_FIT must be defined (1: also the extents along six rotated directions)"
 #endif
 
-layout(binding = UNIT_GPOSITION) uniform sampler2D u_gposition;
-layout(binding = UNIT_GNORMAL) uniform sampler2D u_gnormal;
-uniform ivec2 u_screen;
 uniform mat4 u_light_views[MAX_FRUSTA];
-uniform ivec2 u_group_offset;
 
 // Per value: x, y, depth, (unused), then the directions at 22.5, 45, 67.5, 112.5, 135 and
 // 157.5 degrees (and two unused), then the scene-local box x, y, z (and one unused): see
@@ -159,7 +158,7 @@ void main() {
         box_hi[s] = vec3(-3.0e38);
     }
     barrier();
-    ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * GROUP_PIXELS
+    ivec2 base = ivec2(grid_group_id()) * GROUP_PIXELS
         + ivec2(gl_LocalInvocationID.xy) * (PIXELS_PER_SIDE * STRIDE);
     for (int j = 0; j < PIXELS_PER_SIDE; ++j) {
         for (int i = 0; i < PIXELS_PER_SIDE; ++i) {

@@ -14,11 +14,13 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #endif
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
+#include "common/counters.glsl"
+#include "common/dispatch.glsl"
+#include "common/gbuffer.glsl"
 #include "common/light.glsl"
 #include "common/sample.glsl"
 #include "common/light_space.glsl"
 #include "common/frusta.glsl"
-#include "common/counters.glsl"
 #ifndef NL_CULLING
 #error "NL_CULLING must be defined (0/1)"
 #endif
@@ -32,15 +34,11 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #error "INSERT_NODES must be defined (0: only write samples, 1: also build the lists)"
 #endif
 
-layout(binding = UNIT_GPOSITION) uniform sampler2D u_gposition;
-layout(binding = UNIT_GNORMAL) uniform sampler2D u_gnormal;
 SAMPLES_BUFFER(writeonly);
 HEADS_BUFFER();
 FURTHEST_DEPTH_BUFFER();
 LIST_LENGTH_BUFFER();
 NEXT_NODES_BUFFER(writeonly);
-uniform ivec2 u_screen;
-uniform ivec2 u_group_offset;
 
 shared uint s_pixels;
 shared uint s_valid;
@@ -52,7 +50,7 @@ void main() {
         s_pixels = 0u; s_valid = 0u; s_nodes = 0u; s_max_length = 0u;
     }
     barrier();
-    ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * (8 * PIXELS_PER_SIDE)
+    ivec2 base = ivec2(grid_group_id()) * (8 * PIXELS_PER_SIDE)
         + ivec2(gl_LocalInvocationID.xy) * PIXELS_PER_SIDE;
     uint pixels = 0u, valid_pixels = 0u, nodes = 0u, longest = 0u;
     for (int j = 0; j < PIXELS_PER_SIDE; ++j) {

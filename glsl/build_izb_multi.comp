@@ -14,12 +14,15 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #endif
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
+#include "common/counters.glsl"
+#include "common/dispatch.glsl"
+#include "common/gbuffer.glsl"
+#include "common/camera.glsl"
 #include "common/light.glsl"
 #include "common/sample.glsl"
 #include "common/light_space.glsl"
 #include "common/footprint.glsl"
 #include "common/frusta.glsl"
-#include "common/counters.glsl"
 #ifndef NL_CULLING
 #error "NL_CULLING must be defined (0/1)"
 #endif
@@ -36,16 +39,12 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #error "INSERTION_EXACT must be defined (0 approximate, 1 exact)"
 #endif
 
-layout(binding = UNIT_GPOSITION) uniform sampler2D u_gposition;
-layout(binding = UNIT_GNORMAL) uniform sampler2D u_gnormal;
 SAMPLES_BUFFER(writeonly);
 FRAMES_BUFFER(writeonly);
 HEADS_BUFFER();
 FURTHEST_DEPTH_BUFFER();
 LIST_LENGTH_BUFFER();
 NEXT_NODES_BUFFER(writeonly);
-uniform ivec2 u_screen;
-uniform ivec2 u_group_offset;
 
 // Exact insertion scans at most this many texels of a footprint's bounding box. A bigger box
 // (a footprint seen nearly edge-on) falls back to approximate insertion's nodes
@@ -195,7 +194,7 @@ void main() {
         s_pixels = 0u; s_valid = 0u; s_nodes = 0u; s_max_length = 0u; s_overflow = 0u; s_coarse = 0u;
     }
     barrier();
-    ivec2 base = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * (8 * PIXELS_PER_SIDE)
+    ivec2 base = ivec2(grid_group_id()) * (8 * PIXELS_PER_SIDE)
         + ivec2(gl_LocalInvocationID.xy) * PIXELS_PER_SIDE;
     uint pixels = 0u, valid_pixels = 0u, nodes = 0u, overflow_total = 0u, coarse_total = 0u;
     longest = 0u;

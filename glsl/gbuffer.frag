@@ -2,8 +2,8 @@
 // Pass 1, G-buffer (paper 5.1): position at the pixel centre, camera-facing geometric normal,
 // base colour. Face normals are precomputed per triangle (gpu_scene.py), fetched by
 // gl_PrimitiveID: exact, and no geometry stage.
+#include "common/camera.glsl"
 in vec3 v_local;
-uniform vec3 u_eye_local;
 
 layout(std430, binding = BINDING_FACE_COLORS) readonly buffer FaceColors { uint face_rgba8[]; };
 layout(std430, binding = BINDING_FACE_NORMALS) readonly buffer FaceNormals { float face_normals[]; };

@@ -6,6 +6,7 @@
 //  SPP > 1:  the frustum-triangle test: each of the four planes becomes a line in the pixel's
 //            sub-pixel offset space, looked up in the edge-mask table, and the masks ANDed.
 layout(early_fragment_tests) in;
+#include "common/light_space.glsl"
 #include "common/visibility_test.glsl"
 #include "common/list_walk.glsl"
 #include "common/loop_budget.glsl"
@@ -19,9 +20,6 @@ flat in vec4 g_edge2;
 flat in vec4 g_plane;
 flat in vec4 g_bounds;
 flat in uint g_triangle;
-
-uniform int u_light_res;
-uniform uint u_grid_offset;     // this frustum's first texel in the per-texel buffers
 
 void main() {
 #if PROFILE_STAGE == 2

@@ -58,9 +58,7 @@ layout(std430, binding = BINDING_WALK_TILE_DEPTHS) buffer TileDepths { uint tile
 // the compute walk visits every texel the raster would.
 const float SNAP_TEXELS = 1.0 / 256.0;
 
-uniform uint u_triangles;       // triangles in this chunk (stage 1)
 uniform uint u_first_listed;    // stage 1 runs the chunk's triangles [u_first_listed, u_triangles)
-uniform uint u_first_triangle;  // the chunk's first triangle in the scene (test records)
 uniform uint u_tile_capacity;
 uniform uint u_large_capacity;
 uniform uint u_first_large;     // stage 2 lists the tiles of footprints [u_first_large, u_large_end)

@@ -2,19 +2,16 @@
 // Pass 6, final render (paper 5.6): Lambert shading x visibility, plus the final masks.
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
+#include "common/gbuffer.glsl"
 #include "common/light.glsl"
 #include "common/visibility_mask.glsl"
 #ifndef SHADOW_SOURCE_PCF
 #error "SHADOW_SOURCE_PCF must be defined (0: IZB masks, 1: shadow-map PCF fractions)"
 #endif
 
-layout(binding = UNIT_GPOSITION) uniform sampler2D u_gposition;
-layout(binding = UNIT_GNORMAL) uniform sampler2D u_gnormal;
-layout(binding = UNIT_GALBEDO) uniform sampler2D u_galbedo;
 SAMPLES_BUFFER(readonly);
 OCCLUDED_BUFFER(readonly);
 PCF_LIT_BUFFER(readonly);
-uniform int u_screen_width;
 uniform vec3 u_light_color;
 uniform float u_ambient;
 uniform vec3 u_background;
@@ -24,7 +21,7 @@ layout(location = 1) out uvec2 out_mask;    // (visibility mask, flags: 1 surfac
 
 void main() {
     ivec2 pix = ivec2(gl_FragCoord.xy);
-    uint node = uint(pix.y * u_screen_width + pix.x);
+    uint node = uint(pix.y * u_screen.x + pix.x);
     vec4 gp = texelFetch(u_gposition, pix, 0);
     if (gp.w == 0.0) {
         out_color = vec4(u_background, 1.0);

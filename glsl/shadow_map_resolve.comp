@@ -4,25 +4,24 @@
 layout(local_size_x = 16, local_size_y = 16) in;
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
+#include "common/dispatch.glsl"
+#include "common/gbuffer.glsl"
 #include "common/light.glsl"
 #include "common/light_space.glsl"
 #ifndef PCF_TAPS
 #error "PCF_TAPS must be defined (1, 3 or 5)"
 #endif
 
-layout(binding = UNIT_GNORMAL) uniform sampler2D u_gnormal;
 layout(binding = UNIT_SHADOW_DEPTH) uniform sampler2D u_shadow_depth;
 SAMPLES_BUFFER(readonly);
 OCCLUDED_BUFFER(writeonly);
 PCF_LIT_BUFFER(writeonly);
-uniform ivec2 u_screen;
-uniform ivec2 u_group_offset;
 uniform int u_map_res;
 uniform vec2 u_bias;            // (constant, slope) in texels
 uniform float u_texel_depth;    // one texel's width in linear-depth units (at unit distance for positional lights)
 
 void main() {
-    ivec2 pix = ivec2(gl_WorkGroupID.xy + uvec2(u_group_offset)) * 16 + ivec2(gl_LocalInvocationID.xy);
+    ivec2 pix = ivec2(grid_group_id()) * 16 + ivec2(gl_LocalInvocationID.xy);
     if (any(greaterThanEqual(pix, u_screen))) return;
     uint node = uint(pix.y * u_screen.x + pix.x);
     vec4 s = samples[node];

@@ -7,7 +7,6 @@ layout(local_size_x = 64) in;
 #include "common/scene_triangles.glsl"
 #include "common/dispatch.glsl"
 OCCLUDER_PLANES_BUFFER(writeonly);
-uniform uint u_triangles;
 
 void main() {
     uint t = linear_group_index() * 64u + gl_LocalInvocationIndex;

@@ -44,8 +44,6 @@ layout(std430, binding = BINDING_CULL_TRIANGLES) writeonly buffer KeptTriangles 
 struct CullGroup { uvec2 kept; uint count; uint first; };
 layout(std430, binding = BINDING_CULL_GROUPS) buffer CullGroups { CullGroup cull_groups[]; };
 
-uniform uint u_triangles;       // in this chunk
-uniform uint u_first_triangle;  // the chunk's first triangle in the scene
 uniform uint u_groups;          // groups of 64 triangles in this chunk
 
 #if STAGE == 0

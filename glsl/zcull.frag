@@ -4,9 +4,8 @@
 // The stored depth is nudged up so the depth buffer's fixed-point rounding never culls a
 // fragment that is in front of the furthest node.
 #include "common/buffers.glsl"
+#include "common/light_space.glsl"
 FURTHEST_DEPTH_BUFFER(readonly);
-uniform int u_light_res;
-uniform uint u_grid_offset;     // this frustum's first texel
 
 void main() {
     ivec2 t = ivec2(gl_FragCoord.xy);

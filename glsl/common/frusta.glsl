@@ -1,7 +1,7 @@
 // The light frusta of a frame (paper 6.4): cascades that split the visible eye depths, or the
 // six faces of a cube around a point light, as FRUSTUM_LAYOUT says.
+#include "common/camera.glsl"
 #include "common/light.glsl"
-#include "common/sample.glsl"
 
 #ifndef FRUSTUM_LAYOUT
 #error "FRUSTUM_LAYOUT must be defined (0 cascades, 1 cube)"

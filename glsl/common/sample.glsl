@@ -1,7 +1,7 @@
 // Shadow-ray origins: the pixel's surface point moved off the surface along its normal.
 // The same formula is izbshadow.reference.ray_origins (keep the two identical).
-uniform vec3 u_eye_local;       // camera position, scene-local
-uniform vec3 u_view_forward;    // unit camera viewing direction
+#include "common/camera.glsl"
+
 uniform float u_pixel_angle;    // 2 / (proj[1][1] * H): one pixel's size at unit depth
 uniform float u_ray_offset;     // Settings.ray_offset, in pixel footprints
 

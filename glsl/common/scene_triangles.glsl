@@ -4,6 +4,8 @@
 // bytes; izbshadow/passes/common.py binds a chunk at a time) and every vertex position.
 layout(std430, binding = BINDING_SCENE_INDICES) readonly buffer Indices { uint indices[]; };
 layout(std430, binding = BINDING_SCENE_POSITIONS) readonly buffer Positions { float positions[]; };
+uniform uint u_triangles;       // triangles in the bound chunk
+uniform uint u_first_triangle;  // the chunk's first triangle in the scene
 
 vec3 vertex(uint i) { return vec3(positions[3u * i], positions[3u * i + 1u], positions[3u * i + 2u]); }
 

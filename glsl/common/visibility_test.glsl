@@ -6,6 +6,8 @@
 //            tested at every sample), and the masks ANDed.
 #include "common/encode.glsl"
 #include "common/buffers.glsl"
+#include "common/camera.glsl"
+#include "common/footprint.glsl"
 #include "common/visibility_mask.glsl"
 #include "common/edge_masks.glsl"
 
@@ -46,9 +48,6 @@ uint occluded_samples(Occluder o, SampleRecord s) {
 #endif
 FRAMES_BUFFER(readonly);
 uniform vec2 u_sample_offsets[SPP];
-uniform vec3 u_eye_local;
-uniform vec3 u_ray_dx;
-uniform vec3 u_ray_dy;
 
 // The exact mask of samples with a*o.x + b*o.y + c >= 0 (the table's quality reference).
 uint exact_mask(float a, float b, float c) {
