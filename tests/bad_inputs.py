@@ -12,14 +12,23 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from geometry import (
+    FLOATING_SQUARE_FACES,
+    OVERVIEW_EYE,
+    OVERVIEW_TARGET,
+    empty_scene,
+    floating_square,
+    square,
+    sun,
+)
 
 import izbshadow as izb
 
-GROUND = np.array([[-5, 0, -5], [5, 0, -5], [5, 0, 5], [-5, 0, 5]], float)
-BOX = np.array([[-1, 1, -1], [1, 1, -1], [1, 1, 1], [-1, 1, 1]], float)
-QUADS = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7]])
-SUN = izb.DirectionalLight((0.3, -1, 0.2))
-CAMERA = ((0, 6, 8), (0, 0, 0))
+GROUND = square(5.0)
+BOX = square(1.0, y=1.0)
+QUADS = FLOATING_SQUARE_FACES
+SUN = sun()
+CAMERA = (OVERVIEW_EYE, OVERVIEW_TARGET)
 
 
 @dataclass
@@ -30,11 +39,6 @@ class Case:
     match: str = ""
     spp: tuple[int, ...] = (1, 32)
     notes: dict[str, Any] = field(default_factory=dict)
-
-
-def _floating_square(offset=(0.0, 0.0, 0.0), scale: float = 1.0) -> izb.Scene:
-    verts = np.vstack([GROUND, BOX]) * scale + np.asarray(offset)
-    return izb.Scene(verts, QUADS)
 
 
 def _inputs(scene, eye=CAMERA[0], target=CAMERA[1], light=SUN, size=(64, 48), **camera) -> dict[str, Any]:
@@ -93,7 +97,7 @@ def cases() -> list[Case]:
         Case(
             "coordinates near 1e7",
             lambda: _inputs(
-                _floating_square((1.2e7, -3e6, 8e6)),
+                floating_square((1.2e7, -3e6, 8e6)),
                 eye=np.array(CAMERA[0]) + np.array((1.2e7, -3e6, 8e6)),
                 target=np.array((1.2e7, -3e6, 8e6)),
             ),
@@ -102,7 +106,7 @@ def cases() -> list[Case]:
     add(
         Case(
             "coordinates near 1e-7",
-            lambda: _inputs(_floating_square(scale=1e-7), eye=np.array(CAMERA[0]) * 1e-7, target=(0, 0, 0)),
+            lambda: _inputs(floating_square(scale=1e-7), eye=np.array(CAMERA[0]) * 1e-7, target=(0, 0, 0)),
         )
     )
 
@@ -119,7 +123,7 @@ def cases() -> list[Case]:
             notes={"same_as": "floating square"},
         )
     )
-    add(Case("floating square", lambda: _inputs(_floating_square())))
+    add(Case("floating square", lambda: _inputs(floating_square())))
 
     def open_nonmanifold():
         # Three quads sharing one edge (non-manifold), a duplicated face, a T-junction.
@@ -160,7 +164,7 @@ def cases() -> list[Case]:
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            scene = izb.Scene(np.zeros((0, 3)), np.zeros((0, 3), int))
+            scene = empty_scene()
         return _inputs(scene)
 
     add(Case("zero faces", empty, notes={"all_lit": True}))
@@ -187,14 +191,14 @@ def cases() -> list[Case]:
     add(
         Case(
             "light parallel to the ground",
-            lambda: _inputs(_floating_square(), light=izb.DirectionalLight((1, 0, 0))),
+            lambda: _inputs(floating_square(), light=izb.DirectionalLight((1, 0, 0))),
         )
     )
-    add(Case("extreme aspect 4096x16", lambda: _inputs(_floating_square(), size=(4096, 16))))
+    add(Case("extreme aspect 4096x16", lambda: _inputs(floating_square(), size=(4096, 16))))
     add(
         Case(
             "image over the texture limit",
-            lambda: _inputs(_floating_square(), size=(40000, 8)),
+            lambda: _inputs(floating_square(), size=(40000, 8)),
             "IzbLimitError",
             "lower width/height",
         )
@@ -202,7 +206,7 @@ def cases() -> list[Case]:
     add(
         Case(
             "light grids over the storage limit",
-            lambda: {**_inputs(_floating_square()), "settings": izb.Settings(light_resolution=9000)},
+            lambda: {**_inputs(floating_square()), "settings": izb.Settings(light_resolution=9000)},
             "IzbLimitError",
             "light_resolution",
         )
@@ -210,7 +214,7 @@ def cases() -> list[Case]:
     add(
         Case(
             "eye equal to target",
-            lambda: _inputs(_floating_square(), eye=(1, 2, 3), target=(1, 2, 3)),
+            lambda: _inputs(floating_square(), eye=(1, 2, 3), target=(1, 2, 3)),
             "ValueError",
             "same point",
         )
@@ -218,7 +222,7 @@ def cases() -> list[Case]:
     add(
         Case(
             "up parallel to the view",
-            lambda: _inputs(_floating_square(), eye=(0, 5, 0), target=(0, 0, 0)),
+            lambda: _inputs(floating_square(), eye=(0, 5, 0), target=(0, 0, 0)),
             "ValueError",
             "parallel",
         )
@@ -226,7 +230,7 @@ def cases() -> list[Case]:
     add(
         Case(
             "zero-length light direction",
-            lambda: _inputs(_floating_square(), light=izb.DirectionalLight((0, 0, 0))),
+            lambda: _inputs(floating_square(), light=izb.DirectionalLight((0, 0, 0))),
             "ValueError",
             "zero length",
         )
@@ -234,7 +238,7 @@ def cases() -> list[Case]:
     add(
         Case(
             "fov of 180 degrees",
-            lambda: _inputs(_floating_square(), fov_y=180),
+            lambda: _inputs(floating_square(), fov_y=180),
             "ValueError",
             "fov_y",
         )
@@ -242,7 +246,7 @@ def cases() -> list[Case]:
     add(
         Case(
             "zero width",
-            lambda: {**_inputs(_floating_square()), "size": (0, 16)},
+            lambda: {**_inputs(floating_square()), "size": (0, 16)},
             "ValueError",
             "positive integer",
         )

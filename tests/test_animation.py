@@ -21,27 +21,45 @@ def _keys():
     ]
 
 
-def test_interpolate_blends_and_clamps() -> None:
-    keys = _keys()
-    cam, light = interpolate(keys, 1.0)
+def test_interpolate_blends_the_camera_and_light() -> None:
+    cam, light = interpolate(_keys(), 1.0)
     assert np.allclose(cam.eye, (5, 5, 5)) and cam.fov_y == pytest.approx(52.5)
     assert np.allclose(light.direction, np.array([0.25, -1, 0.25]) / np.linalg.norm([0.25, -1, 0.25]))
+
+
+def test_interpolate_clamps_to_the_first_and_last_keys() -> None:
+    keys = _keys()
     assert interpolate(keys, -1.0)[0] is keys[0].camera and interpolate(keys, 9.0)[0] is keys[1].camera
-    assert np.allclose(frame_times(keys, 5), [0, 0.5, 1, 1.5, 2])
+
+
+def test_frame_times_span_the_keys_evenly() -> None:
+    assert np.allclose(frame_times(_keys(), 5), [0, 0.5, 1, 1.5, 2])
+
+
+def test_interpolate_refuses_mixed_light_types() -> None:
+    keys = _keys()
     mixed = [keys[0], Keyframe(1.0, keys[1].camera, izb.PointLight((0, 5, 0)))]
     with pytest.raises(ValueError, match="light types"):
         interpolate(mixed, 0.5)
 
 
-def test_temporal_instability_counts_flicker_where_truth_is_steady() -> None:
-    truth = [np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4))]
-    valid = [np.ones((4, 4), bool)] * 3
-    steady = temporal_instability(truth, truth, valid)
+STEADY_TRUTH = [np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((4, 4))]
+ALL_VALID = [np.ones((4, 4), bool)] * 3
+
+
+def test_temporal_instability_of_a_steady_sequence_is_zero() -> None:
+    steady = temporal_instability(STEADY_TRUTH, STEADY_TRUTH, ALL_VALID)
     assert steady["mean"] == 0.0
+
+
+def test_temporal_instability_counts_flicker_where_truth_is_steady() -> None:
     flicker = [np.zeros((4, 4)), np.ones((4, 4)), np.zeros((4, 4))]
-    assert temporal_instability(flicker, truth, valid)["mean"] == 1.0
+    assert temporal_instability(flicker, STEADY_TRUTH, ALL_VALID)["mean"] == 1.0
+
+
+def test_temporal_instability_needs_two_frames() -> None:
     with pytest.raises(ValueError, match="two or more"):
-        temporal_instability(truth[:1], truth[:1], valid[:1])
+        temporal_instability(STEADY_TRUTH[:1], STEADY_TRUTH[:1], ALL_VALID[:1])
 
 
 @pytest.mark.gl
@@ -50,7 +68,6 @@ def test_izb_is_stable_where_a_shadow_map_crawls(renderer, report_rate) -> None:
     """The sun moves a little over 6 frames of the wires scene: where the ground truth's lit
     fraction holds still, IZB's does too (1 spp exactly; 32 spp within the edge-mask table's
     1-2 samples), while a shadow map's re-fitted grid crawls."""
-    pytest.importorskip("embreex")
     renderer.resize(96, 72)
     ps = scenes.get("wires", triangles=8000)
     base = np.asarray(ps.light.direction)
@@ -70,8 +87,7 @@ def test_izb_is_stable_where_a_shadow_map_crawls(renderer, report_rate) -> None:
     for name, (settings, threshold) in runs.items():
         results = list(renderer.render_sequence(ps.scene, keys, frames, settings))
         truth = [
-            popcount32(reference.visibility(ps.scene, res, light, embree=embree))
-            / res.settings.spp
+            popcount32(reference.visibility(ps.scene, res, light, embree=embree)) / res.settings.spp
             for res, light in zip(results, lights, strict=True)
         ]
         rates[name] = temporal_instability(

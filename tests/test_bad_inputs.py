@@ -1,5 +1,8 @@
 """The bad-input corpus (tests/bad_inputs.py): every case renders correctly (against Embree)
-or raises a typed error that says what to change; never a crash, a hang or a GL error."""
+or raises a typed error that says what to change; never a crash, a hang or a GL error.
+
+The cases that render are checked against Embree (``reference``); those that must raise are
+not, and run without embreex."""
 
 from __future__ import annotations
 
@@ -10,10 +13,12 @@ from bad_inputs import cases
 import izbshadow as izb
 from izbshadow import errors, reference
 
-pytestmark = [pytest.mark.gl, pytest.mark.reference]
-pytest.importorskip("embreex")
+pytestmark = [pytest.mark.gl]
 
 CASES = cases()
+PARAMS = [
+    pytest.param(c, id=c.name, marks=[pytest.mark.reference] if c.expect == "renders" else []) for c in CASES
+]
 
 
 def _exception(name: str) -> type[BaseException]:
@@ -36,7 +41,7 @@ def _render(renderer, case, spp: int):
 
 
 @pytest.mark.parametrize("spp", [1, 32])
-@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+@pytest.mark.parametrize("case", PARAMS)
 def test_bad_input(renderer, case, spp, report_rate) -> None:
     if spp not in case.spp:
         pytest.skip(f"{case.name} is not a multi-sample case")

@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from geometry import sun
 from gl_limits import limits_with
 
 import izbshadow as izb
@@ -35,35 +36,54 @@ def banded(renderer, monkeypatch):
 
 def test_band_windows_cover_the_image_in_equal_bands() -> None:
     assert band_windows(192, 64) == [(0, 64), (64, 64), (128, 64)]
+
+
+def test_band_windows_share_the_rows_out_evenly() -> None:
     windows = band_windows(100, 30)  # 4 bands of 25 rows, not 30+30+30+10
     assert windows == [(0, 25), (25, 25), (50, 25), (75, 25)]
 
 
-def test_band_rows_fit_the_limit_and_name_what_bands_cannot_fix() -> None:
-    light = izb.DirectionalLight((0.3, -1.0, 0.2))
-    settings = izb.Settings(spp=32, light_resolution=GRID)
-    limit = 1024 * 8 * 4 * 100  # node buffer of 100 rows of 1024 pixels at 8 nodes each
-    limits = limits_with(max_block_bytes=limit)
-    rows = band_rows(limits, 1024, 1000, settings, light)
+BAND_SETTINGS = izb.Settings(spp=32, light_resolution=GRID)
+BAND_LIMITS = limits_with(
+    max_block_bytes=1024 * 8 * 4 * 100
+)  # node buffer of 100 rows of 1024 pixels at 8 nodes each
+
+
+def test_band_rows_fit_the_limit() -> None:
+    rows = band_rows(BAND_LIMITS, 1024, 1000, BAND_SETTINGS, sun())
     assert rows == 100
-    assert band_rows(limits, 1024, 50, settings, light) == 50
+
+
+def test_an_image_shorter_than_a_band_is_one_band() -> None:
+    assert band_rows(BAND_LIMITS, 1024, 50, BAND_SETTINGS, sun()) == 50
+
+
+def test_band_rows_name_a_light_grid_that_bands_cannot_fix() -> None:
     with pytest.raises(IzbLimitError, match="lower light_resolution"):
-        band_rows(limits, 1024, 1000, settings.replace(light_resolution=4096), light)
+        band_rows(BAND_LIMITS, 1024, 1000, BAND_SETTINGS.replace(light_resolution=4096), sun())
+
+
+def test_band_rows_name_a_smaller_image_when_not_even_one_row_fits() -> None:
     with pytest.raises(IzbLimitError, match="lower width/height"):  # not even one row fits
-        band_rows(limits_with(max_block_bytes=1000), 1024, 1000, settings, light)
-    # Bands cannot make a tall image fit the viewport: refused with its real size, not drawn
-    # through a clamped viewport.
-    for width, height in ((4, 20000), (40000, 8)):
-        with pytest.raises(IzbLimitError, match=f"image {width}x{height} exceeds"):
-            band_rows(limits, width, height, settings, light)
+        band_rows(limits_with(max_block_bytes=1000), 1024, 1000, BAND_SETTINGS, sun())
+
+
+# Bands cannot make a tall image fit the viewport: refused with its real size, not drawn
+# through a clamped viewport.
+@pytest.mark.parametrize(("width", "height"), [(4, 20000), (40000, 8)])
+def test_band_rows_refuse_an_image_past_the_viewport(width: int, height: int) -> None:
+    with pytest.raises(IzbLimitError, match=f"image {width}x{height} exceeds"):
+        band_rows(BAND_LIMITS, width, height, BAND_SETTINGS, sun())
+
+
+def test_band_rows_name_the_drivers_largest_image() -> None:
     with pytest.raises(IzbLimitError, match=r"image 64x9000 exceeds .* largest image 16384x8192"):
-        band_rows(limits_with(max_viewport_dims=(16384, 8192)), 64, 9000, settings, light)
+        band_rows(limits_with(max_viewport_dims=(16384, 8192)), 64, 9000, BAND_SETTINGS, sun())
 
 
 @pytest.mark.reference
 @pytest.mark.parametrize("name", ["ground_sphere", "hairball"])
 def test_banded_1spp_is_exact_and_matches_the_whole_frame(banded, name, report_rate) -> None:
-    pytest.importorskip("embreex")
     renderer, limit_to = banded
     ps = scenes.get(name)
     settings = izb.Settings(light_resolution=GRID)
@@ -94,7 +114,6 @@ def test_banded_1spp_is_exact_and_matches_the_whole_frame(banded, name, report_r
 # which is counted and warned about; agreement is still measured over every sample.
 @pytest.mark.filterwarnings("ignore::izbshadow.errors.IzbOverflowWarning")
 def test_banded_32spp_matches_embree(banded, report_rate) -> None:
-    pytest.importorskip("embreex")
     renderer, limit_to = banded
     ps = scenes.get("wires")
     settings = izb.Settings(spp=32, insertion="exact", light_resolution=GRID, statistics=True)

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 import pytest
+from geometry import TETRAHEDRON_OBJ, TRIANGLE_OBJ
 
 from izbshadow import scenes
 from izbshadow.cli import main
@@ -90,7 +91,7 @@ def test_render_json_default_paths_and_options(gl, tmp_path, monkeypatch, capsys
 @pytest.mark.gl
 def test_render_mesh_file_without_exr(gl, tmp_path, capsys):
     mesh = tmp_path / "tetra.obj"
-    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+    mesh.write_text(TETRAHEDRON_OBJ)
     png = tmp_path / "tetra.png"
     assert main(["render", "--scene", str(mesh), *SMALL, "--no-exr", "-o", str(png)]) == 0
     assert "tetra" in capsys.readouterr().out
@@ -104,16 +105,23 @@ def test_info(gl, capsys):
     out = capsys.readouterr().out
     for text in ("backend", "gl_version", "renderer", "vendor", "pipeline extensions", "limits"):
         assert text in out
+
+
+@pytest.mark.gl
+def test_info_json(gl, capsys):
     assert main(["info", "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["backend"] in ("egl", "osmesa") and "max_texture_size" in info["limits"]
 
 
 # -- usage and input errors (no GL: they fail before a context is made) ------------------------
-def test_help(capsys):
+def test_help_names_the_commands(capsys):
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
     assert "render" in out and "info" in out
+
+
+def test_render_help_names_the_options_and_scenes(capsys):
     assert main(["render", "--help"]) == 0
     out = capsys.readouterr().out
     for option in ("--scene", "--size", "--light-resolution", "--warmup", "--no-exr", "--json"):
@@ -166,7 +174,7 @@ def test_bad_options_exit_2(args, needle, tmp_path, monkeypatch, capsys):
 
 def test_triangles_is_for_procedural_scenes_only(tmp_path, capsys):
     mesh = tmp_path / "m.obj"
-    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    mesh.write_text(TRIANGLE_OBJ)
     assert main(["render", "--scene", str(mesh), "--triangles", "10"]) == 2
     assert "--triangles" in _error_line(capsys)
 
@@ -189,13 +197,16 @@ def test_debug_shows_the_traceback(capsys):
     assert "Traceback" in err and "teapot" in err
 
 
-def test_python_dash_m(tmp_path):
+def test_python_dash_m_reports_errors(tmp_path):
     run = subprocess.run(
         [sys.executable, "-m", "izbshadow", "render", "--scene", "teapot"],
         cwd=tmp_path, capture_output=True, text=True, timeout=120, env=None,
     )  # fmt: skip
     assert run.returncode == 2, run.stderr
     assert run.stderr.startswith("izbshadow: error: unknown scene") and run.stdout == ""
+
+
+def test_python_dash_m_help():
     run = subprocess.run(
         [sys.executable, "-m", "izbshadow", "--help"], cwd=REPO, capture_output=True, text=True, timeout=120
     )

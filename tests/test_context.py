@@ -14,6 +14,7 @@ import struct
 import subprocess
 import sys
 import textwrap
+from collections.abc import Iterator
 from pathlib import Path
 
 import moderngl
@@ -132,45 +133,68 @@ OSMESA_CHILD = f"""
 # --- EGL ------------------------------------------------------------------------
 
 
-@pytest.mark.gl
-def test_egl_context_and_device_info(clean_env: None) -> None:
+@pytest.fixture
+def egl(clean_env: None) -> Iterator[GLContext]:
+    """A fresh EGL context, released (and checked released) afterwards."""
     glc = _egl_or_skip()
     try:
-        assert glc.backend == "egl"
-        assert glc.owned is True
-        assert not glc.released
-        assert glc.ctx.version_code >= 430
-        info = glc.device_info()
-        expected_keys = {
-            "backend", "gl_version", "renderer", "vendor", "glsl_version", "version_code",
-            "extensions", "limits", "timers_meaningful", "software",
-        }  # fmt: skip
-        assert set(info) == expected_keys
-        assert info["backend"] == "egl"
-        assert info["version_code"] == glc.ctx.version_code
-        assert isinstance(info["gl_version"], str) and info["gl_version"]
-        assert isinstance(info["renderer"], str) and info["renderer"]
-        assert isinstance(info["vendor"], str)
-        assert str(info["glsl_version"])[:1].isdigit()
-        assert set(info["extensions"]) == set(PIPELINE_EXTENSIONS)
-        assert all(isinstance(v, bool) for v in info["extensions"].values())
-        limits = info["limits"]
-        assert limits["max_texture_size"] >= 1024
-        assert limits["max_ssbo_block_size"] >= 1 << 24  # GL 4.3 minimum is 2**27
-        count = limits["max_compute_work_group_count"]
-        assert isinstance(count, tuple) and len(count) == 3 and min(count) >= 65535
-        assert limits["max_compute_work_group_invocations"] >= 1024
-        renderer = info["renderer"].lower()
-        software = any(s in renderer for s in ("llvmpipe", "softpipe", "swrast"))
-        assert info["software"] is software
-        assert info["timers_meaningful"] is (not software)
-        assert timers_meaningful(glc.ctx) is (not software)
-        assert timers_meaningful(glc) is (not software)
-        assert _run_compute(glc.ctx) == EXPECTED
-        assert glc.ctx.error == "GL_NO_ERROR"
+        yield glc
     finally:
         glc.release()
     assert glc.released
+
+
+@pytest.mark.gl
+def test_egl_context_is_owned_and_at_least_430(egl: GLContext) -> None:
+    assert egl.backend == "egl"
+    assert egl.owned is True
+    assert not egl.released
+    assert egl.ctx.version_code >= 430
+
+
+@pytest.mark.gl
+def test_egl_device_info_keys_and_types(egl: GLContext) -> None:
+    info = egl.device_info()
+    expected_keys = {
+        "backend", "gl_version", "renderer", "vendor", "glsl_version", "version_code",
+        "extensions", "limits", "timers_meaningful", "software",
+    }  # fmt: skip
+    assert set(info) == expected_keys
+    assert info["backend"] == "egl"
+    assert info["version_code"] == egl.ctx.version_code
+    assert isinstance(info["gl_version"], str) and info["gl_version"]
+    assert isinstance(info["renderer"], str) and info["renderer"]
+    assert isinstance(info["vendor"], str)
+    assert str(info["glsl_version"])[:1].isdigit()
+    assert set(info["extensions"]) == set(PIPELINE_EXTENSIONS)
+    assert all(isinstance(v, bool) for v in info["extensions"].values())
+
+
+@pytest.mark.gl
+def test_egl_device_info_limits_meet_gl_43(egl: GLContext) -> None:
+    limits = egl.device_info()["limits"]
+    assert limits["max_texture_size"] >= 1024
+    assert limits["max_ssbo_block_size"] >= 1 << 24  # GL 4.3 minimum is 2**27
+    count = limits["max_compute_work_group_count"]
+    assert isinstance(count, tuple) and len(count) == 3 and min(count) >= 65535
+    assert limits["max_compute_work_group_invocations"] >= 1024
+
+
+@pytest.mark.gl
+def test_software_renderers_have_no_meaningful_timers(egl: GLContext) -> None:
+    info = egl.device_info()
+    renderer = info["renderer"].lower()
+    software = any(s in renderer for s in ("llvmpipe", "softpipe", "swrast"))
+    assert info["software"] is software
+    assert info["timers_meaningful"] is (not software)
+    assert timers_meaningful(egl.ctx) is (not software)
+    assert timers_meaningful(egl) is (not software)
+
+
+@pytest.mark.gl
+def test_egl_context_runs_compute(egl: GLContext) -> None:
+    assert _run_compute(egl.ctx) == EXPECTED
+    assert egl.ctx.error == "GL_NO_ERROR"
 
 
 @pytest.mark.gl
@@ -202,12 +226,19 @@ def test_bogus_backend_argument_is_value_error(clean_env: None) -> None:
         create_context("vulkan")
 
 
-def test_backend_order(monkeypatch: pytest.MonkeyPatch, clean_env: None) -> None:
+def test_backend_order_by_default_is_egl_then_osmesa(clean_env: None) -> None:
     assert ctxmod._backend_order(None) == ("egl", "osmesa")
+
+
+@pytest.mark.parametrize(
+    ("argument", "order"), [(None, ("osmesa",)), ("egl", ("egl",)), ("auto", ("egl", "osmesa"))]
+)
+def test_backend_order_under_izbshadow_backend(
+    monkeypatch: pytest.MonkeyPatch, clean_env: None, argument, order
+) -> None:
+    """The environment (case-insensitive) chooses when the argument does not."""
     monkeypatch.setenv("IZBSHADOW_BACKEND", "OSMesa")
-    assert ctxmod._backend_order(None) == ("osmesa",)
-    assert ctxmod._backend_order("egl") == ("egl",)
-    assert ctxmod._backend_order("auto") == ("egl", "osmesa")
+    assert ctxmod._backend_order(argument) == order
 
 
 def test_both_backends_unavailable_subprocess() -> None:

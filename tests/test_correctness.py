@@ -1,7 +1,8 @@
 """IZB 1-spp visibility against Embree shadow rays from the very same sample points.
 
 The masks must agree on >= 99.9 % of valid pixels. Each test prints
-its rate; the session summary collects them.
+its rate; the session summary collects them. The tests of switches, splits and counters
+compare IZB frames with each other and need no Embree (no ``reference`` marker).
 """
 
 from __future__ import annotations
@@ -9,12 +10,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import shared_mesh_params
+from geometry import SPOT, centre_point_light
 
 import izbshadow as izb
 from izbshadow import reference, scenes
 
-pytestmark = [pytest.mark.gl, pytest.mark.reference]
-pytest.importorskip("embreex")
+pytestmark = [pytest.mark.gl]
 
 SIZE = 256
 LIGHT_RES = 1024
@@ -32,6 +33,7 @@ def _agreement(renderer, ps, settings, report_rate, label=""):
     return res, ref, rep
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("name", scenes.NAMES)
 def test_procedural_scene_matches_embree(renderer, name, report_rate) -> None:
     renderer.resize(SIZE, SIZE)
@@ -44,6 +46,7 @@ def test_procedural_scene_matches_embree(renderer, name, report_rate) -> None:
     assert shadowed > 0.01 * rep["valid_pixels"]
 
 
+@pytest.mark.reference
 def test_cascades_cut_the_ground_views_lists_and_keep_the_mask(renderer, report_rate) -> None:
     """Seen from the city's edge (distances spread 8x), four cascades cut the longest list
     several times over against one frustum (bench/cascades.py measures 5-7.5x at 1080p), and
@@ -62,6 +65,7 @@ def test_cascades_cut_the_ground_views_lists_and_keep_the_mask(renderer, report_
     assert longest[4] * 2 <= longest[1]
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("name", ["wires", "grass", "sunset_city"])
 def test_shadow_map_is_clearly_worse(renderer, name, report_rate) -> None:
     """Same light frustum and resolution: the shadow map aliases, the IZB does not."""
@@ -76,6 +80,7 @@ def test_shadow_map_is_clearly_worse(renderer, name, report_rate) -> None:
     assert sm_rep["rate"] > max(10 * rep["rate"], 0.001)
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("path", shared_mesh_params(), ids=lambda p: getattr(p, "name", "none"))
 def test_shared_mesh_on_ground_matches_embree(renderer, path, report_rate) -> None:
     renderer.resize(SIZE, SIZE)
@@ -84,11 +89,11 @@ def test_shared_mesh_on_ground_matches_embree(renderer, path, report_rate) -> No
     assert 1 - rep["rate"] >= THRESHOLD
 
 
+@pytest.mark.reference
 def test_spot_light_matches_embree(renderer, report_rate) -> None:
     renderer.resize(SIZE, SIZE)
     base = scenes.get("ground_sphere")
-    light = izb.SpotLight(position=(6.0, 14.0, 4.0), direction=(-6.0, -14.0, -4.0), angle=70.0)
-    ps = scenes.ProceduralScene(base.scene, base.camera, light, "ground_sphere+spot", {})
+    ps = scenes.ProceduralScene(base.scene, base.camera, SPOT, "ground_sphere+spot", {})
     res, ref, rep = _agreement(renderer, ps, izb.Settings(light_resolution=LIGHT_RES), report_rate)
     assert 1 - rep["rate"] >= THRESHOLD
     # Outside the cone nothing is valid; inside, the sphere's shadow is there.
@@ -96,6 +101,7 @@ def test_spot_light_matches_embree(renderer, report_rate) -> None:
     assert ((ref & 1) == 0)[res.valid].sum() > 100
 
 
+@pytest.mark.reference
 def test_point_light_matches_embree(renderer, report_rate) -> None:
     renderer.resize(SIZE, SIZE)
     base = scenes.get("hairball", triangles=20_000)
@@ -106,6 +112,7 @@ def test_point_light_matches_embree(renderer, report_rate) -> None:
     assert ((ref & 1) == 0)[res.valid].sum() > 100
 
 
+@pytest.mark.reference
 def test_point_light_in_all_directions_matches_embree(renderer, report_rate) -> None:
     """A point light just above the ground sees ~180 degrees: six cube frusta hold it."""
     renderer.resize(SIZE, SIZE)
@@ -118,11 +125,11 @@ def test_point_light_in_all_directions_matches_embree(renderer, report_rate) -> 
     assert ((ref & 1) == 0)[res.valid].sum() > 100
 
 
+@pytest.mark.reference
 def test_point_light_inside_the_hairball_matches_embree(renderer, report_rate) -> None:
     renderer.resize(SIZE, SIZE)
     base = scenes.get("hairball", triangles=20_000)
-    centre = 0.5 * (base.scene.bounds[0] + base.scene.bounds[1])
-    light = izb.PointLight(position=centre)
+    light = centre_point_light(base.scene)
     ps = scenes.ProceduralScene(base.scene, base.camera, light, "hairball+inner point", {})
     res, ref, rep = _agreement(renderer, ps, izb.Settings(light_resolution=LIGHT_RES), report_rate)
     assert 1 - rep["rate"] >= THRESHOLD
@@ -199,10 +206,14 @@ def test_split_grid_that_misses_every_lit_pixel_falls_back(renderer, monkeypatch
     assert ((sparse.visibility & 1) == 0)[sparse.valid].sum() > 0
 
 
-def test_counters_are_consistent(renderer) -> None:
+def _counted_frame(renderer, **changes):
     renderer.resize(SIZE, SIZE)
     ps = scenes.get("sunset_city", triangles=10_000)
-    res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=512))
+    return renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=512, **changes))
+
+
+def test_counters_are_consistent(renderer) -> None:
+    res = _counted_frame(renderer)
     c = res.counters
     assert c["pixels"] == int(res.surface.sum())
     assert c["valid_pixels"] == int(res.valid.sum())
@@ -213,13 +224,20 @@ def test_counters_are_consistent(renderer) -> None:
     assert c["mask_updates"] == shadowed  # each pixel's bit is written once
     assert c["nodes_removed"] >= shadowed
     assert c["max_list_length"] >= 1
-    no_culling = renderer.render(
-        ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=512, nl_culling=False)
-    )
+
+
+def test_without_nl_culling_pixels_facing_away_are_listed_and_tested(renderer) -> None:
+    c = _counted_frame(renderer).counters
+    no_culling = _counted_frame(renderer, nl_culling=False)
     # Without N.L culling every pixel is listed, but those facing away that lie off the grid
     # (fitted to the lit samples): their masks are never read.
     assert c["valid_pixels"] < no_culling.counters["izb_nodes"] <= c["pixels"]
     assert no_culling.counters["visibility_tests"] > c["visibility_tests"]
+
+
+def test_table1_is_derived_from_the_counters(renderer) -> None:
+    res = _counted_frame(renderer)
+    c = res.counters
     t1 = res.table1
     assert t1["tests_per_fragment"] == pytest.approx(c["visibility_tests"] / c["light_fragments"])
     assert t1["tests_per_pixel"] == pytest.approx(c["visibility_tests"] / c["pixels"])

@@ -7,13 +7,13 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 import uuid
 from pathlib import Path
 
 import numpy as np
 import pytest
+from geometry import TRIANGLE_OBJ
 
 from izbshadow import image_io
 from izbshadow.dataset import SpecError, generate, load_index, load_spec, runner
@@ -135,38 +135,42 @@ def test_sigkill_then_resume_leaves_complete_frames_only(tmp_path, gl_context) -
             assert image_io.read_exr(path)["visibility"].shape == (48, 64)
 
 
-def test_spec_errors_name_the_key(tmp_path) -> None:
-    base = SPEC.format(frames=2, methods='["izb"]')
-    cases = {
-        "render.methods": base.replace('methods = ["izb"]', 'methods = ["raytrace"]'),
-        "frames": base.replace("frames = 2", "frames = 0"),
-        "scenes[0].procedural": base.replace('procedural = "wires"', 'procedural = "teapot"'),
-        "render.settings": base.replace("cascades = 2", "cascades = 9"),
-        "unknown top-level": base + "\n[bogus]\nx = 1\n",
-        "camera.azimuth": base.replace("azimuth = [-20, 20]", "azimuth = [20, -20]"),
-        "not valid TOML": base.replace("seed = 3", "seed = = 3"),
-    }
-    for key, text in cases.items():
-        path = tmp_path / "spec.toml"
-        path.write_text(text)
-        with pytest.raises(SpecError, match=key.replace("[", r"\[").replace("]", r"\]")):
-            load_spec(path)
-        result = _run_cli("dataset", str(path))
-        assert result.returncode == 2 and key.split("[")[0] in result.stderr, (key, result.stderr)
+_BASE = SPEC.format(frames=2, methods='["izb"]')
+BAD_SPECS = {
+    "render.methods": _BASE.replace('methods = ["izb"]', 'methods = ["raytrace"]'),
+    "frames": _BASE.replace("frames = 2", "frames = 0"),
+    "scenes[0].procedural": _BASE.replace('procedural = "wires"', 'procedural = "teapot"'),
+    "render.settings": _BASE.replace("cascades = 2", "cascades = 9"),
+    "unknown top-level": _BASE + "\n[bogus]\nx = 1\n",
+    "camera.azimuth": _BASE.replace("azimuth = [-20, 20]", "azimuth = [20, -20]"),
+    "not valid TOML": _BASE.replace("seed = 3", "seed = = 3"),
+}
+
+
+@pytest.mark.parametrize("key", list(BAD_SPECS))
+def test_spec_errors_name_the_key(tmp_path, key: str) -> None:
+    path = tmp_path / "spec.toml"
+    path.write_text(BAD_SPECS[key])
+    with pytest.raises(SpecError, match=key.replace("[", r"\[").replace("]", r"\]")):
+        load_spec(path)
+
+
+@pytest.mark.parametrize("key", list(BAD_SPECS))
+def test_the_cli_names_the_key_of_a_spec_error(tmp_path, key: str) -> None:
+    path = tmp_path / "spec.toml"
+    path.write_text(BAD_SPECS[key])
+    result = _run_cli("dataset", str(path))
+    assert result.returncode == 2 and key.split("[")[0] in result.stderr, (key, result.stderr)
+
+
+def test_the_cli_says_a_missing_spec_does_not_exist(tmp_path) -> None:
     missing = _run_cli("dataset", str(tmp_path / "nope.toml"))
     assert missing.returncode == 2 and "does not exist" in missing.stderr
 
 
 def test_mesh_entries_resolve_relative_to_the_spec(tmp_path) -> None:
     mesh = tmp_path / "tri.obj"
-    mesh.write_text(
-        textwrap.dedent("""\
-        v 0 0 0
-        v 1 0 0
-        v 0 1 0
-        f 1 2 3
-        """)
-    )
+    mesh.write_text(TRIANGLE_OBJ)
     text = SPEC.format(frames=1, methods='["izb"]').replace(
         '[[scenes]]\nprocedural = "ground_sphere"\nparams = { triangles = 2000 }',
         '[[scenes]]\nmesh = "tri.obj"',
@@ -270,23 +274,41 @@ def test_unflushed_index_records_are_redone_on_resume(tmp_path, gl_context, memo
     assert sorted(json.loads(line)["frame"] for line in lines) == list(range(5)), "each exactly once"
 
 
-def test_url_outputs_fail_before_rendering(tmp_path, memory_url, monkeypatch) -> None:
+@pytest.fixture
+def unrendered_spec(tmp_path, monkeypatch):
+    """A 2-frame spec (output: tmp_path/out) whose rendering, should it start, fails the test."""
     pytest.importorskip("fsspec")
 
     def no_render(*args, **kwargs):
         raise AssertionError("rendering started")
 
     monkeypatch.setattr(runner, "_init_worker", no_render)
-    spec = load_spec(_write_spec(tmp_path, frames=2))
+    return load_spec(_write_spec(tmp_path, frames=2))
+
+
+def test_an_unknown_url_protocol_fails_before_rendering(unrendered_spec, tmp_path) -> None:
     with pytest.raises(IzbValueError, match="'nosuchproto'"):
-        generate(spec.with_output("nosuchproto://bucket/run"), progress=False)
+        generate(unrendered_spec.with_output("nosuchproto://bucket/run"), progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_memory_url_with_worker_processes_fails_before_rendering(
+    unrendered_spec, memory_url, tmp_path
+) -> None:
     with pytest.raises(IzbValueError, match="inside this process"):
-        generate(spec.with_output(memory_url), workers=2, progress=False)
+        generate(unrendered_spec.with_output(memory_url), workers=2, progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_url_without_fsspec_says_how_to_install_it(unrendered_spec, monkeypatch, tmp_path) -> None:
     monkeypatch.setitem(sys.modules, "fsspec", None)  # as if fsspec were not installed
     with pytest.raises(IzbValueError, match="pip install fsspec"):
-        generate(spec.with_output("s3://bucket/run"), progress=False)
-    monkeypatch.undo()
+        generate(unrendered_spec.with_output("s3://bucket/run"), progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_url_in_a_spec_is_kept_and_refused_by_the_cli(tmp_path) -> None:
+    pytest.importorskip("fsspec")
     (tmp_path / "spec.toml").write_text(
         SPEC.format(frames=1, methods='["izb"]').replace('"out"', '"bad://x"')
     )
@@ -295,11 +317,15 @@ def test_url_outputs_fail_before_rendering(tmp_path, memory_url, monkeypatch) ->
     assert result.returncode == 2 and "'bad'" in result.stderr, result.stderr
 
 
-@pytest.mark.parametrize("kind", ["local", "memory"])
-def test_a_failed_write_leaves_no_file(tmp_path, memory_url, kind) -> None:
-    storage = LocalStorage(tmp_path) if kind == "local" else storage_for(memory_url)
+@pytest.fixture(params=["local", "memory"])
+def storage(request, tmp_path, memory_url):
+    """Local and memory:// storage, each with an empty frames/ folder."""
+    storage = LocalStorage(tmp_path) if request.param == "local" else storage_for(memory_url)
     storage.makedirs("frames")
+    return storage
 
+
+def test_a_failed_write_leaves_no_file(storage) -> None:
     def broken(path: Path) -> None:
         path.write_bytes(b"half a fi")
         raise OSError("disk full")
@@ -307,9 +333,15 @@ def test_a_failed_write_leaves_no_file(tmp_path, memory_url, kind) -> None:
     with pytest.raises(OSError, match="disk full"):
         storage.write("frames/a.png", broken)
     assert storage.files("frames") == set()
+
+
+def test_a_second_write_replaces_the_file(storage) -> None:
     storage.write_bytes("frames/a.png", b"whole")
     storage.write_bytes("frames/a.png", b"replaced")
     assert storage.files("frames") == {"frames/a.png"} and storage.read_text("frames/a.png") == "replaced"
+
+
+def test_reading_a_missing_file_gives_none(storage) -> None:
     assert storage.read_text("frames/missing.png") is None
 
 

@@ -8,28 +8,18 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from geometry import TETRAHEDRON_OBJ
 
 from izbshadow.dataset import load_spec
 from izbshadow.dataset.frames import SceneCache, build_scene, render_frame
 from izbshadow.dataset.spec import SceneEntry
 from izbshadow.scenes import from_mesh_file
 
-TETRAHEDRON = """\
-v 0 0 0
-v 1 0 0
-v 0 1 0
-v 0 0 1
-f 1 3 2
-f 1 2 4
-f 1 4 3
-f 2 3 4
-"""
-
 
 @pytest.fixture
 def tetra(tmp_path):
     path = tmp_path / "tetra.obj"
-    path.write_text(TETRAHEDRON)
+    path.write_text(TETRAHEDRON_OBJ)
     return path
 
 

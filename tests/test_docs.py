@@ -18,7 +18,14 @@ def _blocks(name: str) -> list[str]:
     return BLOCK.findall((DOCS / name).read_text())
 
 
-@pytest.mark.parametrize("index", range(len(_blocks("quickstart.md"))))
+@pytest.mark.parametrize(
+    "index",
+    [
+        # A block that casts Embree rays (izbshadow.reference) needs embreex.
+        pytest.param(i, marks=[pytest.mark.reference] if "reference" in block else [])
+        for i, block in enumerate(_blocks("quickstart.md"))
+    ],
+)
 def test_quickstart_block_runs(index, tmp_path, gl_context) -> None:
     code = _blocks("quickstart.md")[index]
     done = subprocess.run(
@@ -41,13 +48,13 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
     "script, args",
     [
         ("pipeline_stages.py", ["--scene", "hairball", "--size", "160x90"]),
-        ("shadow_crops.py", ["--scenes", "wires", "--size", "160x120"]),
+        pytest.param(
+            "shadow_crops.py", ["--scenes", "wires", "--size", "160x120"], marks=pytest.mark.reference
+        ),  # its crops are compared with Embree's
     ],
 )
 def test_example_script_writes_its_image(script, args, tmp_path, gl_context) -> None:
     pytest.importorskip("matplotlib")
-    if script == "shadow_crops.py":
-        pytest.importorskip("embreex")
     out = tmp_path / "out.png"
     done = subprocess.run(
         [sys.executable, str(EXAMPLES / script), *args, "--out", str(out)],

@@ -38,16 +38,20 @@ def test_render_matches_golden(renderer, name) -> None:
     assert_matches_golden(name, res, mask_tolerance=0.002, color_tolerance=0.004)
 
 
-def test_mismatch_writes_a_diff_image(renderer, tmp_path) -> None:
+def _probe(renderer, light=None) -> izb.RenderResult:
     ps = scenes.get("ground_sphere", triangles=2000)
     renderer.resize(32, 32)
-    res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=128))
-    assert_matches_golden("probe", res, golden_dir=tmp_path, update=True)
-    moved = renderer.render(
-        ps.scene, ps.camera, izb.DirectionalLight((0.6, -1, 0.1)), izb.Settings(light_resolution=128)
-    )
+    return renderer.render(ps.scene, ps.camera, light or ps.light, izb.Settings(light_resolution=128))
+
+
+def test_mismatch_writes_a_diff_image(renderer, tmp_path) -> None:
+    assert_matches_golden("probe", _probe(renderer), golden_dir=tmp_path, update=True)
+    moved = _probe(renderer, izb.DirectionalLight((0.6, -1, 0.1)))
     with pytest.raises(GoldenMismatch, match="mask mismatch"):
         assert_matches_golden("probe", moved, golden_dir=tmp_path, update=False)
     assert (tmp_path / "probe.diff.png").exists() and (tmp_path / "probe.actual.exr").exists()
+
+
+def test_a_missing_reference_says_how_to_make_it(renderer, tmp_path) -> None:
     with pytest.raises(GoldenMismatch, match="--update-golden"):
-        assert_matches_golden("missing", res, golden_dir=tmp_path, update=False)
+        assert_matches_golden("missing", _probe(renderer), golden_dir=tmp_path, update=False)

@@ -111,11 +111,22 @@ def test_is_test_file(name: str, expected: bool) -> None:
     assert is_test_file(Path("/x") / name, ("test_*.py", "*_test.py")) is expected
 
 
-def test_this_file_and_request(request: pytest.FixtureRequest, tmp_path: Path) -> None:
-    here = Path(__file__).resolve().parent / "golden"
-    assert golden_dir_for() == here
-    assert golden_dir_for(request) == here
+HERE = Path(__file__).resolve().parent / "golden"
+
+
+def test_this_file() -> None:
+    assert golden_dir_for() == HERE
+
+
+def test_this_request(request: pytest.FixtureRequest) -> None:
+    assert golden_dir_for(request) == HERE
+
+
+def test_a_test_files_path(tmp_path: Path) -> None:
     assert golden_dir_for(tmp_path / "pkg" / "x_test.py") == (tmp_path / "pkg").resolve() / "golden"
+
+
+def test_a_requests_node(tmp_path: Path) -> None:
     node = SimpleNamespace(node=SimpleNamespace(path=tmp_path / "y_test.py"))
     assert golden_dir_for(node) == tmp_path.resolve() / "golden"
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from geometry import scaled
 
 import izbshadow as izb
 from izbshadow import scenes
@@ -214,9 +215,15 @@ def test_frame_times_refuses_bad_keyframes_and_counts(keyframes, frames, match) 
         frame_times(keyframes, frames)
 
 
-def test_frame_times_takes_numpy_counts_and_interpolate_refuses_empty_keys() -> None:
+def test_frame_times_takes_numpy_counts() -> None:
     assert np.allclose(frame_times(_keys(), np.int64(3)), [0.0, 0.5, 1.0])
+
+
+def test_keyframe_times_are_stored_as_floats() -> None:
     assert _keys()[1].time == 1.0 and type(_keys()[1].time) is float
+
+
+def test_interpolate_refuses_empty_keys() -> None:
     with pytest.raises(IzbValueError, match="at least one keyframe"):
         interpolate([], 0.0)
 
@@ -345,8 +352,7 @@ def test_spec_loader_falls_back_to_tomli_without_tomllib() -> None:
 def test_scenes_too_small_or_large_for_float32_are_refused(renderer, scale) -> None:
     """Outside the checked sizes the IZB lost shadows (diagonal 4e12) or pixels (4e-11)."""
     ps = scenes.get("ground_sphere", triangles=500)
-    scene = izb.Scene(ps.scene.vertices * scale, ps.scene.faces)
-    camera = izb.Camera.look_at(ps.camera.eye * scale, ps.camera.target * scale, ps.camera.up)
+    scene, camera = scaled(ps, scale)
     with pytest.raises(IzbValueError, match=r"diagonal of .* scale the scene's vertices"):
         renderer.render(scene, camera, ps.light)
 
@@ -359,8 +365,7 @@ def test_scenes_at_the_edges_of_the_checked_sizes_match_embree(renderer, scale, 
 
     renderer.resize(64, 48)
     ps = scenes.get("ground_sphere", triangles=4000)
-    scene = izb.Scene(ps.scene.vertices * scale, ps.scene.faces)
-    camera = izb.Camera.look_at(ps.camera.eye * scale, ps.camera.target * scale, ps.camera.up)
+    scene, camera = scaled(ps, scale)
     res = renderer.render(scene, camera, ps.light, izb.Settings(light_resolution=256))
     ref = reference.visibility(scene, res, ps.light)
     rate = reference.agreement(res.visibility, ref, res.valid)

@@ -33,17 +33,32 @@ def test_scene_rejects_out_of_range_faces_with_count() -> None:
         izb.Scene(verts, [[0, 1, 2], [0, 1, 3], [-1, 0, 1]])
 
 
-def test_scene_shapes_and_colours() -> None:
-    with pytest.raises(ValueError, match=r"\(N, 3\)"):
-        izb.Scene(np.zeros((4, 2)), [[0, 1, 2]])
-    with pytest.raises(ValueError, match=r"\(M, 3\)"):
-        izb.Scene(np.eye(3), [[0, 1]])
-    with pytest.raises(ValueError, match="colors"):
-        izb.Scene(np.eye(3), [[0, 1, 2]], colors=np.ones((5, 3)))
+@pytest.mark.parametrize(
+    ("vertices", "faces", "colors", "match"),
+    [
+        (np.zeros((4, 2)), [[0, 1, 2]], None, r"\(N, 3\)"),
+        (np.eye(3), [[0, 1]], None, r"\(M, 3\)"),
+        (np.eye(3), [[0, 1, 2]], np.ones((5, 3)), "colors"),
+    ],
+    ids=["vertices not (N, 3)", "faces not (M, 3)", "colours neither per face nor per vertex"],
+)
+def test_scene_rejects_bad_shapes(vertices, faces, colors, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        izb.Scene(vertices, faces, colors=colors)
+
+
+def test_scene_per_vertex_colours_average_over_each_face() -> None:
     per_vertex = izb.Scene(np.eye(3), [[0, 1, 2]], colors=np.eye(3))
     assert np.allclose(per_vertex.face_colors, [[1 / 3] * 3])
+
+
+def test_scene_local_vertices_are_relative_to_its_origin() -> None:
     scene = izb.Scene(np.eye(3) + 100.0, [[0, 1, 2]])
     assert np.allclose(scene.origin + scene.vertices_local, scene.vertices, atol=1e-5)
+
+
+def test_scene_vertices_are_read_only() -> None:
+    scene = izb.Scene(np.eye(3) + 100.0, [[0, 1, 2]])
     assert not scene.vertices.flags.writeable
 
 
@@ -53,17 +68,20 @@ def test_scene_drops_degenerates() -> None:
     assert scene.triangle_count == 1 and scene.dropped_degenerate == 2
 
 
-def test_camera_validation() -> None:
-    with pytest.raises(ValueError, match="fov_y"):
-        izb.Camera.look_at((0, 0, 1), (0, 0, 0), fov_y=180)
-    with pytest.raises(ValueError, match="fov_y"):
-        izb.Camera.look_at((0, 0, 1), (0, 0, 0), fov_y=0)
-    with pytest.raises(ValueError, match="same point"):
-        izb.Camera.look_at((1, 2, 3), (1, 2, 3))
-    with pytest.raises(ValueError, match="parallel"):
-        izb.Camera.look_at((0, 5, 0), (0, 0, 0), up=(0, 1, 0))
-    with pytest.raises(ValueError, match="finite"):
-        izb.Camera.look_at((0, np.nan, 1), (0, 0, 0))
+@pytest.mark.parametrize(
+    ("eye", "target", "keywords", "match"),
+    [
+        ((0, 0, 1), (0, 0, 0), {"fov_y": 180}, "fov_y"),
+        ((0, 0, 1), (0, 0, 0), {"fov_y": 0}, "fov_y"),
+        ((1, 2, 3), (1, 2, 3), {}, "same point"),
+        ((0, 5, 0), (0, 0, 0), {"up": (0, 1, 0)}, "parallel"),
+        ((0, np.nan, 1), (0, 0, 0), {}, "finite"),
+    ],
+    ids=["fov 180", "fov 0", "eye at the target", "up along the view", "NaN eye"],
+)
+def test_camera_validation(eye, target, keywords, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        izb.Camera.look_at(eye, target, **keywords)
 
 
 def test_camera_matrices_follow_opengl_convention() -> None:
@@ -77,41 +95,63 @@ def test_camera_matrices_follow_opengl_convention() -> None:
     assert np.allclose(clip[:2] / clip[3], [1 / (2 * 5) * 1, 1 / 5])
 
 
-def test_light_validation() -> None:
-    with pytest.raises(ValueError, match="zero length"):
-        izb.DirectionalLight((0, 0, 0))
-    with pytest.raises(ValueError, match="angle"):
-        izb.SpotLight((0, 1, 0), (0, -1, 0), angle=180)
-    with pytest.raises(ValueError, match="color"):
-        izb.PointLight((0, 1, 0), color=(-1, 0, 0))
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda: izb.DirectionalLight((0, 0, 0)), "zero length"),
+        (lambda: izb.SpotLight((0, 1, 0), (0, -1, 0), angle=180), "angle"),
+        (lambda: izb.PointLight((0, 1, 0), color=(-1, 0, 0)), "color"),
+    ],
+    ids=["zero direction", "spot angle 180", "negative colour"],
+)
+def test_light_validation(make, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_directional_light_direction_is_normalised() -> None:
     light = izb.DirectionalLight((0, -2, 0))
     assert np.allclose(light.direction, [0, -1, 0])
 
 
-def test_settings_validation() -> None:
-    with pytest.raises(ValueError, match="spp"):
-        izb.Settings(spp=3)
-    with pytest.raises(ValueError, match="method"):
-        izb.Settings(method="raytrace")
-    with pytest.raises(ValueError, match="light_resolution"):
-        izb.Settings(light_resolution=8)
-    with pytest.raises(ValueError, match="pcf"):
-        izb.Settings(pcf=2)
-    with pytest.raises(ValueError, match="dilation"):
-        izb.Settings(dilation=0.25)
-    with pytest.raises(ValueError, match="ray_offset"):
-        izb.Settings(ray_offset=-1)
-    for splits in [
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("spp", 3),
+        ("method", "raytrace"),
+        ("light_resolution", 8),
+        ("pcf", 2),
+        ("dilation", 0.25),
+        ("ray_offset", -1),
+    ],
+)
+def test_settings_validation(field: str, value: object) -> None:
+    with pytest.raises(ValueError, match=field):
+        izb.Settings(**{field: value})
+
+
+@pytest.mark.parametrize(
+    "splits",
+    [
         (0.5,),
         (0.5, 0.25, 0.75),
         (0.0, 0.5, 0.9),
         (0.2, 0.5, 1.0),
         (0.2, float("nan"), 0.8),
         "abc",
-    ]:
-        with pytest.raises(ValueError, match="cascade_splits"):
-            izb.Settings(cascade_splits=splits)
+    ],
+    ids=["too few", "not increasing", "starts at 0", "ends at 1", "NaN", "a string"],
+)
+def test_settings_refuse_bad_cascade_splits(splits) -> None:
+    with pytest.raises(ValueError, match="cascade_splits"):
+        izb.Settings(cascade_splits=splits)
+
+
+def test_settings_store_cascade_splits_as_a_tuple() -> None:
     assert izb.Settings(cascades=2, cascade_splits=[0.4]).cascade_splits == (0.4,)
+
+
+def test_settings_replace_changes_the_field_and_its_dict() -> None:
     s = izb.Settings().replace(zcull=False)
     assert s.zcull is False and s.as_dict()["zcull"] is False
 
@@ -181,7 +221,12 @@ def test_turned_fit_keeps_the_light_axes_when_turning_saves_little() -> None:
     assert angle == 0.0 and np.allclose(lo, [-1, -1]) and np.allclose(hi, [1, 1])
 
 
-def test_point_light_fit_and_too_wide() -> None:
+POINT_FIT_BOUNDS = np.array([[-5.0, 0, -5], [5, 1, 5]])
+
+
+def _point_light_fit_inputs():
+    """A point light over 300 ground samples: the light, its view, the samples and their
+    extents (tangents and depth) in that view."""
     light = izb.PointLight((0, 10, 0))
     rng = np.random.default_rng(2)
     samples = np.c_[rng.uniform(-4, 4, 300), np.zeros(300), rng.uniform(-4, 4, 300)]
@@ -190,24 +235,44 @@ def test_point_light_fit_and_too_wide() -> None:
     lv = (view @ np.c_[samples, np.ones(300)].T).T
     depth = -lv[:, 2]
     ext = np.c_[lv[:, 0] / depth, lv[:, 1] / depth, depth]
-    bounds = np.array([[-5.0, 0, -5], [5, 1, 5]])
-    f = fit_light_frustum(light, view, ext.min(0), ext.max(0), 0, bounds, 512)
+    return light, view, samples, ext
+
+
+def test_point_light_fit_contains_the_samples() -> None:
+    light, view, samples, ext = _point_light_fit_inputs()
+    f = fit_light_frustum(light, view, ext.min(0), ext.max(0), 0, POINT_FIT_BOUNDS, 512)
     ndc, d = _project(f, samples)
     assert np.abs(ndc).max() < 1.0 and (d > 0).all() and d.max() < 1.0
+
+
+def test_point_light_fit_wider_than_170_degrees_is_refused() -> None:
+    light, view, _, _ = _point_light_fit_inputs()
     with pytest.raises(ValueError, match="170 degrees"):
-        fit_light_frustum(light, view, np.array([-20.0, -1, 1]), np.array([1.0, 1, 2]), 0, bounds, 512)
+        fit_light_frustum(
+            light, view, np.array([-20.0, -1, 1]), np.array([1.0, 1, 2]), 0, POINT_FIT_BOUNDS, 512
+        )
+
+
+def test_point_light_fit_of_a_frustum_past_the_plan_is_refused() -> None:
+    light, view, _, ext = _point_light_fit_inputs()
     with pytest.raises(ValueError, match="frustum"):
-        fit_light_frustum(light, view, ext.min(0), ext.max(0), 3, bounds, 512)
+        fit_light_frustum(light, view, ext.min(0), ext.max(0), 3, POINT_FIT_BOUNDS, 512)
 
 
 def test_cascade_splits_are_logarithmic_and_cover_everything() -> None:
     s = cascade_splits(1.0, 1000.0, 4)
     assert s[0] == -np.inf and s[-1] == np.inf
     assert np.allclose(s[1:-1], [10**0.75, 10**1.5, 10**2.25])
+
+
+def test_one_cascade_covers_everything() -> None:
     assert np.array_equal(cascade_splits(2.0, 2.0, 1), [-np.inf, np.inf])
+
+
+def test_chosen_cascade_splits_sit_on_the_same_logarithmic_scale() -> None:
     # Chosen fractions sit on the same logarithmic scale; the even ones are the default.
     assert np.allclose(cascade_splits(1.0, 1000.0, 3, (0.1, 0.9))[1:-1], [10**0.3, 10**2.7])
-    assert np.allclose(cascade_splits(1.0, 1000.0, 4, (0.25, 0.5, 0.75)), s)
+    assert np.allclose(cascade_splits(1.0, 1000.0, 4, (0.25, 0.5, 0.75)), cascade_splits(1.0, 1000.0, 4))
 
 
 def test_point_lights_plan_six_cube_faces() -> None:
@@ -218,6 +283,9 @@ def test_point_lights_plan_six_cube_faces() -> None:
     axes = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
     for view, axis in zip(plan.views, axes, strict=True):
         assert np.allclose(view @ np.r_[light.position + axis, 1.0], [0, 0, -1, 1], atol=1e-9)
+
+
+def test_directional_lights_plan_one_view_per_cascade() -> None:
     directional = plan_frusta(izb.DirectionalLight((0, -1, 0)), np.zeros(3), 3, (1.0, 8.0), None, cube=False)
     assert directional.count == 3 and np.allclose(directional.views[0], directional.views[2])
 
@@ -243,19 +311,33 @@ def test_frusta_stretched_by_edge_on_footprints_are_clamped_to_the_scene() -> No
     assert np.array_equal(lo, modest[0]) and np.array_equal(hi, modest[1])
 
 
-def test_widen_sparse_extents_keeps_the_centre_and_depth_and_caps_texels_per_sample() -> None:
-    from izbshadow.pipeline.light_fit import WIDEST_TANGENT, widen_sparse_extents
+SPARSE_LO, SPARSE_HI = np.array([-1.0, 2.0, 5.0]), np.array([3.0, 4.0, 9.0])
 
-    lo, hi = np.array([-1.0, 2.0, 5.0]), np.array([3.0, 4.0, 9.0])
+
+def test_widen_sparse_extents_keeps_the_centre_and_depth_and_caps_texels_per_sample() -> None:
+    from izbshadow.pipeline.light_fit import widen_sparse_extents
+
+    lo, hi = SPARSE_LO, SPARSE_HI
     # 1024² texels over 1000 samples at most 4 each: widened by 1024 / sqrt(4000).
     wlo, whi = widen_sparse_extents(lo, hi, 1000, 1024, 4.0, positional=False)
     factor = 1024 / np.sqrt(4000)
     assert np.allclose((whi - wlo)[:2], (hi - lo)[:2] * factor)
     assert np.allclose((whi + wlo)[:2], (hi + lo)[:2]) and np.array_equal(wlo[2:], lo[2:])
-    # Dense enough already, or nothing listed: unchanged.
-    for samples in (1024 * 1024, 0):
-        same = widen_sparse_extents(lo, hi, samples, 1024, 4.0, positional=False)
-        assert np.array_equal(same[0], lo) and np.array_equal(same[1], hi)
+
+
+@pytest.mark.parametrize("samples", [1024 * 1024, 0], ids=["dense enough already", "nothing listed"])
+def test_widen_sparse_extents_leaves_dense_or_empty_extents_alone(samples: int) -> None:
+    from izbshadow.pipeline.light_fit import widen_sparse_extents
+
+    lo, hi = SPARSE_LO, SPARSE_HI
+    same = widen_sparse_extents(lo, hi, samples, 1024, 4.0, positional=False)
+    assert np.array_equal(same[0], lo) and np.array_equal(same[1], hi)
+
+
+def test_widen_sparse_extents_keeps_positional_tangents_within_the_widest() -> None:
+    from izbshadow.pipeline.light_fit import WIDEST_TANGENT, widen_sparse_extents
+
+    lo, hi = SPARSE_LO, SPARSE_HI
     # A positional light's tangents stay within WIDEST_TANGENT (never less than the samples).
     plo, phi = widen_sparse_extents(lo, hi, 1, 4096, 1.0, positional=True)
     assert np.abs(np.concatenate([plo[:2], phi[:2]])).max() <= WIDEST_TANGENT + 1e-9

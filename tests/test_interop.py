@@ -10,7 +10,6 @@ import izbshadow as izb
 from izbshadow import reference
 
 pytestmark = [pytest.mark.gl, pytest.mark.reference]
-pytest.importorskip("embreex")
 pytest.importorskip("pyrender")
 
 

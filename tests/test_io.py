@@ -89,27 +89,50 @@ def test_png_round_trip(tmp_path):
     assert _leftovers(path.parent) == []
 
 
-def test_exr_round_trip_is_exact(tmp_path):
-    result = fake_result(origin=(1.0e5, -3.0e4, 2.5e5))  # far from the origin: Z from local coords
-    meta = {"scene": {"name": "fake", "params": {"triangles": 3}}, "note": "hello", "array": np.arange(3)}
-    path = write_exr(tmp_path / "render.exr", result, meta)
-    data = read_exr(path)
+EXR_META = {"scene": {"name": "fake", "params": {"triangles": 3}}, "note": "hello", "array": np.arange(3)}
 
+
+@pytest.fixture
+def exr_round_trip(tmp_path):
+    """A fake result far from the origin (Z from local coordinates), written with EXR_META and
+    read back: (result, what read_exr returned)."""
+    result = fake_result(origin=(1.0e5, -3.0e4, 2.5e5))
+    path = write_exr(tmp_path / "render.exr", result, EXR_META)
+    return result, read_exr(path)
+
+
+def test_exr_has_the_documented_channels(exr_round_trip):
+    _, data = exr_round_trip
     assert set(data) == {"R", "G", "B", "lit", "Z", "N.X", "N.Y", "N.Z", "visibility", "metadata"}
+
+
+def test_exr_round_trip_is_exact(exr_round_trip):
+    result, data = exr_round_trip
     vis = data["visibility"]
     assert vis.dtype == np.uint32 and vis.shape == (H, W)
     np.testing.assert_array_equal(vis, result.visibility)  # bit-exact, high bits included
     assert {0xFFFFFFFF, 0x80000001, 0x7FFFFFFF, 0x01000001} <= set(vis.ravel().tolist())
+
+
+def test_exr_colour_and_lit_round_trip_exactly(exr_round_trip):
+    result, data = exr_round_trip
     for c, name in enumerate("RGB"):
         assert data[name].dtype == np.float32
         np.testing.assert_array_equal(data[name], result.color[..., c])
     np.testing.assert_array_equal(data["lit"], result.lit)
 
+
+def test_exr_normals_are_zero_on_the_background(exr_round_trip):
+    result, data = exr_round_trip
     surface = ~np.isnan(result.position_local[..., 0])
     for c, name in enumerate(("N.X", "N.Y", "N.Z")):
         np.testing.assert_array_equal(data[name][surface], result.normal[..., c][surface])
         assert np.all(data[name][~surface] == 0)
 
+
+def test_exr_depth_is_view_space_distance_and_infinite_on_the_background(exr_round_trip):
+    result, data = exr_round_trip
+    surface = ~np.isnan(result.position_local[..., 0])
     z = data["Z"]
     assert np.all(np.isposinf(z[~surface]))
     world = result.position_local.astype(np.float64) + result.origin
@@ -117,6 +140,9 @@ def test_exr_round_trip_is_exact(tmp_path):
     np.testing.assert_allclose(z[surface], expected[surface], rtol=1e-6)
     assert np.all(z[surface] > 0)
 
+
+def test_exr_metadata_records_the_frame(exr_round_trip):
+    result, data = exr_round_trip
     md = data["metadata"]
     assert md["settings"] == json.loads(json.dumps(result.settings.as_dict()))
     assert md["counters"] == result.counters
@@ -126,8 +152,16 @@ def test_exr_round_trip_is_exact(tmp_path):
     np.testing.assert_array_equal(np.array(md["view"]), result.view)
     np.testing.assert_array_equal(np.array(md["origin"]), result.origin)
     assert md["table1"]["tests_per_fragment"] == pytest.approx(55 / 40)
-    assert md["scene"] == meta["scene"]
+
+
+def test_exr_metadata_keeps_the_callers_entries(exr_round_trip):
+    _, data = exr_round_trip
+    md = data["metadata"]
+    assert md["scene"] == EXR_META["scene"]
     assert md["note"] == "hello" and md["array"] == [0, 1, 2]
+
+
+def test_exr_write_leaves_no_temp_files(exr_round_trip, tmp_path):
     assert _leftovers(tmp_path) == []
 
 
@@ -176,12 +210,16 @@ def test_failed_write_keeps_the_old_file_and_leaves_no_temp_files(tmp_path, monk
     assert sorted(os.listdir(tmp_path)) == ["keep.exr"]
 
 
-def test_unwritable_paths_raise_oserror_naming_the_path(tmp_path):
+def test_a_png_under_a_file_raises_oserror_naming_the_path(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     bad = blocker / "sub" / "image.png"  # parent is a regular file
     with pytest.raises(OSError, match=r"image\.png"):
         write_png(bad, np.zeros((2, 2, 3), np.float32))
+    assert _leftovers(tmp_path) == []
+
+
+def test_an_exr_onto_a_directory_raises_oserror_naming_the_path(tmp_path):
     folder = tmp_path / "taken.exr"
     folder.mkdir()  # the target itself is a directory
     with pytest.raises(OSError, match=r"taken\.exr"):
@@ -189,13 +227,22 @@ def test_unwritable_paths_raise_oserror_naming_the_path(tmp_path):
     assert _leftovers(tmp_path) == []
 
 
-def test_bad_arguments(tmp_path):
+def test_a_png_path_must_end_in_png(tmp_path):
     with pytest.raises(IzbValueError, match=r"\.png"):
         write_png(tmp_path / "image.jpg", np.zeros((2, 2, 3), np.float32))
+
+
+def test_metadata_may_not_overwrite_the_frames_own_keys(tmp_path):
     with pytest.raises(IzbValueError, match="not allowed"):
         write_exr(tmp_path / "a.exr", fake_result(), {"settings": 1})
+
+
+def test_reading_a_missing_exr_names_it(tmp_path):
     with pytest.raises(FileNotFoundError, match=r"missing\.exr"):
         read_exr(tmp_path / "missing.exr")
+
+
+def test_reading_a_file_that_is_no_exr_names_it(tmp_path):
     (tmp_path / "junk.exr").write_bytes(b"not an exr")
     with pytest.raises(ImageIOError, match=r"junk\.exr"):
         read_exr(tmp_path / "junk.exr")

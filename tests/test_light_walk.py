@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from geometry import centre_point_light, empty_scene
 
 import izbshadow as izb
 from izbshadow import reference, scenes
@@ -26,10 +27,6 @@ def _both(renderer, ps, settings: izb.Settings):
     raster = renderer.render(ps.scene, ps.camera, ps.light, settings)
     compute = renderer.render(ps.scene, ps.camera, ps.light, settings.replace(light_walk="compute"))
     return raster, compute
-
-
-def _inner_point(ps: scenes.ProceduralScene) -> izb.PointLight:
-    return izb.PointLight(position=0.5 * (ps.scene.bounds[0] + ps.scene.bounds[1]))
 
 
 @pytest.mark.parametrize("name", scenes.NAMES)
@@ -55,7 +52,7 @@ def test_compute_walk_equals_the_raster_walk_for_positional_lights(renderer, lig
         eye = centre + np.array([0.3, 6.0, 0.4])
         lamp = izb.SpotLight(position=eye, direction=centre - eye, angle=60)
     else:
-        lamp = _inner_point(base)  # six cube faces; triangles cross the faces' near planes
+        lamp = centre_point_light(base.scene)  # six cube faces; triangles cross the faces' near planes
     ps = scenes.ProceduralScene(base.scene, base.camera, lamp, f"hairball {light}", {})
     raster, compute = _both(renderer, ps, RASTER)
     assert ((raster.visibility & 1) == 0)[raster.valid].sum() > 50
@@ -73,7 +70,6 @@ def test_exact_multisample_insertion_is_equal_too(renderer) -> None:
 @pytest.mark.reference
 @pytest.mark.parametrize("name", ["sunset_city", "hairball"])
 def test_compute_walk_at_32_spp_matches_embree(renderer, name, report_rate) -> None:
-    pytest.importorskip("embreex")
     renderer.resize(128, 96)
     ps = scenes.get(name)
     settings = izb.Settings(spp=32, light_resolution=128)
@@ -90,6 +86,7 @@ def test_compute_walk_at_32_spp_matches_embree(renderer, name, report_rate) -> N
     assert rep["rate"] <= raster_rep["rate"] + 1e-4
 
 
+@pytest.mark.slow  # seven sunset_city frames: 11-18 s
 def test_switches_change_the_compute_walk_speed_not_mask(renderer) -> None:
     renderer.resize(96, 72)
     ps = scenes.get("sunset_city", triangles=10_000)
@@ -106,12 +103,13 @@ def test_switches_change_the_compute_walk_speed_not_mask(renderer) -> None:
         assert np.array_equal(res.visibility, base.visibility), change
 
 
-def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, monkeypatch) -> None:
-    """Scenes past one storage block of indices walk in chunks; a tile list too short grows
-    and lists the tiles again (the small footprints are not walked twice)."""
+@pytest.fixture
+def chunked_walk(renderer, monkeypatch):
+    """The ground_sphere's raster-walk frame at 96x96, and the compute walk set to start from
+    a fresh tile list of 4 tiles over chunks of CHUNK_ALIGN triangles (released afterwards).
+    The ground's footprints are the large ones that need tiles: it is kept (no plane cull)."""
     renderer.resize(96, 96)
     ps = scenes.get("ground_sphere")
-    # The ground's footprints are the large ones that need tiles: keep it (no plane cull).
     raster, compute = RASTER.replace(plane_culling=False), COMPUTE.replace(plane_culling=False)
     base = renderer.render(ps.scene, ps.camera, ps.light, raster)
     walk = renderer.pipeline.light_walk
@@ -119,6 +117,14 @@ def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, 
     monkeypatch.setattr(light_walk, "FIRST_TILE_CAPACITY", 4)
     monkeypatch.setattr(walk, "chunk_triangles", CHUNK_ALIGN)
     assert ps.scene.triangle_count > 3 * CHUNK_ALIGN
+    yield ps, compute, base, walk
+    walk.release()
+
+
+def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, chunked_walk) -> None:
+    """Scenes past one storage block of indices walk in chunks; a tile list too short grows
+    and lists the tiles again (the small footprints are not walked twice)."""
+    ps, compute, base, walk = chunked_walk
     before = walk.tile_overflows
     res = renderer.render(ps.scene, ps.camera, ps.light, compute)
     assert walk.tile_overflows > before and res.extra["light_walk_tiles"] > 4
@@ -126,19 +132,26 @@ def test_chunks_of_triangles_and_a_short_tile_list_give_the_same_mask(renderer, 
     # Node removal makes the test count depend on the order texels are walked in, which the
     # tiles change (1,376 against 1,348 here).
     assert res.counters["visibility_tests"] <= 1.05 * base.counters["visibility_tests"] + 8
-    # A tile list that one storage block cannot hold: the chunk is listed in parts.
-    walk.release()
+
+
+def test_a_tile_list_past_one_storage_block_is_listed_in_parts(renderer, chunked_walk, monkeypatch) -> None:
+    """A tile list that one storage block cannot hold: the chunk is listed in parts."""
+    ps, compute, base, walk = chunked_walk
     monkeypatch.setattr(walk, "max_tiles", 16)
     res = renderer.render(ps.scene, ps.camera, ps.light, compute)
     assert res.extra["light_walk_tiles"] > 16 and walk.tile_capacity <= 16
     assert np.array_equal(res.visibility, base.visibility)
-    # A footprint list that one storage block cannot hold: the triangles are stored in parts.
-    walk.release()
+
+
+def test_a_footprint_list_past_one_storage_block_is_stored_in_parts(
+    renderer, chunked_walk, monkeypatch
+) -> None:
+    """A footprint list that one storage block cannot hold: the triangles are stored in parts."""
+    ps, compute, base, walk = chunked_walk
     monkeypatch.setattr(walk, "max_large", 3)
     res = renderer.render(ps.scene, ps.camera, ps.light, compute)
     assert walk.large_capacity <= 3
     assert np.array_equal(res.visibility, base.visibility)
-    walk.release()
 
 
 @pytest.mark.reference
@@ -163,13 +176,18 @@ def test_a_footprint_over_the_whole_grid_is_listed_whole(renderer, report_rate) 
     assert rate == 1.0 and shadowed.sum() > 100
 
 
-def test_empty_and_unlit_scenes(renderer) -> None:
+def test_an_empty_scene_has_no_valid_pixel(renderer) -> None:
     renderer.resize(32, 32)
     ps = scenes.get("ground_sphere")
     with pytest.warns(EmptySceneWarning):
-        empty = izb.Scene(np.zeros((0, 3)), np.zeros((0, 3), np.uint32))
+        empty = empty_scene()
     res = renderer.render(empty, ps.camera, ps.light, COMPUTE)
     assert not res.valid.any()
+
+
+def test_a_scene_lit_from_below_walks_like_the_raster(renderer) -> None:
+    renderer.resize(32, 32)
+    ps = scenes.get("ground_sphere")
     below = izb.DirectionalLight((0.0, 1.0, 0.0))  # light from under the ground
     res = renderer.render(ps.scene, ps.camera, below, COMPUTE)
     raster = renderer.render(ps.scene, ps.camera, below, RASTER)
@@ -177,11 +195,17 @@ def test_empty_and_unlit_scenes(renderer) -> None:
     assert res.counters["valid_pixels"] < 0.2 * res.counters["pixels"]
 
 
-def test_compute_walk_settings_are_checked() -> None:
-    with pytest.raises(IzbValueError, match="light_walk"):
-        izb.Settings(light_walk="auto")
-    with pytest.raises(IzbValueError, match="conservative='nv'"):
-        izb.Settings(light_walk="compute", conservative="nv")
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"light_walk": "auto"}, "light_walk"),
+        ({"light_walk": "compute", "conservative": "nv"}, "conservative='nv'"),
+    ],
+    ids=["unknown walk", "compute walk with NV conservative raster"],
+)
+def test_compute_walk_settings_are_checked(changes, match) -> None:
+    with pytest.raises(IzbValueError, match=match):
+        izb.Settings(**changes)
 
 
 def test_speed_of_light_measures_the_compute_walk(renderer) -> None:

@@ -1,4 +1,8 @@
-"""32 (and 8, 16) samples per pixel: frustum-traced masks against Embree and geometry."""
+"""32 (and 8, 16) samples per pixel: frustum-traced masks against Embree and geometry.
+
+Tests that cast Embree rays carry the ``reference`` marker; those against the geometry itself
+(the sample points on either side of an edge) and against other IZB frames need no Embree.
+"""
 
 from __future__ import annotations
 
@@ -7,14 +11,14 @@ import warnings
 import numpy as np
 import pytest
 from conftest import shared_mesh_params
+from geometry import DIAGONAL_GROUND_FACES, SQUARE_FACES, diagonal_ground, square, top_down_camera
 
 import izbshadow as izb
 from izbshadow import reference, scenes
 from izbshadow.errors import IzbOverflowWarning
 from izbshadow.result import popcount32
 
-pytestmark = [pytest.mark.gl, pytest.mark.reference]
-pytest.importorskip("embreex")
+pytestmark = [pytest.mark.gl]
 
 SIZE = 192
 
@@ -48,11 +52,9 @@ def _thin_edge_scene(angle_deg: float, offset: float):
     p0 = offset * n
     big = 50.0
     occ = [p0 - big * t, p0 + big * t, p0 + big * n]  # the far side of the line: shadowed
-    verts = [[-20, 0, -20], [20, 0, -20], [20, 0, 20], [-20, 0, 20]]
-    verts += [[x, 6.0, z] for x, z in occ]
-    scene = izb.Scene(verts, [[0, 2, 1], [0, 3, 2], [4, 5, 6]])
-    cam = izb.Camera.look_at((0, 5, 0), (0, 0, 0), up=(0, 0, -1), fov_y=8.0)
-    return scene, cam, izb.DirectionalLight((0, -1, 0)), n, offset
+    verts = np.vstack([square(20.0), [[x, 6.0, z] for x, z in occ]])
+    scene = izb.Scene(verts, np.vstack([SQUARE_FACES, [[4, 5, 6]]]))
+    return scene, top_down_camera(), izb.DirectionalLight((0, -1, 0)), n, offset
 
 
 @pytest.mark.parametrize("mask_test", ["exact", "table"])
@@ -90,8 +92,8 @@ def _specks_scene(count: int = 3000, size: float = 0.004, seed: int = 3) -> izb.
     """The ground of :func:`_thin_edge_scene` under ``count`` tiny triangles at y = 6, each
     about a third of a 48² pixel's footprint across: occluders that touch only part of it."""
     rng = np.random.default_rng(seed)
-    verts = [[-20, 0, -20], [20, 0, -20], [20, 0, 20], [-20, 0, 20]]
-    faces = [[0, 2, 1], [0, 3, 2]]
+    verts = square(20.0).tolist()
+    faces = SQUARE_FACES.tolist()
     for cx, cz in rng.uniform(-0.36, 0.36, size=(count, 2)):
         turn = rng.uniform(0, 2 * np.pi) + np.arange(3) * 2 * np.pi / 3
         faces.append([len(verts), len(verts) + 1, len(verts) + 2])
@@ -99,6 +101,7 @@ def _specks_scene(count: int = 3000, size: float = 0.004, seed: int = 3) -> izb.
     return izb.Scene(np.array(verts, float), np.array(faces))
 
 
+@pytest.mark.reference
 def test_approximate_insertion_covers_footprints_wider_than_the_raster_band(renderer, report_rate) -> None:
     """Footprints 4 x 4 texels under occluders smaller than they are: the paper's line of nodes
     along one axis leaves their sides uncovered (1,129 of 73,728 samples leaked when this was
@@ -106,7 +109,7 @@ def test_approximate_insertion_covers_footprints_wider_than_the_raster_band(rend
     edge-mask table's own error)."""
     renderer.resize(48, 48)
     scene = _specks_scene()
-    cam = izb.Camera.look_at((0, 5, 0), (0, 0, 0), up=(0, 0, -1), fov_y=8.0)
+    cam = top_down_camera()
     light = izb.DirectionalLight((0, -1, 0))
     res = renderer.render(scene, cam, light, izb.Settings(spp=32, light_resolution=4 * 48, cascades=1))
     truth = reference.visibility(scene, res, light, 32)
@@ -120,6 +123,7 @@ def test_approximate_insertion_covers_footprints_wider_than_the_raster_band(rend
     assert rep["leaks"] <= 0.002 * samples
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("name", scenes.NAMES)
 def test_exact_insertion_matches_embree(renderer, name, report_rate) -> None:
     renderer.resize(SIZE, SIZE)
@@ -134,6 +138,7 @@ def test_exact_insertion_matches_embree(renderer, name, report_rate) -> None:
         assert within >= 0.99
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("name", scenes.NAMES)
 def test_approximate_insertion_leaks_little(renderer, name, report_rate) -> None:
     renderer.resize(SIZE, SIZE)
@@ -146,6 +151,7 @@ def test_approximate_insertion_leaks_little(renderer, name, report_rate) -> None
         assert within >= 0.99
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("path", shared_mesh_params(), ids=lambda p: getattr(p, "name", "none"))
 def test_shared_mesh_exact_insertion_matches_embree(renderer, path, report_rate) -> None:
     renderer.resize(128, 128)
@@ -157,6 +163,7 @@ def test_shared_mesh_exact_insertion_matches_embree(renderer, path, report_rate)
     assert 1 - rep["rate"] >= 0.995
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("spp", [8, 16])
 def test_fewer_samples_match_embree(renderer, spp, report_rate) -> None:
     renderer.resize(128, 128)
@@ -221,6 +228,7 @@ def test_switches_change_speed_not_mask(renderer, insertion) -> None:
 EXACT_ONLY = [{"cascades": 1}, {"cascades": 2}, {"light_resolution": 20}, {"dilation": 1.0}]
 
 
+@pytest.mark.reference
 def test_exact_insertion_mask_is_independent_of_cascades_grids_and_dilation(renderer, report_rate) -> None:
     renderer.resize(192, 144)
     ps = scenes.get("wires")
@@ -243,8 +251,8 @@ def test_pixels_facing_away_off_the_grid_are_not_piled_onto_its_border(renderer,
     lit samples: a wall facing away, off the grid, once went whole into one border texel (a
     list no finer grid shortens, so the loop-budget check raised). Their masks are never read,
     so they are left out, and the switch again changes the work only."""
-    verts = [[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3], [3, 0, -6], [3, 0, 6], [3, 8, 6], [3, 8, -6]]
-    scene = izb.Scene(verts, [[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7]])
+    wall = [[3, 0, -6], [3, 0, 6], [3, 8, 6], [3, 8, -6]]
+    scene = izb.Scene(np.vstack([square(3.0), wall]), np.vstack([SQUARE_FACES, [[4, 5, 6], [4, 6, 7]]]))
     cam = izb.Camera.look_at((-6, 2.5, 0), (3, 2, 0), fov_y=70)
     light = izb.DirectionalLight((-1, -1, 0.1))  # the wall's camera side faces away from it
     renderer.resize(128, 128)
@@ -256,16 +264,17 @@ def test_pixels_facing_away_off_the_grid_are_not_piled_onto_its_border(renderer,
     assert np.array_equal(listed.visibility, culled.visibility)
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("spp", [8, 32])
 def test_a_large_ray_offset_never_raises_the_sample_plane_past_the_camera(renderer, spp) -> None:
     """ray_offset is in pixel footprints, which grow with distance: on a far, grazing ground
     ray_offset=1 once lifted the plane the 8-32 samples lie on above the camera, the footprint
     went behind it and a point light's small, near occluder lost most of its shadow, silently
     (fuzz round 3). The origin now moves at most half-way to the camera's side."""
-    g = 500.0
-    verts = [[-g, 0, -g], [g, 0, g], [g, 0, -g], [-g, 0, g]]
-    verts += [[2.827803, 0.387157, 2.100024], [1.907394, 0.904416, 1.455265], [2.35634, 0.666141, 1.542541]]
-    scene = izb.Scene(verts, [[0, 1, 2], [0, 3, 1], [4, 5, 6]])
+    small = [[2.827803, 0.387157, 2.100024], [1.907394, 0.904416, 1.455265], [2.35634, 0.666141, 1.542541]]
+    scene = izb.Scene(
+        np.vstack([diagonal_ground(500.0), small]), np.vstack([DIAGONAL_GROUND_FACES, [[4, 5, 6]]])
+    )
     cam = izb.Camera.look_at((-4.59939, 1.069449, 2.584423), (0.462246, 0.871501, -0.016665), fov_y=32.7645)
     light = izb.PointLight((2.759329, 0.546973, 1.910471))  # 0.1 from the small triangle
     renderer.resize(64, 64)
@@ -277,6 +286,7 @@ def test_a_large_ray_offset_never_raises_the_sample_plane_past_the_camera(render
     assert rate >= 0.999
 
 
+@pytest.mark.reference
 def test_footprints_approximate_insertion_cannot_cover_are_counted(renderer) -> None:
     """Approximate insertion covers a band a dilation wide around nodes along the footprint's
     long axis; footprints wider than that (a light grid much finer than the pixels) are
@@ -301,6 +311,7 @@ def test_footprints_approximate_insertion_cannot_cover_are_counted(renderer) -> 
     assert rep["leaks"] > 0
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize(
     "light",
     [
@@ -317,17 +328,10 @@ def test_a_light_on_the_ground_gives_huge_footprints_a_bounded_lattice(renderer,
     into a loop of billions of nodes (llvmpipe's float-to-int conversion saturates, so this
     guards the GLSL against drivers that wrap): the frame ends, within budget, and agrees with
     Embree."""
-    g = 20.0
-    verts = [
-        [-g, 0, -g],
-        [g, 0, g],
-        [g, 0, -g],
-        [-g, 0, g],
-        [0.4, 0.0, -0.5],
-        [0.4, 0.0, 0.5],
-        [0.4, 0.3, 0.0],
-    ]
-    scene = izb.Scene(verts, [[0, 1, 2], [0, 3, 1], [4, 5, 6]])
+    wall = [[0.4, 0.0, -0.5], [0.4, 0.0, 0.5], [0.4, 0.3, 0.0]]
+    scene = izb.Scene(
+        np.vstack([diagonal_ground(20.0), wall]), np.vstack([DIAGONAL_GROUND_FACES, [[4, 5, 6]]])
+    )
     cam = izb.Camera.look_at((-1.0, 2.5, 0.0), (0.2, 0.0, 0.0), fov_y=60)
     renderer.resize(96, 96)
     res = renderer.render(scene, cam, light, izb.Settings(spp=32))
@@ -340,14 +344,18 @@ def test_a_light_on_the_ground_gives_huge_footprints_a_bounded_lattice(renderer,
     assert rate >= 0.995
 
 
+# A 2048² grid over a 96x72 image spends ~600 texels per pixel: every footprint spans more
+# texels than approximate insertion's nodes cover, and shadows leak. ``texels_per_pixel``
+# (default 16) widens such a frustum about its samples: footprints a few texels wide again,
+# fewer leaks, and exact insertion overflows far less.
+FINE_GRID = izb.Settings(spp=32, light_resolution=2048, cascades=1)
+
+
+@pytest.mark.reference
 def test_a_grid_finer_than_its_pixels_is_widened_to_texels_per_pixel(renderer, report_rate) -> None:
-    """A 2048² grid over a 96x72 image spends ~600 texels per pixel: every footprint spans more
-    texels than approximate insertion's nodes cover, and shadows leak. ``texels_per_pixel``
-    (default 16) widens such a frustum about its samples: footprints a few texels wide again,
-    fewer leaks, and exact insertion overflows far less."""
     renderer.resize(96, 72)
     ps = scenes.get("wires")
-    fine = izb.Settings(spp=32, light_resolution=2048, cascades=1)
+    fine = FINE_GRID
     raw = renderer.render(ps.scene, ps.camera, ps.light, fine.replace(texels_per_pixel=None))
     capped = renderer.render(ps.scene, ps.camera, ps.light, fine)
     rates = {}
@@ -362,8 +370,15 @@ def test_a_grid_finer_than_its_pixels_is_widened_to_texels_per_pixel(renderer, r
     assert capped.counters["coarse_footprints"] < 0.1 * capped.counters["valid_pixels"]
     assert capped.frusta[0].half_extent.min() > 4 * raw.frusta[0].half_extent.min()
     assert rates["capped"] >= 0.999 and rates["capped"] > rates["uncapped"]
-    # Exact insertion lists every texel a footprint touches, up to 8: over the fine grid nearly
-    # every footprint overflows; widened to 16 texels a pixel, about 1 % as many nodes do.
+
+
+@pytest.mark.reference
+def test_widening_a_fine_grid_spares_exact_insertion_most_overflow(renderer, report_rate) -> None:
+    """Exact insertion lists every texel a footprint touches, up to 8: over the fine grid nearly
+    every footprint overflows; widened to 16 texels a pixel, about 1 % as many nodes do."""
+    renderer.resize(96, 72)
+    ps = scenes.get("wires")
+    fine = FINE_GRID
     exact = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IzbOverflowWarning)
@@ -379,7 +394,12 @@ def test_a_grid_finer_than_its_pixels_is_widened_to_texels_per_pixel(renderer, r
             report_rate(f"exact insertion, {label}: agree {exact[label][0]:.3%}, overflow {exact[label][1]}")
     assert exact["capped"][1] < 0.02 * exact["uncapped"][1]
     assert exact["capped"][0] > exact["uncapped"][0]
-    # 1 spp ignores the cap: its masks are exact over any grid.
+
+
+def test_one_sample_per_pixel_ignores_texels_per_pixel(renderer) -> None:
+    """1 spp ignores the cap: its masks are exact over any grid."""
+    renderer.resize(96, 72)
+    ps = scenes.get("wires")
     one = izb.Settings(light_resolution=2048, cascades=1)
     a = renderer.render(ps.scene, ps.camera, ps.light, one)
     b = renderer.render(ps.scene, ps.camera, ps.light, one.replace(texels_per_pixel=None))

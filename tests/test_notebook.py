@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.gl
+pytestmark = [pytest.mark.gl, pytest.mark.slow]  # starts a Jupyter kernel and draws three figures
 NOTEBOOK = Path(__file__).resolve().parents[1] / "examples" / "resolution_sweep.ipynb"
 
 

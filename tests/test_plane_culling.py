@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from geometry import SPOT, grid_quad, merge, sun
 
 import izbshadow as izb
 from izbshadow import reference, scenes
@@ -19,30 +20,12 @@ pytestmark = [pytest.mark.gl]
 
 LIGHTS = {
     "sun": None,
-    "spot": izb.SpotLight(position=(6.0, 14.0, 4.0), direction=(-6.0, -14.0, -4.0), angle=70.0),
+    "spot": SPOT,
     "point, six frusta": izb.PointLight(position=(0.5, 7.5, 0.3)),
 }
 
 
-def grid_quad(y: float, half: float, cells: int) -> tuple[np.ndarray, np.ndarray]:
-    """A horizontal square at height ``y``, ``cells`` x ``cells`` quads, facing up."""
-    s = np.linspace(-half, half, cells + 1)
-    xx, zz = np.meshgrid(s, s, indexing="ij")
-    verts = np.stack([xx.ravel(), np.full(xx.size, y), zz.ravel()], 1)
-    i = np.arange(cells)[:, None] * (cells + 1) + np.arange(cells)[None, :]
-    a, b, c, d = i.ravel(), i.ravel() + 1, i.ravel() + cells + 2, i.ravel() + cells + 1
-    return verts, np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
-
-
-def merge(*parts: tuple[np.ndarray, np.ndarray]) -> izb.Scene:
-    verts, faces, base = [], [], 0
-    for v, f in parts:
-        verts.append(v)
-        faces.append(f + base)
-        base += len(v)
-    return izb.Scene(np.concatenate(verts), np.concatenate(faces))
-
-
+@pytest.mark.reference
 @pytest.mark.parametrize("spp", [1, 32])
 @pytest.mark.parametrize("light_name", list(LIGHTS))
 def test_a_ground_plane_is_dropped_and_the_mask_kept(renderer, report_rate, light_name, spp) -> None:
@@ -70,6 +53,7 @@ def test_a_ground_plane_is_dropped_and_the_mask_kept(renderer, report_rate, ligh
     assert rate >= (1.0 if spp == 1 else 0.998)
 
 
+@pytest.mark.reference
 def test_a_plane_with_samples_behind_it_keeps_its_triangles(renderer) -> None:
     """A raised plate over the ground: the ground's samples lie below the plate's plane, so the
     plate must still cast its shadow; the ground has every sample above it and is dropped."""
@@ -77,7 +61,7 @@ def test_a_plane_with_samples_behind_it_keeps_its_triangles(renderer) -> None:
     ground, plate = grid_quad(0.0, 8.0, 6), grid_quad(2.0, 2.0, 2)
     scene = merge(ground, plate)
     camera = izb.Camera.look_at(eye=(0.0, 9.0, 11.0), target=(0.0, 0.0, 0.0), fov_y=50.0)
-    light = izb.DirectionalLight(direction=(0.3, -1.0, 0.2))
+    light = sun()
     settings = izb.Settings(light_resolution=256, cascades=1)
     culled = renderer.render(scene, camera, light, settings)
     kept = renderer.render(scene, camera, light, settings.replace(plane_culling=False))
@@ -89,6 +73,7 @@ def test_a_plane_with_samples_behind_it_keeps_its_triangles(renderer) -> None:
     assert culled.counters["light_triangles"] == len(plate[1]) < kept.counters["light_triangles"]
 
 
+@pytest.mark.reference
 def test_a_point_light_inside_a_room_drops_the_room(renderer, report_rate) -> None:
     """Every sample in a closed room lies on the light's side of each wall, floor and ceiling:
     the six frusta draw only the block inside, whose shadow stays exact."""

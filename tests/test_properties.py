@@ -1,23 +1,24 @@
 """Property tests (hypothesis, few examples, derandomised): random small scenes, cameras and
-lights agree with Embree, and adding a triangle never turns a shadowed sample lit."""
+lights agree with Embree (``reference``), and adding a triangle never turns a shadowed sample
+lit (no Embree needed)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from geometry import square
 
 import izbshadow as izb
 from izbshadow import reference
 
 hypothesis = pytest.importorskip("hypothesis")
 st = hypothesis.strategies
-pytestmark = [pytest.mark.gl, pytest.mark.reference]
-pytest.importorskip("embreex")
+pytestmark = [pytest.mark.gl]
 
 PROPERTY = hypothesis.settings(
     max_examples=10, deadline=None, derandomize=True, suppress_health_check=list(hypothesis.HealthCheck)
 )
-GROUND = np.array([[-6, 0, -6], [6, 0, -6], [6, 0, 6], [-6, 0, 6]], float)
+GROUND = square(6.0)
 # Two small triangles far outside every view pin the scene's bounding box, so its origin (and
 # with it every pixel's scene-local position) stays put when a triangle is added.
 ANCHORS = np.array([[-9, 0, -9], [-8.9, 0, -9], [-9, 0.1, -9], [9, 9, 9], [8.9, 9, 9], [9, 8.9, 9]], float)
@@ -50,6 +51,7 @@ def worlds(draw):
     return verts, faces, camera, light
 
 
+@pytest.mark.reference
 @PROPERTY
 @hypothesis.given(world=worlds(), spp=st.sampled_from([1, 32]))
 def test_random_worlds_match_embree(session_renderer, world, spp) -> None:

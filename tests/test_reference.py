@@ -1,11 +1,14 @@
-"""Embree reference: analytic shadows of a floating square over a ground quad (no GL)."""
+"""Embree reference: analytic shadows of a floating square over a ground quad (no GL).
+
+Tests that cast Embree rays carry the ``reference`` marker: without embreex, conftest.py skips
+them, naming it. Ray origins, shadow rays and the agreement measures need no embreex.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import sys
 import time
-from importlib.util import find_spec
 
 import numpy as np
 import pytest
@@ -23,13 +26,6 @@ from izbshadow.reference import (
 from izbshadow.result import RenderResult
 from izbshadow.scene import Scene
 from izbshadow.settings import Settings
-
-_no_embree = pytest.mark.skipif(find_spec("embreex") is None, reason="needs embreex")
-
-
-def needs_embree(fn):
-    return pytest.mark.reference(_no_embree(fn))
-
 
 OFFSET = np.array([100.0, 5.0, -50.0])  # world placement, so local != world coordinates
 OCC_Y, OCC_HALF, GROUND_HALF = 1.0, 0.5, 3.0
@@ -131,7 +127,7 @@ def _check_analytic(light, min_shadow: int) -> np.ndarray:
     return mask
 
 
-@needs_embree
+@pytest.mark.reference
 @pytest.mark.parametrize("direction", [(0.3, -1.0, 0.2), (-0.5, -1.0, 0.0)])
 def test_directional_matches_analytic(direction):
     _check_analytic(DirectionalLight(direction), min_shadow=100)
@@ -140,12 +136,12 @@ def test_directional_matches_analytic(direction):
 @pytest.mark.parametrize(
     "make", [lambda p: PointLight(p), lambda p: SpotLight(p, (0.0, -1.0, 0.0), angle=150.0)]
 )
-@needs_embree
+@pytest.mark.reference
 def test_positional_matches_analytic(make):
     _check_analytic(make(at(0.4, 3.0, -0.2)), min_shadow=100)
 
 
-@needs_embree
+@pytest.mark.reference
 def test_occluder_beyond_point_light_does_not_shadow():
     light = PointLight(at(0.1, 0.8, 0.0))  # below the floating square
     scene = quad_scene()
@@ -156,7 +152,7 @@ def test_occluder_beyond_point_light_does_not_shadow():
     assert res.valid.sum() > 1000  # the ground was really cast
 
 
-@needs_embree
+@pytest.mark.reference
 def test_invalid_and_background_pixels_lit():
     light = DirectionalLight((0.3, -1.0, 0.2))
     scene = quad_scene()
@@ -170,7 +166,7 @@ def test_invalid_and_background_pixels_lit():
     assert np.all(mask[shadow] == 1) and np.all(mask[background] == 1)
 
 
-@needs_embree
+@pytest.mark.reference
 def test_chunking_is_invisible():
     scene = quad_scene()
     light = PointLight(at(0.4, 3.0, -0.2))
@@ -181,7 +177,7 @@ def test_chunking_is_invisible():
     np.testing.assert_array_equal(visibility(scene, res, light, embree=tiny), big)
 
 
-@needs_embree
+@pytest.mark.reference
 def test_occluded_interval_and_bad_rays():
     scene = quad_scene()
     emb = EmbreeScene(scene, chunk_size=2)
@@ -201,11 +197,17 @@ def test_occluded_interval_and_bad_rays():
     assert emb.occluded(np.zeros((0, 3)), np.zeros((0, 3)), 1.0).shape == (0,)
 
 
-def test_bad_spp_and_pattern_refused():
+def test_bad_spp_refused():
     scene = quad_scene()
     res, _, _ = render(scene, DirectionalLight((0, -1, 0)), h=4, w=4)
     with pytest.raises(ValueError, match="spp must be"):
         visibility(scene, res, DirectionalLight((0, -1, 0)), spp=3)
+
+
+@pytest.mark.reference  # the BVH is built before the pattern is checked
+def test_pattern_of_another_spp_refused():
+    scene = quad_scene()
+    res, _, _ = render(scene, DirectionalLight((0, -1, 0)), h=4, w=4)
     with pytest.raises(ValueError, match=r"pattern must be \(32, 2\)"):
         visibility(scene, res, DirectionalLight((0, -1, 0)), spp=32)  # res was rendered at 1 spp
 
@@ -217,11 +219,11 @@ def test_missing_embreex_says_how_to_install(monkeypatch):
         EmbreeScene(quad_scene())
 
 
-def test_ray_origin_bias_hand_computed():
-    # fov 90 -> proj[1,1] = 1; eye 10 in front of the point; H = 4 -> footprint = 5.
+def _one_pixel_result() -> RenderResult:
+    """A 4x4 result with one valid pixel, (1, 2), on the world origin facing +z; the eye is 10
+    in front of it with fov 90, so its footprint is 5 (H = 4); the scene origin is (1, 2, 3)."""
     cam = Camera.look_at((0.0, 0.0, 10.0), (0.0, 0.0, 0.0), fov_y=90.0)
     proj = cam.projection(1.0, 0.1, 100.0)
-    assert proj[1, 1] == pytest.approx(1.0)
     origin = np.array([1.0, 2.0, 3.0])
     pos = np.full((4, 4, 3), np.nan)
     pos[1, 2] = (0.0, 0.0, 0.0)  # local (-1, -2, -3)
@@ -229,46 +231,86 @@ def test_ray_origin_bias_hand_computed():
     normal[1, 2] = (0.0, 0.0, 1.0)
     valid = np.zeros((4, 4), bool)
     valid[1, 2] = True
-    res = make_result(pos, normal, valid, cam.view, proj, origin, Settings(ray_offset=0.1))
-    o = ray_origins(res)
+    return make_result(pos, normal, valid, cam.view, proj, origin, Settings(ray_offset=0.1))
+
+
+def test_the_hand_computed_case_has_a_unit_projection():
+    # fov 90 -> proj[1,1] = 1; eye 10 in front of the point; H = 4 -> footprint = 5.
+    assert _one_pixel_result().proj[1, 1] == pytest.approx(1.0)
+
+
+def test_ray_origin_bias_hand_computed():
+    o = ray_origins(_one_pixel_result())
     assert o.dtype == np.float64 and o.shape == (4, 4, 3)
     np.testing.assert_allclose(o[1, 2], (-1.0, -2.0, -3.0 + 0.1 * 5.0 + 3e-6), rtol=0, atol=1e-12)
-    assert np.isnan(o[0, 0]).all()
-    o0 = ray_origins(res, settings_ray_offset=0.0)
+
+
+def test_ray_origins_of_background_pixels_are_nan():
+    assert np.isnan(ray_origins(_one_pixel_result())[0, 0]).all()
+
+
+def test_ray_origin_without_the_offset_keeps_the_relative_bias():
+    o0 = ray_origins(_one_pixel_result(), settings_ray_offset=0.0)
     np.testing.assert_allclose(o0[1, 2], (-1.0, -2.0, -3.0 + 3e-6), rtol=0, atol=1e-12)
+
+
+def test_point_light_shadow_ray_hand_computed():
+    res = _one_pixel_result()
+    o0 = ray_origins(res, settings_ray_offset=0.0)
     dirs, tfar = shadow_rays(res, PointLight((1.0, 2.0, 8.0)), o0)  # local (0, 0, 5)
     expect = np.array([1.0, 2.0, 8.0 - 3e-6])  # L_local - O
     np.testing.assert_allclose(dirs[1, 2], expect / np.linalg.norm(expect), atol=1e-12)
     assert tfar[1, 2] == pytest.approx(np.linalg.norm(expect) * (1 - 1e-6), rel=1e-12)
-    dirs, tfar = shadow_rays(res, DirectionalLight((0.0, 0.0, -2.0)), o)
+
+
+def test_directional_shadow_ray_points_at_the_light_without_end():
+    res = _one_pixel_result()
+    dirs, tfar = shadow_rays(res, DirectionalLight((0.0, 0.0, -2.0)), ray_origins(res))
     np.testing.assert_array_equal(dirs[1, 2], (0.0, 0.0, 1.0))
     assert tfar[1, 2] == np.inf
 
 
-def test_agreement_and_mismatch_report():
-    a = np.array([[1, 1, 0], [0, 1, 1]], np.uint32)
-    b = np.array([[1, 0, 0], [1, 1, 0]], np.uint32)
-    valid = np.array([[True, True, True], [True, False, True]])
-    # valid pairs: (1,1) (1,0)leak (0,0) (0,1)false (1,0)leak -> 3 of 5 differ
-    assert agreement(a, b, valid) == pytest.approx(2 / 5)
-    rep = mismatch_report(a, b, valid)
+# valid pairs: (1,1) (1,0)leak (0,0) (0,1)false (1,0)leak -> 3 of 5 differ
+MASK_A = np.array([[1, 1, 0], [0, 1, 1]], np.uint32)
+MASK_B = np.array([[1, 0, 0], [1, 1, 0]], np.uint32)
+VALID = np.array([[True, True, True], [True, False, True]])
+# With spp=4 every sample counts.
+MASK_4 = np.array([[0b1111]], np.uint32)
+HALF_4 = np.array([[0b0101]], np.uint32)
+
+
+def test_agreement_is_the_fraction_of_valid_pixels_that_agree():
+    assert agreement(MASK_A, MASK_B, VALID) == pytest.approx(2 / 5)
+
+
+def test_mismatch_report_counts_leaks_and_false_shadows():
+    rep = mismatch_report(MASK_A, MASK_B, VALID)
     assert rep["valid_pixels"] == 5 and rep["mismatched"] == 3
     assert rep["leaks"] == 2 and rep["false_shadows"] == 1
     assert rep["rate"] == pytest.approx(3 / 5)
-    assert agreement(a, b, np.zeros_like(valid)) == 1.0
-    assert mismatch_report(a, b, np.zeros_like(valid))["rate"] == 0.0
-    # Bits above spp are ignored; with spp=4 every sample counts.
-    assert agreement(a | 0xF0, b, valid) == pytest.approx(2 / 5)
-    m = np.array([[0b1111]], np.uint32)
-    n = np.array([[0b0101]], np.uint32)
-    rep4 = mismatch_report(m, n, np.ones((1, 1), bool), spp=4)
+
+
+def test_no_valid_pixel_is_full_agreement():
+    assert agreement(MASK_A, MASK_B, np.zeros_like(VALID)) == 1.0
+    assert mismatch_report(MASK_A, MASK_B, np.zeros_like(VALID))["rate"] == 0.0
+
+
+def test_bits_above_spp_are_ignored():
+    assert agreement(MASK_A | 0xF0, MASK_B, VALID) == pytest.approx(2 / 5)
+
+
+def test_every_sample_counts_at_4_spp():
+    rep4 = mismatch_report(MASK_4, HALF_4, np.ones((1, 1), bool), spp=4)
     assert rep4["mismatched"] == 2 and rep4["leaks"] == 2 and rep4["mismatched_pixels"] == 1
-    assert agreement(m, n, np.ones((1, 1), bool), spp=4) == pytest.approx(0.5)
+    assert agreement(MASK_4, HALF_4, np.ones((1, 1), bool), spp=4) == pytest.approx(0.5)
+
+
+def test_agreement_of_masks_of_different_shapes_is_refused():
     with pytest.raises(ValueError):
-        agreement(a, b[:1], valid[:1])
+        agreement(MASK_A, MASK_B[:1], VALID[:1])
 
 
-@needs_embree
+@pytest.mark.reference
 def test_throughput_print(capsys):
     rng = np.random.default_rng(1)
     n = 160  # heightfield of 2 * 159^2 ~ 50k triangles

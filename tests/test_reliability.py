@@ -11,6 +11,7 @@ import sys
 import textwrap
 import warnings
 
+import geometry
 import moderngl
 import numpy as np
 import pytest
@@ -58,6 +59,7 @@ def _gl_names(ctx: moderngl.Context) -> tuple[int, int, int]:
     return names
 
 
+@pytest.mark.slow  # about a minute
 def test_soak_2000_frames_changing_every_100(gl_context, report_rate) -> None:
     """Scene, resolution and spp change every 100 frames; GL objects and RSS stay flat."""
     ctx = gl_context.ctx
@@ -197,6 +199,7 @@ def test_a_walk_too_long_over_widened_grids_drops_the_texels_per_pixel_cap(gl_co
         assert np.array_equal(split.visibility, fitted.visibility)
 
 
+@pytest.mark.slow  # 1600x900 at 32 spp: 10-20 s a walk
 @pytest.mark.parametrize("walk", ["raster", "compute"])
 def test_walks_the_drivers_loop_budget_cuts_short_are_rendered_again(gl_context, walk) -> None:
     """llvmpipe's loop budget is per invocation, over all its loops: a 32-spp test loops per
@@ -237,37 +240,74 @@ def test_scene_upload_that_fails_part_way_releases_what_it_made(gl_context, monk
     assert len(made) == 2 and all(isinstance(b.mglo, moderngl.InvalidObject) for b in made)
 
 
-def test_a_finer_grid_for_long_lists_is_the_finest_that_fits() -> None:
-    """When doubling the light grid would pass the storage-block limit (the default 4 cascades
-    of 2048² on llvmpipe's 128 MiB), the split uses the finest grid that still fits."""
+# -- the finer grid for long lists (no GL) ------------------------------------------------------
+# When doubling the light grid would pass the storage-block limit (the default 4 cascades of
+# 2048² on llvmpipe's 128 MiB), the split uses the finest grid that still fits.
+
+
+def _finer_light_grid(max_block_bytes: int, width: int, height: int, settings: izb.Settings):
     from gl_limits import limits_with
 
     from izbshadow.pipeline.plan import finer_light_grid
 
-    limits = limits_with(max_block_bytes=128 * 2**20)
-    sun = izb.DirectionalLight([0.3, -1.0, 0.2])
-    four = finer_light_grid(limits, 1920, 1080, izb.Settings().for_image(1920, 1080), sun)
+    limits = limits_with(max_block_bytes=max_block_bytes)
+    return finer_light_grid(limits, width, height, settings, geometry.sun())
+
+
+def test_a_finer_grid_for_four_cascades_is_the_finest_that_fits() -> None:
+    settings = izb.Settings().for_image(1920, 1080)
+    four = _finer_light_grid(128 * 2**20, 1920, 1080, settings)
     assert four is not None and four.light_resolution == 2896  # 4 x 2896^2 x 4 bytes fit, 2897^2 not
-    one = finer_light_grid(limits, 1920, 1080, izb.Settings(cascades=1, light_resolution=2048), sun)
+
+
+def test_a_finer_grid_for_one_cascade_doubles_it() -> None:
+    one = _finer_light_grid(128 * 2**20, 1920, 1080, izb.Settings(cascades=1, light_resolution=2048))
     assert one is not None and one.light_resolution == 4096
-    assert finer_light_grid(limits, 1920, 1080, izb.Settings(light_resolution=2896), sun) is None
+
+
+def test_no_finer_grid_when_none_fits() -> None:
+    assert _finer_light_grid(128 * 2**20, 1920, 1080, izb.Settings(light_resolution=2896)) is None
+
+
+def test_a_finer_grid_stops_at_the_largest_grid_settings_holds() -> None:
     # Past half the largest grid Settings holds (16384), the search stops there.
-    huge = limits_with(max_block_bytes=2**40)
     one_huge = izb.Settings(cascades=1, light_resolution=9000)
-    assert finer_light_grid(huge, 64, 64, one_huge, sun).light_resolution == 16384
+    assert _finer_light_grid(2**40, 64, 64, one_huge).light_resolution == 16384
 
 
-def test_loop_budget_advice_names_only_changes_that_apply() -> None:
+# -- the advice when a walk runs out of the driver's loop budget (no GL) -------------------------
+
+
+def _advice(settings: izb.Settings, light) -> str:
     from izbshadow.pipeline.loop_budget import walk_budget_advice
 
-    sun, bulb = izb.DirectionalLight([0.3, -1.0, 0.2]), izb.PointLight([0.0, 2.0, 0.0])
-    advice = walk_budget_advice(izb.Settings(cascades=2), sun)
+    return walk_budget_advice(settings, light)
+
+
+BULB = izb.PointLight([0.0, 2.0, 0.0])
+
+
+def test_loop_budget_advice_names_cascades_and_the_compute_walk() -> None:
+    advice = _advice(izb.Settings(cascades=2), geometry.sun())
     assert "cascades (now 2" in advice and "light_walk='compute'" in advice
-    assert "cascades" not in walk_budget_advice(izb.Settings(), sun)  # already 4
-    assert "cascades" not in walk_budget_advice(izb.Settings(cascades=1), bulb)  # cube faces
-    exact = walk_budget_advice(izb.Settings(spp=32, mask_test="exact", light_walk="compute"), sun)
+
+
+@pytest.mark.parametrize(
+    "settings, light",
+    [(izb.Settings(), geometry.sun()), (izb.Settings(cascades=1), BULB)],
+    ids=["already 4 cascades", "cube faces"],
+)
+def test_loop_budget_advice_leaves_out_cascades_where_they_cannot_help(settings, light) -> None:
+    assert "cascades" not in _advice(settings, light)
+
+
+def test_loop_budget_advice_for_the_exact_compute_walk_names_the_mask_table() -> None:
+    exact = _advice(izb.Settings(spp=32, mask_test="exact", light_walk="compute"), geometry.sun())
     assert "mask_test='table'" in exact and "light_walk" not in exact
-    assert walk_budget_advice(izb.Settings(light_walk="compute"), sun).startswith("lower width/height")
+
+
+def test_loop_budget_advice_with_nothing_else_left_is_a_smaller_image() -> None:
+    assert _advice(izb.Settings(light_walk="compute"), geometry.sun()).startswith("lower width/height")
 
 
 @pytest.mark.parametrize("spp", [1, 32])

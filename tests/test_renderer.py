@@ -7,6 +7,7 @@ import warnings
 import moderngl
 import numpy as np
 import pytest
+from geometry import OVERVIEW_EYE, empty_scene, floating_square, overview_camera, sun
 
 import izbshadow as izb
 from izbshadow import scenes
@@ -17,50 +18,77 @@ pytestmark = pytest.mark.gl
 
 
 def _quad_scene() -> izb.Scene:
-    verts = [[-5, 0, -5], [5, 0, -5], [5, 0, 5], [-5, 0, 5], [-1, 1, -1], [1, 1, -1], [1, 1, 1], [-1, 1, 1]]
-    faces = [[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7]]
-    return izb.Scene(verts, faces, colors=[[0.8, 0.8, 0.8]] * 2 + [[0.9, 0.2, 0.1]] * 2)
+    """The floating square over its ground, the ground grey and the square red."""
+    return floating_square(colors=[[0.8, 0.8, 0.8]] * 2 + [[0.9, 0.2, 0.1]] * 2)
 
 
-def test_result_shapes_dtypes_and_orientation(renderer) -> None:
-    renderer.resize(96, 64)
-    scene = _quad_scene()
-    cam = izb.Camera.look_at((0, 6, 8), (0, 0, 0))
-    light = izb.DirectionalLight((0.3, -1, 0.2))
-    res = renderer.render(scene, cam, light, izb.Settings(light_resolution=256))
-    h, w = 64, 96
+H, W = 64, 96
+
+
+def _quad_frame(renderer) -> izb.RenderResult:
+    """The floating square from the overview camera at 96x64 under the sun."""
+    renderer.resize(W, H)
+    return renderer.render(_quad_scene(), overview_camera(), sun(), izb.Settings(light_resolution=256))
+
+
+def test_result_shapes_and_dtypes(renderer) -> None:
+    res = _quad_frame(renderer)
+    h, w = H, W
     assert res.visibility.shape == (h, w) and res.visibility.dtype == np.uint32
     assert res.lit.shape == (h, w) and res.lit.dtype == np.float32
     assert res.valid.shape == (h, w) and res.valid.dtype == np.bool_
     for arr in (res.position, res.position_local, res.normal, res.color):
         assert arr.shape == (h, w, 3) and arr.dtype == np.float32
     assert res.view.shape == res.proj.shape == (4, 4) and res.view.dtype == np.float64
+    assert renderer.sample_offsets.shape == (1, 2)
+
+
+def test_row_zero_is_the_top_of_the_image(renderer) -> None:
     # Row 0 is the top: the camera looks down at the ground, so the top rows see the far ground
     # or the sky, and positions in the bottom row are nearer the camera than the top row's.
+    res = _quad_frame(renderer)
     surface = res.surface
     assert surface[-1].all()
     rows = np.where(surface.any(axis=1))[0]
     top, bottom = res.position[rows[0]], res.position[-1]
-    eye = np.array([0, 6, 8])
+    eye = np.array(OVERVIEW_EYE)
     assert np.nanmean(np.linalg.norm(top - eye, axis=1)) > np.nanmean(np.linalg.norm(bottom - eye, axis=1))
+
+
+def test_background_is_nan_and_normals_face_the_camera(renderer) -> None:
     # NaN on background, unit normals facing the camera elsewhere.
+    res = _quad_frame(renderer)
+    surface = res.surface
     assert np.isnan(res.position[~surface]).all() and np.isnan(res.normal[~surface]).all()
     n = res.normal[surface]
     assert np.allclose(np.linalg.norm(n, axis=1), 1, atol=1e-5)
-    to_eye = eye - res.position[surface]
+    to_eye = np.array(OVERVIEW_EYE) - res.position[surface]
     assert (np.einsum("ij,ij->i", n, to_eye) > 0).all()
+
+
+def test_position_is_where_the_pixel_centres_ray_meets_the_surface(renderer) -> None:
     # position is where the pixel centre's ray meets the surface: clip = proj @ view @ p.
-    ys, xs = np.nonzero(surface)
+    res = _quad_frame(renderer)
+    h, w = H, W
+    ys, xs = np.nonzero(res.surface)
     p = np.c_[res.position[ys, xs], np.ones(len(xs))]
     clip = (res.proj @ res.view @ p.T).T
     ndc = clip[:, :2] / clip[:, 3:4]
     u = (ndc[:, 0] + 1) * w / 2
     v = (1 - ndc[:, 1]) * h / 2
     assert np.allclose(u, xs + 0.5, atol=1e-3) and np.allclose(v, ys + 0.5, atol=1e-3)
+
+
+def test_visibility_lit_and_valid_agree(renderer) -> None:
     # visibility / lit / valid consistency; invalid pixels fully lit.
+    res = _quad_frame(renderer)
     assert np.array_equal(res.lit, (res.visibility & 1).astype(np.float32))
     assert (res.visibility[~res.valid] == 1).all()
     assert ((res.visibility == 0) & res.valid).sum() > 50  # the box casts a shadow
+
+
+def test_timings_name_every_pass_and_sum_to_the_total(renderer) -> None:
+    res = _quad_frame(renderer)
     assert res.clock in ("wall", "gpu")
     assert set(res.timings_ms) >= {
         "gbuffer",
@@ -74,16 +102,25 @@ def test_result_shapes_dtypes_and_orientation(renderer) -> None:
     assert res.timings_ms["total"] == pytest.approx(
         sum(v for k, v in res.timings_ms.items() if k not in ("total", "readback"))
     )
-    # Shading: shadowed ground is darker than lit ground.
-    ground = surface & (res.position[..., 1] < 0.01)
+
+
+def test_shadowed_ground_is_darker_than_lit_ground(renderer) -> None:
+    res = _quad_frame(renderer)
+    ground = res.surface & (res.position[..., 1] < 0.01)
     lit_ground = res.color[ground & (res.visibility == 1) & res.valid].mean()
     dark_ground = res.color[ground & (res.visibility == 0) & res.valid].mean()
     assert dark_ground < 0.5 * lit_ground
-    assert renderer.sample_offsets.shape == (1, 2)
+
+
+def test_a_sky_frame_after_the_ground_reports_no_stale_surface(renderer) -> None:
     # The G-buffer itself holds the NaN (readback copies it as it is): a frame that sees only
     # sky after one that saw the ground reports no stale surface.
+    _quad_frame(renderer)
     sky = renderer.render(
-        scene, izb.Camera.look_at((0, 6, 8), (0, 20, -8)), light, izb.Settings(light_resolution=256)
+        _quad_scene(),
+        izb.Camera.look_at(OVERVIEW_EYE, (0, 20, -8)),
+        sun(),
+        izb.Settings(light_resolution=256),
     )
     assert not sky.surface.any() and np.isnan(sky.position_local).all() and np.isnan(sky.normal).all()
 
@@ -94,13 +131,11 @@ def test_far_from_origin_scene_keeps_precision(renderer) -> None:
     base = _quad_scene()
     offset = np.array([1e6, -2e5, 3e6])
     moved = izb.Scene(base.vertices + offset, base.faces)
-    light = izb.DirectionalLight((0.3, -1, 0.2))
-    a = renderer.render(
-        base, izb.Camera.look_at((0, 6, 8), (0, 0, 0)), light, izb.Settings(light_resolution=256)
-    )
+    light = sun()
+    a = renderer.render(base, overview_camera(), light, izb.Settings(light_resolution=256))
     b = renderer.render(
         moved,
-        izb.Camera.look_at(offset + np.array([0, 6, 8]), offset),
+        izb.Camera.look_at(offset + np.array(OVERVIEW_EYE), offset),
         light,
         izb.Settings(light_resolution=256),
     )
@@ -111,7 +146,7 @@ def test_far_from_origin_scene_keeps_precision(renderer) -> None:
 def test_empty_scene_renders_fully_lit(renderer) -> None:
     renderer.resize(32, 32)
     with pytest.warns(EmptySceneWarning):
-        empty = izb.Scene(np.zeros((0, 3)), np.zeros((0, 3), int))
+        empty = empty_scene()
     res = renderer.render(empty, izb.Camera.look_at((0, 0, 5), (0, 0, 0)), izb.DirectionalLight((0, -1, 0)))
     assert (res.visibility == 1).all() and not res.valid.any()
     assert res.counters["pixels"] == 0
@@ -126,26 +161,26 @@ def test_degenerate_triangles_are_dropped_and_counted(renderer) -> None:
         warnings.simplefilter("error")
         dirty = izb.Scene(verts, faces)
     assert dirty.dropped_degenerate == 2 and dirty.triangle_count == 4
-    res = renderer.render(dirty, izb.Camera.look_at((0, 6, 8), (0, 0, 0)), izb.DirectionalLight((0, -1, 0)))
+    res = renderer.render(dirty, overview_camera(), izb.DirectionalLight((0, -1, 0)))
     assert res.counters["dropped_degenerate"] == 2
 
 
-def test_shadow_map_baseline_returns_same_result_type(renderer) -> None:
+@pytest.mark.parametrize("pcf", [1, 3, 5])
+def test_shadow_map_baseline_returns_same_result_type(renderer, pcf) -> None:
     renderer.resize(64, 64)
     ps = scenes.get("ground_sphere", triangles=4000)
-    for pcf in (1, 3, 5):
-        res = renderer.render(
-            ps.scene,
-            ps.camera,
-            ps.light,
-            izb.Settings(method="shadow_map", pcf=pcf, shadow_map_resolution=1024),
-        )
-        assert isinstance(res, izb.RenderResult)
-        assert res.lit.dtype == np.float32 and res.lit.min() >= 0 and res.lit.max() <= 1
-        assert np.array_equal(res.visibility & 1, (res.lit >= 0.5).astype(np.uint32) | ~res.valid)
-        assert "shadow_map" in res.timings_ms and "light_raster" not in res.timings_ms
-        if pcf > 1:  # filtered edges take fractional values
-            assert ((res.lit > 0) & (res.lit < 1)).any()
+    res = renderer.render(
+        ps.scene,
+        ps.camera,
+        ps.light,
+        izb.Settings(method="shadow_map", pcf=pcf, shadow_map_resolution=1024),
+    )
+    assert isinstance(res, izb.RenderResult)
+    assert res.lit.dtype == np.float32 and res.lit.min() >= 0 and res.lit.max() <= 1
+    assert np.array_equal(res.visibility & 1, (res.lit >= 0.5).astype(np.uint32) | ~res.valid)
+    assert "shadow_map" in res.timings_ms and "light_raster" not in res.timings_ms
+    if pcf > 1:  # filtered edges take fractional values
+        assert ((res.lit > 0) & (res.lit < 1)).any()
 
 
 def test_alternating_methods_keeps_the_light_grids(renderer) -> None:
@@ -184,14 +219,18 @@ def test_alternating_sample_counts_keeps_the_screen_targets(renderer) -> None:
     assert np.array_equal(again.visibility, multi.visibility)
 
 
-def test_the_default_light_grid_scales_with_the_image(renderer) -> None:
+def test_the_default_light_grid_keeps_1080ps_texels_per_pixel() -> None:
     """``light_resolution=None`` keeps 1080p's texels per pixel (2048² there) on smaller
-    images; the grid changes speed only, so the mask is the 2048² grid's."""
+    images, with 16² at least and 2048² at most."""
     from izbshadow.settings import auto_light_resolution
 
     assert [auto_light_resolution(w, h) for w, h in ((64, 48), (320, 240), (1280, 720))] == [80, 400, 1376]
     assert auto_light_resolution(1, 1) == 16
     assert auto_light_resolution(1920, 1080) == auto_light_resolution(3840, 2160) == 2048
+
+
+def test_the_default_light_grid_scales_with_the_image(renderer) -> None:
+    """The default grid changes speed only, so the mask is the 2048² grid's."""
     renderer.resize(320, 240)
     ps = scenes.get("ground_sphere", triangles=4000)
     auto = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings())
@@ -211,6 +250,9 @@ def test_the_default_light_grid_leaves_the_shadow_map_baseline_at_2048(renderer)
     pinned = izb.Settings(method="shadow_map", light_resolution=2048)
     full = renderer.render(ps.scene, ps.camera, ps.light, pinned)
     assert np.array_equal(auto.visibility, full.visibility)
+
+
+def test_a_chosen_light_grid_sizes_the_shadow_map_too() -> None:
     assert izb.Settings(light_resolution=512).effective_shadow_map_resolution == 512
 
 
@@ -245,14 +287,15 @@ def test_bad_sizes_raise(bad, gl_context) -> None:
         izb.ShadowRenderer(bad, 16, ctx=gl_context.ctx)
 
 
-def test_bad_render_arguments_raise(renderer) -> None:
+@pytest.mark.parametrize(
+    ("bad", "value", "match"),
+    [("scene", "not a scene", "Scene"), ("camera", None, "Camera"), ("light", object(), "light")],
+)
+def test_bad_render_arguments_raise(renderer, bad, value, match) -> None:
     ps = scenes.get("ground_sphere", triangles=2000)
-    with pytest.raises(ValueError, match="Scene"):
-        renderer.render("not a scene", ps.camera, ps.light)
-    with pytest.raises(ValueError, match="Camera"):
-        renderer.render(ps.scene, None, ps.light)
-    with pytest.raises(ValueError, match="light"):
-        renderer.render(ps.scene, ps.camera, object())
+    args = {"scene": ps.scene, "camera": ps.camera, "light": ps.light, bad: value}
+    with pytest.raises(ValueError, match=match):
+        renderer.render(args["scene"], args["camera"], args["light"])
 
 
 def test_dispatch_splits_past_65535_groups(gl_context) -> None:
@@ -328,7 +371,8 @@ def test_speed_of_light_refuses_a_scene_its_plane_block_cannot_hold() -> None:
     [
         izb.Settings(spp=1, light_resolution=128),
         izb.Settings(spp=32, insertion="exact", light_resolution=24),
-        izb.Settings(spp=32, light_resolution=128),
+        # Approximate insertion is compared through Embree.
+        pytest.param(izb.Settings(spp=32, light_resolution=128), marks=pytest.mark.reference),
     ],
     ids=["1spp", "32spp-exact", "32spp-approximate"],
 )

@@ -34,11 +34,17 @@ def test_default_pattern_is_stratified(spp) -> None:
         assert len(cells) == spp, (cols, rows)
 
 
-def test_pattern_validation() -> None:
-    with pytest.raises(ValueError, match=r"\(32, 2\)"):
-        validate_pattern(np.zeros((16, 2)), 32)
-    with pytest.raises(ValueError, match="within"):
-        validate_pattern(np.full((8, 2), 0.6), 8)
+@pytest.mark.parametrize(
+    ("pattern", "spp", "match"),
+    [(np.zeros((16, 2)), 32, r"\(32, 2\)"), (np.full((8, 2), 0.6), 8, "within")],
+    ids=["wrong count", "outside the pixel"],
+)
+def test_pattern_validation(pattern, spp, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        validate_pattern(pattern, spp)
+
+
+def test_settings_keep_a_chosen_pattern() -> None:
     s = izb.Settings(spp=8, sample_pattern=default_pattern(8) * 0.5)
     assert np.allclose(s.pattern, default_pattern(8) * 0.5)
 
@@ -65,13 +71,23 @@ def test_table_matches_brute_force() -> None:
     assert np.array_equal(table.masks, brute)
 
 
-def test_table_lookup_edge_cases() -> None:
+@pytest.mark.parametrize(
+    ("line", "mask"),
+    [
+        ((1.0, 0.0, 0.6), 0xFFFFFFFF),  # line right of the pixel
+        ((1.0, 0.0, -0.6), 0),  # line left of it
+        ((0.0, 0.0, 1.0), 0xFFFFFFFF),  # degenerate: constant >= 0
+        ((0.0, 0.0, -1.0), 0),
+    ],
+    ids=["right of the pixel", "left of the pixel", "degenerate, >= 0", "degenerate, < 0"],
+)
+def test_table_lookup_edge_cases(line, mask) -> None:
     table = build_edge_mask_table(default_pattern(32), (128, 128))
-    full = 0xFFFFFFFF
-    assert table.lookup(1.0, 0.0, 0.6)[()] == full  # line right of the pixel
-    assert table.lookup(1.0, 0.0, -0.6)[()] == 0  # line left of it
-    assert table.lookup(0.0, 0.0, 1.0)[()] == full  # degenerate: constant >= 0
-    assert table.lookup(0.0, 0.0, -1.0)[()] == 0
+    assert table.lookup(*line)[()] == mask
+
+
+def test_table_lookup_through_the_centre_is_half_the_samples() -> None:
+    table = build_edge_mask_table(default_pattern(32), (128, 128))
     half = int(table.lookup(1.0, 0.0, 0.0)[()])  # x >= 0: the right half
     assert bin(half).count("1") == 16
 

@@ -88,6 +88,7 @@ def test_triangle_budget(name: str, triangles: int) -> None:
     assert abs(count - triangles) <= 0.15 * triangles, (name, triangles, count)
 
 
+@pytest.mark.slow  # a million triangles each: about 10 s for the four
 @pytest.mark.parametrize("name", ["hairball", "terrain", "wires", "grass"])
 def test_million_triangles_fast(name: str) -> None:
     start = time.perf_counter()
@@ -116,43 +117,60 @@ def test_deterministic(name: str) -> None:
     np.testing.assert_array_equal(d.scene.vertices, a.scene.vertices)
 
 
-def test_get_errors() -> None:
+def test_unknown_scene_names_every_scene() -> None:
     with pytest.raises(ValueError) as info:
         get("villa")
     for name in NAMES:
         assert name in str(info.value)
-    with pytest.raises(ValueError, match="triangels"):
-        get("wires", triangels=1000)
+
+
+@pytest.mark.parametrize(
+    ("name", "params", "match"),
+    [
+        ("wires", {"triangels": 1000}, "triangels"),
+        ("terrain", {"sun_elevation": 3.0}, "sun_elevation"),
+        ("grass", {"triangles": 2000, "seed": -1}, "seed"),
+    ],
+    ids=["misspelt parameter", "terrain has no sun_elevation", "negative seed"],
+)
+def test_bad_scene_parameter_is_named(name: str, params: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        get(name, **params)
+
+
+@pytest.mark.parametrize("bad", [0, -5, "many", 2.5, True])
+def test_bad_triangle_count_is_refused(bad) -> None:
+    with pytest.raises(ValueError, match="triangles"):
+        get("ground_sphere", triangles=bad)
+
+
+@pytest.mark.parametrize("bad", [0.0, -3.0, 95.0, "low"])
+def test_bad_sun_elevation_is_refused(bad) -> None:
     with pytest.raises(ValueError, match="sun_elevation"):
-        get("terrain", sun_elevation=3.0)
-    for bad in (0, -5, "many", 2.5, True):
-        with pytest.raises(ValueError, match="triangles"):
-            get("ground_sphere", triangles=bad)
-    with pytest.raises(ValueError, match="seed"):
-        get("grass", triangles=2000, seed=-1)
-    for bad in (0.0, -3.0, 95.0, "low"):
-        with pytest.raises(ValueError, match="sun_elevation"):
-            get("sunset_city", triangles=2000, sun_elevation=bad)
+        get("sunset_city", triangles=2000, sun_elevation=bad)
 
 
-def test_sunset_city_views() -> None:
+def test_sunset_city_ground_view_sees_the_same_city_from_its_edge() -> None:
     """The ground view sees the same city from its edge, distances spreading far wider."""
     aerial = get("sunset_city", triangles=2000)
     ground = get("sunset_city", triangles=2000, view="ground")
     assert aerial.params["view"] == "aerial" and ground.params["view"] == "ground"
     assert np.array_equal(aerial.scene.vertices, ground.scene.vertices)
     assert ground.camera.eye[1] < aerial.camera.eye[1] / 4
-    for bad in ("top", "", None, 1):
-        with pytest.raises(ValueError, match="view must be one of 'aerial', 'ground'"):
-            get("sunset_city", triangles=2000, view=bad)
 
 
-def test_sun_elevation() -> None:
-    for elevation in (1.0, 4.0, 30.0, 90.0):
-        ps = get("sunset_city", triangles=2000, sun_elevation=elevation)
-        assert ps.params["sun_elevation"] == elevation
-        angle = np.degrees(np.arcsin(-ps.light.direction[1]))
-        assert angle == pytest.approx(elevation, abs=1e-9)
+@pytest.mark.parametrize("bad", ["top", "", None, 1])
+def test_sunset_city_bad_view_names_the_views(bad) -> None:
+    with pytest.raises(ValueError, match="view must be one of 'aerial', 'ground'"):
+        get("sunset_city", triangles=2000, view=bad)
+
+
+@pytest.mark.parametrize("elevation", [1.0, 4.0, 30.0, 90.0])
+def test_sun_elevation(elevation: float) -> None:
+    ps = get("sunset_city", triangles=2000, sun_elevation=elevation)
+    assert ps.params["sun_elevation"] == elevation
+    angle = np.degrees(np.arcsin(-ps.light.direction[1]))
+    assert angle == pytest.approx(elevation, abs=1e-9)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -186,7 +204,7 @@ def test_light_faces_ground(name: str) -> None:
 
 def _embree_shadow_stats(ps: ProceduralScene, size: int = 64) -> tuple[float, float]:
     """(fraction of pixels on a receiver, fraction of those in shadow) by ray casting."""
-    rtcs = pytest.importorskip("embreex.rtcore_scene")
+    from embreex import rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh
 
     sc = ps.scene
@@ -227,9 +245,12 @@ def test_shadows_visible_in_default_view(name: str) -> None:
 # ------------------------------------------------------------------ mesh files
 
 
-def test_shared_scenes_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_shared_scenes_dir_follows_the_environment(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("IZBSHADOW_SHARED_SCENES", str(tmp_path))
     assert shared_scenes_dir() == tmp_path
+
+
+def test_shared_scenes_dir_that_is_absent_is_none(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("IZBSHADOW_SHARED_SCENES", str(tmp_path / "absent"))
     assert shared_scenes_dir() is None
 
@@ -310,14 +331,21 @@ def test_missing_mesh_file(tmp_path: Path) -> None:
         from_mesh_file(tmp_path / "nothing_here.obj")
 
 
-def test_on_ground_plane_far_from_origin() -> None:
+def _tower() -> Scene:
     v, f, _ = boxes(np.array([[1000.0, 2000.0, -500.0]]), np.array([[1010.0, 2030.0, -495.0]]), bottom=True)
-    box = Scene(v, f, (0.6, 0.2, 0.2), name="tower")
+    return Scene(v, f, (0.6, 0.2, 0.2), name="tower")
+
+
+def test_on_ground_plane_far_from_origin() -> None:
+    box = _tower()
     ps = on_ground_plane(box, seed=2)
     assert ps.name == "tower"
     _check_on_ground(ps, box)
+
+
+def test_on_ground_plane_refuses_a_light_from_below() -> None:
     with pytest.raises(ValueError, match="light_direction"):
-        on_ground_plane(box, light_direction=(0.0, 1.0, 0.0))
+        on_ground_plane(_tower(), light_direction=(0.0, 1.0, 0.0))
 
 
 # ------------------------------------------------------------------ primitives
@@ -328,22 +356,31 @@ def _outward(verts: np.ndarray, faces: np.ndarray, centre_of: np.ndarray) -> np.
     return ((verts[faces].mean(axis=1) - centre_of) * n).sum(1)
 
 
-def test_primitives_outward_and_counts() -> None:
+def test_uv_sphere_faces_outward_with_its_count() -> None:
     v, f = uv_sphere((1.0, 2.0, 3.0), 2.0, 9, 18)
     assert len(f) == 2 * 18 * 8
     assert np.all(_outward(v, f, np.array([1.0, 2.0, 3.0])) > 0)
+
+
+def test_boxes_face_outward_with_their_count() -> None:
     v, f, owner = boxes(
         np.array([[0.0, 0, 0], [5, 0, 0]]), [[1, 2, 3], [6, 1, 1]], bottom=True, floors=2, cols=3
     )
     assert len(f) == 2 * (2 + 8 * 6 + 2)
     centres = np.array([[0.5, 1.0, 1.5], [5.5, 0.5, 0.5]])[owner]
     assert np.all(_outward(v, f, centres) > 0)
+
+
+def test_tubes_face_outward_with_their_count() -> None:
     t = np.linspace(0, 1, 30)
     path = np.stack([np.cos(4 * t), np.sin(4 * t), t], -1)[None]
     v, f = tubes(path, 0.05, 3)
     assert len(f) == 29 * 3 * 2
     axis_pt = np.repeat(path[0], 3, axis=0)[f[:, 0]]
     assert (_outward(v, f, axis_pt) > 0).mean() > 0.9
+
+
+def test_blades_have_no_degenerate_triangles() -> None:
     v, f = blades(np.zeros((4, 3)), np.ones(4), np.full(4, 0.1), np.zeros(4), np.zeros((4, 3)))
     assert len(f) == 4 * 5
     assert np.all(np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1) > 0)

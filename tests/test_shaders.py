@@ -87,14 +87,15 @@ def test_define_number_formatting(value: object, text: str) -> None:
     assert f"#define V {text}".rstrip() in pre.text.split("\n")
 
 
-def test_bad_define_values() -> None:
+@pytest.mark.parametrize(
+    ("defines", "error"),
+    [({"1BAD": 1}, ValueError), ({"INF": float("inf")}, ValueError), ({"LIST": [1]}, TypeError)],
+    ids=["bad name", "infinite value", "list value"],
+)
+def test_bad_define_values(defines, error) -> None:
     load = dict_loader({"x.comp": "#version 430\n"})
-    with pytest.raises(ValueError):
-        preprocess("x.comp", {"1BAD": 1}, loader=load)
-    with pytest.raises(ValueError):
-        preprocess("x.comp", {"INF": float("inf")}, loader=load)
-    with pytest.raises(TypeError):
-        preprocess("x.comp", {"LIST": [1]}, loader=load)
+    with pytest.raises(error):
+        preprocess("x.comp", defines, loader=load)
 
 
 NESTED = {
@@ -157,13 +158,18 @@ def test_missing_include_names_file_and_line() -> None:
     assert "m.frag:3" in str(info.value)
 
 
+NO_VERSION = {"m.frag": "/* a\n b */\nvoid main() {}\n", "empty.frag": "// nothing\n"}
+
+
 def test_missing_version_is_an_error() -> None:
-    files = {"m.frag": "/* a\n b */\nvoid main() {}\n", "empty.frag": "// nothing\n"}
     with pytest.raises(ShaderCompileError) as info:
-        preprocess("m.frag", loader=dict_loader(files))
+        preprocess("m.frag", loader=dict_loader(NO_VERSION))
     assert (info.value.file, info.value.line) == ("m.frag", 3)
+
+
+def test_a_file_of_comments_only_needs_a_version() -> None:
     with pytest.raises(ShaderCompileError, match="#version"):
-        preprocess("empty.frag", loader=dict_loader(files))
+        preprocess("empty.frag", loader=dict_loader(NO_VERSION))
 
 
 def test_version_in_include_is_an_error() -> None:
@@ -179,13 +185,19 @@ def test_commented_include_is_left_alone() -> None:
     assert pre.files == ("m.frag",)
 
 
-def test_glsl_root_and_default_loader() -> None:
+def test_glsl_root_is_the_shader_folder() -> None:
     root = glsl_root()
     assert root.name == "glsl"
     assert root.is_dir()
+
+
+def test_default_loader_names_a_missing_shader() -> None:
     with pytest.raises(ShaderCompileError) as info:
         preprocess("no/such/shader.frag")
     assert info.value.file == "no/such/shader.frag"
+
+
+def test_default_loader_refuses_paths_outside_the_shader_folder() -> None:
     with pytest.raises(ValueError):
         preprocess("../outside.frag")
 
@@ -280,14 +292,19 @@ def test_error_in_main_file_after_include(gl) -> None:
     lib.release()
 
 
+# Mesa reports source string 0 for semantic errors whatever #line said; the
+# library must still find the right file and line.
 def test_semantic_error_line_is_mapped(gl) -> None:
-    # Mesa reports source string 0 for semantic errors whatever #line said; the
-    # library must still find the right file and line.
     lib = ShaderLibrary(gl, loader=dict_loader(GL_FILES))
     with pytest.raises(ShaderCompileError) as info:
         lib.program("quad.vert", "undeclared.frag")
     assert (info.value.file, info.value.line) == ("undeclared.frag", 4)
     assert "nope" in str(info.value)
+    lib.release()
+
+
+def test_semantic_error_line_in_an_included_file_is_mapped(gl) -> None:
+    lib = ShaderLibrary(gl, loader=dict_loader(GL_FILES))
     with pytest.raises(ShaderCompileError) as info:
         lib.program("quad.vert", "undeclared_inc.frag")
     assert (info.value.file, info.value.line) == ("common/undeclared.glsl", 2)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from geometry import SPOT, grid_quad, merge
 
 import izbshadow as izb
 from izbshadow import reference, scenes
@@ -17,19 +18,14 @@ from izbshadow import reference, scenes
 pytestmark = [pytest.mark.gl]
 
 
+@pytest.mark.reference
 def test_a_grazing_slab_just_above_the_ground_keeps_its_exact_shadow(renderer, report_rate) -> None:
     """A large quad rising from 0.02 to 0.5 units over a ground grid, under a sun 5 degrees up
     along its slope: its depth changes by many samples' worth across each texel, and the
     samples under its low edge lie a hair behind it."""
     renderer.resize(160, 120)
-    s = np.linspace(-6.0, 6.0, 13)
-    xx, zz = np.meshgrid(s, s, indexing="ij")
-    ground_v = np.stack([xx.ravel(), np.zeros(xx.size), zz.ravel()], 1)
-    i = (np.arange(12)[:, None] * 13 + np.arange(12)[None, :]).ravel()
-    ground_f = np.concatenate([np.stack([i, i + 1, i + 14], 1), np.stack([i, i + 14, i + 13], 1)])
     slab_v = np.array([[-2.0, 0.02, -2.0], [2.0, 0.02, -2.0], [2.0, 0.5, 2.0], [-2.0, 0.5, 2.0]])
-    slab_f = np.array([[0, 1, 2], [0, 2, 3]]) + len(ground_v)
-    scene = izb.Scene(np.concatenate([ground_v, slab_v]), np.concatenate([ground_f, slab_f]))
+    scene = merge(grid_quad(0.0, 6.0, 12), (slab_v, np.array([[0, 1, 2], [0, 2, 3]])))
     camera = izb.Camera.look_at(eye=(7.0, 6.0, -7.0), target=(0.0, 0.0, -1.0), fov_y=55.0)
     elevation = np.radians(5.0)
     light = izb.DirectionalLight(direction=(0.15, -np.sin(elevation), np.cos(elevation)))
@@ -48,6 +44,7 @@ def test_a_grazing_slab_just_above_the_ground_keeps_its_exact_shadow(renderer, r
     )
 
 
+@pytest.mark.reference
 def test_the_terrain_drops_fragments_and_keeps_its_mask(renderer, report_rate) -> None:
     renderer.resize(128, 96)
     ps = scenes.get("terrain", triangles=20_000)
@@ -66,7 +63,7 @@ def test_the_terrain_drops_fragments_and_keeps_its_mask(renderer, report_rate) -
 
 @pytest.mark.parametrize(
     "light, spp",
-    [(izb.SpotLight(position=(6.0, 14.0, 4.0), direction=(-6.0, -14.0, -4.0), angle=70.0), 1), (None, 32)],
+    [(SPOT, 1), (None, 32)],
     ids=["spot light", "32 spp"],
 )
 def test_it_leaves_positional_lights_and_multisampling_alone(renderer, light, spp) -> None:

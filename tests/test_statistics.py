@@ -60,11 +60,14 @@ def test_every_node_is_in_exactly_one_listed_length(renderer, spp: int) -> None:
     assert (per_pixel == pytest.approx(1.0)) if spp == 1 else (1.0 <= per_pixel <= 8.0)
 
 
-def test_statistics_are_off_by_default_and_need_counters(renderer) -> None:
+def test_statistics_are_off_by_default(renderer) -> None:
     ps = scenes.get("wires")
     renderer.resize(*SIZE)
     res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(cascades=1, light_resolution=RES))
     assert res.statistics == {} and "list_lengths" not in res.extra
+
+
+def test_statistics_need_counters() -> None:
     with pytest.raises(IzbValueError, match="counters=True"):
         izb.Settings(statistics=True, counters=False)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from geometry import SPOT
 
 import izbshadow as izb
 from izbshadow import scenes
@@ -18,7 +19,7 @@ pytestmark = [pytest.mark.gl]
 
 LIGHTS = {
     "sun": None,
-    "spot": izb.SpotLight(position=(6.0, 14.0, 4.0), direction=(-6.0, -14.0, -4.0), angle=70.0),
+    "spot": SPOT,
     "point, six frusta": izb.PointLight(position=(0.5, 1.2, 0.3)),
 }
 
