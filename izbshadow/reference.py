@@ -227,6 +227,10 @@ def visibility(
     Pass ``embree`` to reuse a BVH across calls.
     """
     spp = _check_spp(int(res.settings.spp if spp is None else spp))
+    if spp > 1:
+        pattern = res.settings.pattern if pattern is None else np.asarray(pattern, np.float32)
+        if pattern.shape != (spp, 2):
+            raise IzbValueError(f"pattern must be ({spp}, 2), got {pattern.shape}")
     if embree is None:
         embree = EmbreeScene(scene)
     valid = np.asarray(res.valid, bool)
@@ -242,9 +246,7 @@ def visibility(
         mask = np.full(valid.shape, 1, dtype=np.uint32)
         mask[cast] = np.where(occ, 0, 1).astype(np.uint32)
         return mask
-    pattern = res.settings.pattern if pattern is None else np.asarray(pattern, np.float32)
-    if pattern.shape != (spp, 2):
-        raise IzbValueError(f"pattern must be ({spp}, 2), got {pattern.shape}")
+    assert pattern is not None  # checked above
     mask = np.full(valid.shape, _lit_bits(spp), dtype=np.uint32)
     bits = np.uint32(1) << np.arange(spp, dtype=np.uint32)
     height, width = valid.shape
