@@ -54,10 +54,15 @@ const int MAX_SCAN = 256;
 shared uint s_pixels, s_valid, s_nodes, s_max_length, s_overflow, s_coarse;
 uniform float u_raster_dilation;    // texels the light raster dilates by (Settings.effective_dilation)
 
+// This invocation's totals over its pixels, added to the group's and then the frame's counters
+// at its end (add_invocation_counts, add_group_counts).
+uint total_pixels = 0u, total_valid = 0u, total_nodes = 0u, total_overflow = 0u, total_coarse = 0u;
+uint longest = 0u;      // the longest list it added to (LIST_LENGTHS)
+
+// The pixel being inserted: the texels it has nodes in, and the texels it had no node left for.
 uint inserted[NODES_PER_PIXEL];
 uint inserted_count;
 uint overflow;
-uint longest;
 
 void insert(uint pixel, uint texel, float depth) {
     for (uint k = 0u; k < inserted_count; ++k) {
@@ -189,113 +194,165 @@ bool quad_touches_texel(vec2 q[4], vec2 t) {
     return true;
 }
 
-void main() {
-    if (gl_LocalInvocationIndex == 0u) {
-        s_pixels = 0u; s_valid = 0u; s_nodes = 0u; s_max_length = 0u; s_overflow = 0u; s_coarse = 0u;
+#if INSERTION_EXACT
+// Exact insertion (the quality reference): a node in every texel the quad q touches. A box of
+// more than MAX_SCAN texels gets approximate insertion's nodes instead, and the rest of the box
+// is counted as overflow.
+void insert_exact(uint pixel, vec2 q[4], float depth, float res, uint grid, uint budget) {
+    vec2 box_lo = min(min(q[0], q[1]), min(q[2], q[3])), box_hi = max(max(q[0], q[1]), max(q[2], q[3]));
+    // Wholly off the grid: no texel to list it in (see insert_segment).
+    if (any(lessThan(box_hi, vec2(0.0))) || any(greaterThan(box_lo, vec2(res)))) return;
+    vec2 lo = clamp(box_lo, vec2(0.0), vec2(res - 1.0));
+    vec2 hi = clamp(box_hi, vec2(0.0), vec2(res - 1.0));
+    ivec2 t0 = ivec2(floor(lo)), t1 = ivec2(floor(hi));
+    int area = (t1.x - t0.x + 1) * (t1.y - t0.y + 1);
+    if (area > MAX_SCAN) {
+        uint before = inserted_count;
+        insert_approximate(pixel, q, depth, res, grid, budget);
+        overflow += uint(area) - (inserted_count - before);
+    } else {
+        for (int ty = t0.y; ty <= t1.y; ++ty) {
+            for (int tx = t0.x; tx <= t1.x; ++tx) {
+                if (area == 1 || quad_touches_texel(q, vec2(tx, ty))) {
+                    insert(pixel, grid + uint(ty * u_light_res + tx), depth);
+                }
+            }
+        }
     }
-    barrier();
+}
+#endif
+
+// The footprint's corners in frustum f's light texel coordinates (q) and their furthest light
+// depth. False when a corner is not in front of the light.
+bool footprint_in_frustum(int f, vec3 corners[4], float res, out vec2 q[4], out float depth) {
+    depth = 0.0;
+    bool in_front = true;
+    for (int k = 0; k < 4; ++k) {
+        vec4 lc = light_transform_in(f, corners[k]);
+        in_front = in_front && lc.w > 0.0;
+        q[k] = (lc.xy / lc.w * 0.5 + 0.5) * res;
+        depth = max(depth, lc.z);
+    }
+    return in_front;
+}
+
+// Step 1: the pixel's sample (eye ray D0 and kind) and footprint frame (common/footprint.glsl)
+// into `samples` and `frames`; `valid` when it faces the light. False for the background.
+bool store_sample(ivec2 pix, uint pixel, out vec3 d0, out vec4 frame, out bool valid) {
+    vec4 gp = texelFetch(u_gposition, pix, 0);
+    d0 = pixel_ray(pix, u_screen.y);
+    if (gp.w == 0.0) {
+        samples[pixel] = vec4(d0, SAMPLE_BACKGROUND);
+        return false;
+    }
+    vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
+    valid = faces_light(gp.xyz, n);
+    vec3 raised = ray_origin(gp.xyz, n);
+    frame = vec4(dot(n, d0), dot(n, u_ray_dx), dot(n, u_ray_dy), dot(n, raised - u_eye_local));
+    samples[pixel] = vec4(d0, valid ? SAMPLE_VALID : SAMPLE_AWAY);
+    frames[pixel] = frame;
+    return true;
+}
+
+// Step 2: the pixel's footprint into the lists of every frustum it touches, the node slots
+// shared out among them; inserted_count and overflow then hold what it got and what it missed.
+void insert_footprint(uint pixel, vec3 d0, vec4 frame, float res) {
+    const vec2 corner_offsets[4] = vec2[4](vec2(-0.5, -0.5), vec2(0.5, -0.5), vec2(0.5, 0.5), vec2(-0.5, 0.5));
+    vec3 corners[4];
+    for (int k = 0; k < 4; ++k) corners[k] = footprint_point(u_eye_local, d0, frame, corner_offsets[k]);
+    uint frusta = frusta_of_footprint(corners);
+    inserted_count = 0u;
+    overflow = 0u;
+    uint frusta_left = uint(bitCount(frusta));
+    for (int f = 0; f < u_frustum_count; ++f) {
+        if ((frusta & (1u << uint(f))) == 0u) continue;
+        // The slots still free, shared fairly among this and the remaining frusta.
+        uint budget = (NODES_PER_PIXEL - inserted_count) / frusta_left--;
+        uint grid = uint(f * u_light_res * u_light_res);
+        vec2 q[4];
+        float depth;
+        if (!footprint_in_frustum(f, corners, res, q, depth)) continue;
+#if INSERTION_EXACT
+        insert_exact(pixel, q, depth, res, grid, budget);
+#else
+        if (coarse_footprint(q, budget)) ++total_coarse;
+        insert_approximate(pixel, q, depth, res, grid, budget);
+#endif
+    }
+}
+
+// One pixel: its sample and, where it is listed (INSERT_NODES, and facing the light unless
+// NL_CULLING is off), its nodes; counted in this invocation's totals.
+void build_pixel(ivec2 pix, float res) {
+    uint pixel = uint(pix.y * u_screen.x + pix.x);
+    vec3 d0;
+    vec4 frame;
+    bool valid;
+    if (!store_sample(pix, pixel, d0, frame, valid)) return;
+    ++total_pixels;
+    if (valid) ++total_valid;
+    if (INSERT_NODES == 0 || !(valid || NL_CULLING == 0)) return;
+    insert_footprint(pixel, d0, frame, res);
+    total_nodes += inserted_count;
+    total_overflow += overflow;
+}
+
+// This invocation's PIXELS_PER_SIDE-square block of the work group's pixels.
+void build_block() {
     ivec2 base = ivec2(grid_group_id()) * (8 * PIXELS_PER_SIDE)
         + ivec2(gl_LocalInvocationID.xy) * PIXELS_PER_SIDE;
-    uint pixels = 0u, valid_pixels = 0u, nodes = 0u, overflow_total = 0u, coarse_total = 0u;
-    longest = 0u;
     float res = float(u_light_res);
     for (int j = 0; j < PIXELS_PER_SIDE; ++j) {
         for (int i = 0; i < PIXELS_PER_SIDE; ++i) {
             ivec2 pix = base + ivec2(i, j);
             if (any(greaterThanEqual(pix, u_screen))) continue;
-            uint pixel = uint(pix.y * u_screen.x + pix.x);
-            vec4 gp = texelFetch(u_gposition, pix, 0);
-            vec3 d0 = pixel_ray(pix, u_screen.y);
-            if (gp.w == 0.0) {
-                samples[pixel] = vec4(d0, SAMPLE_BACKGROUND);
-                continue;
-            }
-            vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
-            bool valid = faces_light(gp.xyz, n);
-            vec3 raised = ray_origin(gp.xyz, n);
-            vec4 frame = vec4(dot(n, d0), dot(n, u_ray_dx), dot(n, u_ray_dy), dot(n, raised - u_eye_local));
-            samples[pixel] = vec4(d0, valid ? SAMPLE_VALID : SAMPLE_AWAY);
-            frames[pixel] = frame;
-            ++pixels;
-            if (valid) ++valid_pixels;
-            if (INSERT_NODES == 0 || !(valid || NL_CULLING == 0)) continue;
-
-            const vec2 corner_offsets[4] = vec2[4](vec2(-0.5, -0.5), vec2(0.5, -0.5), vec2(0.5, 0.5), vec2(-0.5, 0.5));
-            vec3 corners[4];
-            for (int k = 0; k < 4; ++k) corners[k] = footprint_point(u_eye_local, d0, frame, corner_offsets[k]);
-            uint frusta = frusta_of_footprint(corners);
-            inserted_count = 0u;
-            overflow = 0u;
-            uint frusta_left = uint(bitCount(frusta));
-            for (int f = 0; f < u_frustum_count; ++f) {
-                if ((frusta & (1u << uint(f))) == 0u) continue;
-                // The slots still free, shared fairly among this and the remaining frusta.
-                uint budget = (NODES_PER_PIXEL - inserted_count) / frusta_left--;
-                uint grid = uint(f * u_light_res * u_light_res);
-                // The footprint's corners in this frustum's light texel coordinates.
-                vec2 q[4];
-                float depth = 0.0;
-                bool in_front = true;
-                for (int k = 0; k < 4; ++k) {
-                    vec4 lc = light_transform_in(f, corners[k]);
-                    in_front = in_front && lc.w > 0.0;
-                    q[k] = (lc.xy / lc.w * 0.5 + 0.5) * res;
-                    depth = max(depth, lc.z);
-                }
-                if (!in_front) continue;
-#if INSERTION_EXACT
-                vec2 box_lo = min(min(q[0], q[1]), min(q[2], q[3])), box_hi = max(max(q[0], q[1]), max(q[2], q[3]));
-                // Wholly off the grid: no texel to list it in (see insert_segment).
-                if (any(lessThan(box_hi, vec2(0.0))) || any(greaterThan(box_lo, vec2(res)))) continue;
-                vec2 lo = clamp(box_lo, vec2(0.0), vec2(res - 1.0));
-                vec2 hi = clamp(box_hi, vec2(0.0), vec2(res - 1.0));
-                ivec2 t0 = ivec2(floor(lo)), t1 = ivec2(floor(hi));
-                int area = (t1.x - t0.x + 1) * (t1.y - t0.y + 1);
-                if (area > MAX_SCAN) {
-                    uint before = inserted_count;
-                    insert_approximate(pixel, q, depth, res, grid, budget);
-                    overflow += uint(area) - (inserted_count - before);
-                } else {
-                    for (int ty = t0.y; ty <= t1.y; ++ty) {
-                        for (int tx = t0.x; tx <= t1.x; ++tx) {
-                            if (area == 1 || quad_touches_texel(q, vec2(tx, ty))) {
-                                insert(pixel, grid + uint(ty * u_light_res + tx), depth);
-                            }
-                        }
-                    }
-                }
-#else
-                if (coarse_footprint(q, budget)) ++coarse_total;
-                insert_approximate(pixel, q, depth, res, grid, budget);
-#endif
-            }
-            nodes += inserted_count;
-            overflow_total += overflow;
+            build_pixel(pix, res);
         }
     }
+}
+
+// The group's totals in shared memory start at zero (before the first barrier).
+void clear_group_counts() {
+    if (gl_LocalInvocationIndex == 0u) {
+        s_pixels = 0u; s_valid = 0u; s_nodes = 0u; s_max_length = 0u; s_overflow = 0u; s_coarse = 0u;
+    }
+}
+
+// Step 3, before the barrier: this invocation's totals into the group's.
+void add_invocation_counts() {
 #if COUNTERS
-    if (pixels > 0u) {
-        atomicAdd(s_pixels, pixels);
-        atomicAdd(s_valid, valid_pixels);
-        atomicAdd(s_nodes, nodes);
+    if (total_pixels > 0u) {
+        atomicAdd(s_pixels, total_pixels);
+        atomicAdd(s_valid, total_valid);
+        atomicAdd(s_nodes, total_nodes);
     }
 #endif
 #if LIST_LENGTHS
     if (longest > 0u) atomicMax(s_max_length, longest);
 #endif
-    if (overflow_total > 0u) atomicAdd(s_overflow, overflow_total);
-    if (coarse_total > 0u) atomicAdd(s_coarse, coarse_total);
-    barrier();
-    if (gl_LocalInvocationIndex == 0u) {
+    if (total_overflow > 0u) atomicAdd(s_overflow, total_overflow);
+    if (total_coarse > 0u) atomicAdd(s_coarse, total_coarse);
+}
+
+// Step 3, after the barrier, in one invocation: the group's totals into the frame's counters.
+void add_group_counts() {
 #if COUNTERS
-        if (s_pixels > 0u) atomicAdd(counters[CTR_PIXELS], s_pixels);
-        if (s_valid > 0u) atomicAdd(counters[CTR_VALID_PIXELS], s_valid);
-        if (s_nodes > 0u) atomicAdd(counters[CTR_IZB_NODES], s_nodes);
+    if (s_pixels > 0u) atomicAdd(counters[CTR_PIXELS], s_pixels);
+    if (s_valid > 0u) atomicAdd(counters[CTR_VALID_PIXELS], s_valid);
+    if (s_nodes > 0u) atomicAdd(counters[CTR_IZB_NODES], s_nodes);
 #endif
 #if LIST_LENGTHS
-        if (s_max_length > 0u) atomicMax(counters[CTR_MAX_LIST_LENGTH], s_max_length);
+    if (s_max_length > 0u) atomicMax(counters[CTR_MAX_LIST_LENGTH], s_max_length);
 #endif
-        if (s_overflow > 0u) atomicAdd(counters[CTR_OVERFLOW], s_overflow);
-        if (s_coarse > 0u) atomicAdd(counters[CTR_COARSE_FOOTPRINTS], s_coarse);
-    }
+    if (s_overflow > 0u) atomicAdd(counters[CTR_OVERFLOW], s_overflow);
+    if (s_coarse > 0u) atomicAdd(counters[CTR_COARSE_FOOTPRINTS], s_coarse);
+}
+
+void main() {
+    clear_group_counts();
+    barrier();
+    build_block();
+    add_invocation_counts();
+    barrier();
+    if (gl_LocalInvocationIndex == 0u) add_group_counts();
 }
