@@ -67,8 +67,8 @@ const vec4 ROT_X2 = vec4(-0.70710678, -0.92387953, 0.0, 0.0);
 const vec4 ROT_Y2 = vec4(0.70710678, 0.38268343, 0.0, 0.0);
 
 // Per-invocation partial results. Every loop over slots runs to the constant SLOTS so the
-// compiler unrolls it and keeps these in registers (dynamic indexing spills them to memory,
-// which tripled this pass's time on llvmpipe).
+// compiler unrolls it and keeps these in registers: indexed dynamically they would spill to
+// memory, and every point would load and store them there.
 vec4 lo[SLOTS * VECS], hi[SLOTS * VECS];
 
 // Mode 1's fourth value and the last two turned ones carry nothing: their atomics are skipped.

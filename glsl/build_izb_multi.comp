@@ -134,8 +134,8 @@ void insert_along_axis(uint pixel, vec2 q[4], float depth, float res, uint grid,
 // Approximate insertion. A footprint no wider than the raster's band (2 x dilation) gets the
 // paper's line of nodes (insert_along_axis); a wider one, whose sides a line leaves uncovered,
 // a lattice of rows along its long axis, a band width apart each way, or past its `budget` the
-// lattice within it that is spaced the closest (terrain at 1080p, 32 spp: leaked samples / 3
-// for 10 % more nodes).
+// lattice within it that is spaced the closest: covering the footprint's width as well as its
+// length leaves fewer of its samples to miss an occluder, for a few more nodes.
 void insert_approximate(uint pixel, vec2 q[4], float depth, float res, uint grid, uint budget) {
     vec2 axis_x, axis_y;
     footprint_axes(q, axis_x, axis_y);

@@ -1,5 +1,6 @@
 #version 430
-// One triangle that covers the viewport; used by the z-cull prepass and the final render.
+// Pass 4, z-cull prepass (paper 5.4), and pass 6, final render (paper 5.6): vertex stage, one
+// triangle that covers the viewport.
 void main() {
     vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
     gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);

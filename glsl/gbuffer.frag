@@ -1,7 +1,7 @@
 #version 430
 // Pass 1, G-buffer (paper 5.1): position at the pixel centre, camera-facing geometric normal,
-// base colour. Face normals are precomputed per triangle (gpu_scene.py), fetched by
-// gl_PrimitiveID: exact, and no geometry stage.
+// base colour. Face normals are precomputed per triangle (izbshadow/pipeline/scene_buffers.py),
+// fetched by gl_PrimitiveID: exact, and no geometry stage.
 #include "common/camera.glsl"
 in vec3 v_local;
 

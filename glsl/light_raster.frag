@@ -36,7 +36,8 @@ void main() {
     walk_list(texel, occluder, g_triangle, counts);
 #endif
     add_walk_counts(counts);
-    // Only a long walk can spend the budget: even the exact 32-spp test costs about 130
-    // iterations a node, so 64 nodes or fewer in every lane of a vector stay far inside it.
+    // Only a long walk can spend the budget: even the exact 32-spp test runs about 4 x 32 loop
+    // iterations a node, so 64 nodes or fewer in every lane of a vector stay
+    // far inside it.
     if (counts.visited > 64u) check_loop_budget();
 }

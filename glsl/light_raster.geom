@@ -80,8 +80,8 @@ void main() {
         bool sharp = false;
         for (int i = 0; i < 3; ++i) {
             vec3 a = fp.lines[(i + 2) % 3], b = fp.lines[i];
-            // Sine of the corner angle: below 0.01 the spike would reach ~70 texels, and the
-            // exact clipped polygon is cheaper than rasterising it.
+            // Sine of the corner angle: below 0.01 the spike would reach tens of texels past
+            // the dilated box, and the exact clipped polygon is cheaper than rasterising it.
             float det = cross2(a.xy, b.xy);
             sharp = sharp || det < 0.01;
             corner[i] = vec2(a.z * b.y - b.z * a.y, a.x * b.z - b.x * a.z) / det;

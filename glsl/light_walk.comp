@@ -1,8 +1,9 @@
 #version 430
-// Pass 5 on compute (Settings.light_walk = "compute"): the light-space raster's work without
-// the raster pipeline. Each triangle's conservative footprint (common/light_footprint.glsl)
-// is walked texel by texel, exactly the texels the raster's fragments would cover; each texel
-// that may hold a shadowed node walks its list (common/list_walk.glsl).
+// Pass 5 on compute (paper 5.5, 6.6-6.8; Settings.light_walk = "compute"): the light-space
+// raster's work without the raster pipeline. Each triangle's conservative footprint
+// (common/light_footprint.glsl) is walked texel by texel, exactly the texels the raster's
+// fragments would cover; each texel that may hold a shadowed node walks its list
+// (common/list_walk.glsl).
 //  STAGE 0, first, a thread per tile of the grid: the furthest node depth in the tile, so
 //           stage 1 lists no tile that z-cull would empty (the raster's early-z does this
 //           per block of fragments in hardware or, on llvmpipe, before any shader runs).

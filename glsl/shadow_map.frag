@@ -1,5 +1,5 @@
 #version 430
-// Shadow-map baseline: store the linear light depth of the nearest surface.
+// Shadow-map baseline (paper 2): store the linear light depth of the nearest surface.
 in float v_depth;
 
 void main() {

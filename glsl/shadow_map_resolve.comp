@@ -1,6 +1,6 @@
 #version 430
-// Shadow-map baseline: per pixel, compare the shadow-ray origin's light depth with the map,
-// with constant and slope-scaled bias and PCF over PCF_TAPS x PCF_TAPS texels.
+// Shadow-map baseline (paper 2): per pixel, compare the shadow-ray origin's light depth with
+// the map, with constant and slope-scaled bias and PCF over PCF_TAPS x PCF_TAPS texels.
 layout(local_size_x = 16, local_size_y = 16) in;
 #include "common/encode.glsl"
 #include "common/buffers.glsl"

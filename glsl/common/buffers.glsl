@@ -1,6 +1,7 @@
 // Storage blocks shared by the IZB passes. Their BINDING_* points, NODES_PER_PIXEL and the CTR_*
 // counter slots are defines from izbshadow/pipeline/layout.py, given to every program.
-// Storage buffers, not images: on llvmpipe their stores are ~4x and their atomics ~2x faster.
+// Storage buffers, not images: their stores and atomics are plain memory operations, which a
+// software driver (llvmpipe) runs far more cheaply than image stores and image atomics.
 
 // Per-pixel shadow-ray origin (xyz, scene-local) and what the pixel is (w: SAMPLE_*).
 #define SAMPLES_BUFFER(qualifier) \

@@ -2,8 +2,8 @@
 // sub-pixel offset space -> the mask of samples on that side. Rows are the normal's diamond
 // angle, columns the L1-normalised distance c / (|a| + |b|) over [-0.5, 0.5]. Built on the
 // host from the sample pattern (izbshadow/sampling.py, same formulas).
-// A storage buffer, not a texture: on llvmpipe its loads are several times cheaper than
-// texelFetch.
+// A storage buffer, not a texture: a software driver (llvmpipe) loads from it far more cheaply
+// than it runs a texelFetch.
 #include "common/visibility_mask.glsl"
 
 layout(std430, binding = BINDING_EDGE_MASKS) readonly buffer EdgeMasks { uint edge_masks[]; };

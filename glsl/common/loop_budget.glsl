@@ -4,7 +4,7 @@
 // one compute invocation, would stop part-way and leave shadowed samples lit. With LOOP_CANARY
 // (software drivers), check_loop_budget() at the end of an invocation runs a two-iteration
 // loop: cut to one, it counts the invocation in CTR_LOOPS_CUT, and the renderer renders the
-// frame again over a finer grid (izbshadow/renderer.py). The budget belongs to the SIMD
+// frame again over a finer grid (izbshadow/pipeline/pipeline.py). The budget belongs to the SIMD
 // vector, so the check may be skipped in lanes whose loops ran short: one lane that runs it
 // sees the vector's budget.
 #include "common/counters.glsl"

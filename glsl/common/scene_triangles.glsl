@@ -1,7 +1,7 @@
 // The scene's triangles as storage blocks, for compute passes that take a triangle a thread
 // (the compute walk, the per-frustum triangle cull, the speed-of-light planes): the indices of
 // one chunk of triangles (a storage block holds at most GL_MAX_SHADER_STORAGE_BLOCK_SIZE
-// bytes; izbshadow/passes/common.py binds a chunk at a time) and every vertex position.
+// bytes; izbshadow/pipeline/scene_buffers.py binds a chunk at a time) and every vertex position.
 layout(std430, binding = BINDING_SCENE_INDICES) readonly buffer Indices { uint indices[]; };
 layout(std430, binding = BINDING_SCENE_POSITIONS) readonly buffer Positions { float positions[]; };
 uniform uint u_triangles;       // triangles in the bound chunk
