@@ -334,3 +334,19 @@ def test_release_is_idempotent(gl) -> None:
     assert lib.cache_size == 0
     lib.release()
     assert lib.cache_size == 0
+
+
+def test_a_missing_define_points_at_the_guard_in_its_include(gl) -> None:
+    """A pass that forgets a define its include needs fails at that include's #error line
+    (Mesa words it 'preprocessor error'), not somewhere in the entry shader."""
+    from izbshadow.pipeline.layout import glsl_defines
+
+    lib = ShaderLibrary(gl, defines=glsl_defines())
+    defines = {"FRUSTUM_LAYOUT": 0, "LIGHT_POSITIONAL": 0, "LIGHT_SPOT": 0, "SPP": 1}
+    with pytest.raises(ShaderCompileError) as info:
+        lib.compute("light_walk.comp", {**defines, "STAGE": 1, "ZCULL": 1, "INLINE_WALKS": 1})
+    err = info.value
+    assert err.file is not None and err.file.startswith("common/") and err.line is not None
+    lines = (glsl_root() / err.file).read_text().splitlines()
+    assert lines[err.line - 1].startswith("#error") and "must be defined" in str(err)
+    lib.release()

@@ -33,7 +33,7 @@ _Key = tuple[str, tuple[tuple[str, str], ...], tuple[str, ...]]
 _STAGE_RE = re.compile(r"^(\w+)\n=+\n", re.M)
 # First-error patterns: Mesa, NVIDIA, AMD / Intel (Windows) / Apple.
 _ERROR_RES = (
-    re.compile(r"^\s*(\d+):(\d+)\(\d+\):\s*error:\s*(.*)$", re.M),
+    re.compile(r"^\s*(\d+):(\d+)\(\d+\):\s*(?:preprocessor )?error:\s*(.*)$", re.M),
     re.compile(r"^\s*(\d+)\((\d+)\)\s*:\s*error\b[^:]*:\s*(.*)$", re.M | re.I),
     re.compile(r"^\s*ERROR:\s*(\d+):(\d+):\s*(.*)$", re.M),
 )

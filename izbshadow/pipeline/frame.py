@@ -166,6 +166,5 @@ def camera_light_uniforms(
         "u_ray_dx": ray_dx,
         "u_ray_dy": ray_dy,
         "u_screen": (width, rows),
-        "u_screen_width": width,
     }
     return proj, proj @ camera.view @ to_world, uniforms
