@@ -7,6 +7,11 @@ catch either); problems with the GL platform raise the classes below.
 
 from __future__ import annotations
 
+import os
+import sys
+import warnings
+from types import FrameType
+
 
 class IzbError(Exception):
     """Base class of every error izbshadow raises on purpose."""
@@ -67,3 +72,17 @@ class IzbOverflowWarning(UserWarning):
 
 class EmptySceneWarning(UserWarning):
     """The scene has no triangles; the render is fully lit."""
+
+
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
+
+
+def warn_caller(message: str, category: type[Warning]) -> None:
+    """Warn at the caller's line: the first frame outside the izbshadow package, however deep
+    in the pipeline the warning arose."""
+    frame: FrameType | None = sys._getframe(0)
+    level = 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(_PACKAGE_DIR):
+        frame = frame.f_back
+        level += 1
+    warnings.warn(message, category, stacklevel=level)

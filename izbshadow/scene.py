@@ -7,13 +7,12 @@ keep float32 precision.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from izbshadow.errors import EmptySceneWarning, IzbValueError
+from izbshadow.errors import EmptySceneWarning, IzbValueError, warn_caller
 
 DEFAULT_COLOR = (0.7, 0.7, 0.7)
 
@@ -101,10 +100,8 @@ class Scene:
             bounds = np.stack([used.min(0), used.max(0)])
         else:
             bounds = np.zeros((2, 3))
-            warnings.warn(
-                f"scene {name!r} has no (non-degenerate) triangles; it renders fully lit",
-                EmptySceneWarning,
-                stacklevel=2,
+            warn_caller(
+                f"scene {name!r} has no (non-degenerate) triangles; it renders fully lit", EmptySceneWarning
             )
         for arr in (verts, faces_kept, colors_kept, origin, local32, bounds):
             arr.setflags(write=False)

@@ -342,3 +342,13 @@ def test_widen_sparse_extents_keeps_positional_tangents_within_the_widest() -> N
     plo, phi = widen_sparse_extents(lo, hi, 1, 4096, 1.0, positional=True)
     assert np.abs(np.concatenate([plo[:2], phi[:2]])).max() <= WIDEST_TANGENT + 1e-9
     assert (plo[:2] <= lo[:2]).all() and (phi[:2] >= hi[:2]).all()
+
+
+def test_an_empty_scene_warns_at_the_callers_line() -> None:
+    import trimesh
+
+    from izbshadow.errors import EmptySceneWarning
+
+    with pytest.warns(EmptySceneWarning) as caught:
+        izb.Scene.from_trimesh(trimesh.Trimesh(np.zeros((3, 3)), np.array([[0, 1, 2]])))
+    assert [w.filename for w in caught] == [__file__]

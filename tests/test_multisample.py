@@ -179,9 +179,11 @@ def test_overflow_is_counted_and_warned(renderer) -> None:
     renderer.resize(64, 64)
     ps = scenes.get("sunset_city", triangles=5000)
     settings = izb.Settings(spp=32, insertion="exact", light_resolution=2048)
-    with pytest.warns(IzbOverflowWarning, match="did not fit"):
+    with pytest.warns(IzbOverflowWarning, match="did not fit") as caught:
         res = renderer.render(ps.scene, ps.camera, ps.light, settings)
     assert res.counters["overflow"] > 0
+    # Reported at the caller's line, not somewhere inside the pipeline.
+    assert [w.filename for w in caught] == [__file__]
 
 
 def test_shading_uses_the_lit_fraction(renderer) -> None:

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import time
-import warnings
 from typing import Any
 
 import moderngl
 import numpy as np
 
-from izbshadow.errors import IzbOverflowError, IzbOverflowWarning
+from izbshadow.errors import IzbOverflowError, IzbOverflowWarning, warn_caller
 from izbshadow.pipeline.frame import Frame
 from izbshadow.pipeline.layout import COUNTER_SLOTS, NODES_PER_PIXEL
 from izbshadow.pipeline.list_statistics import list_statistics
@@ -110,7 +109,7 @@ def assemble_result(
         )
         if settings.strict:
             raise IzbOverflowError(message)
-        warnings.warn(message, IzbOverflowWarning, stacklevel=4)
+        warn_caller(message, IzbOverflowWarning)
     statistics: dict[str, Any] = {}
     lengths = None
     if settings.statistics and settings.method == "izb":
