@@ -97,6 +97,36 @@ class EmbreeScene:
         return out
 
 
+    def intersect(
+        self, origins: np.ndarray, directions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The nearest hit of each ray: ``t`` (K,) float64 (inf where nothing is hit), the
+        triangle ``index`` (K,) int64 (-1 where nothing is hit) and the unnormalised geometric
+        normal (K, 3) float64 in the triangle's winding order. Rays are scene-local, as for
+        :meth:`occluded`."""
+        org = np.asarray(origins, np.float64).reshape(-1, 3)
+        dirs = np.asarray(directions, np.float64).reshape(-1, 3)
+        k = len(org)
+        if dirs.shape != (k, 3):
+            raise IzbValueError(f"directions must have shape ({k}, 3), got {dirs.shape}")
+        t = np.full(k, np.inf)
+        index = np.full(k, -1, np.int64)
+        normal = np.zeros((k, 3))
+        if not self.triangle_count or not k:
+            return t, index, normal
+        for lo in range(0, k, self.chunk_size):
+            sel = slice(lo, min(k, lo + self.chunk_size))
+            o32 = np.ascontiguousarray(org[sel], dtype=np.float32)
+            d32 = np.ascontiguousarray(dirs[sel], dtype=np.float32)
+            hit = self._scene.run(o32, d32, output=1)
+            prim = np.asarray(hit["primID"], np.int64)
+            found = prim >= 0
+            t[sel] = np.where(found, np.asarray(hit["tfar"], np.float64), np.inf)
+            index[sel] = prim
+            normal[sel] = np.asarray(hit["Ng"], np.float64)
+        return t, index, normal
+
+
 def ray_origins(res: Any, settings_ray_offset: float | None = None) -> np.ndarray:
     """(H, W, 3) float64 scene-local shadow-ray origins; NaN where background.
 
