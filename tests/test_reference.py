@@ -334,3 +334,18 @@ def test_throughput_print(capsys):
             f"({occ.mean():.0%} occluded)"
         )
     assert 0.0 < occ.mean() < 1.0
+
+
+@pytest.mark.reference
+def test_intersect_gives_the_nearest_hit_its_triangle_and_normal() -> None:
+    # Two squares facing +z at z = 0 and z = 1 (two triangles each), seen from z = 3.
+    square = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64)
+    vertices = np.concatenate([square, square + np.array([0.0, 0.0, 1.0])])
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    bvh = EmbreeScene(Scene(vertices, faces))
+    origins = np.array([[0.5, -0.5, 3.0], [-0.5, 0.5, 3.0], [5.0, 5.0, 3.0]]) - bvh.origin
+    t, index, normal = bvh.intersect(origins, np.array([[0, 0, -1.0]] * 3))
+    assert np.allclose(t[:2], 2.0) and t[2] == np.inf
+    assert list(index) == [2, 3, -1]
+    unit = normal[:2] / np.linalg.norm(normal[:2], axis=1, keepdims=True)
+    assert np.allclose(np.abs(unit), [[0, 0, 1]] * 2)
