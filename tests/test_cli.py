@@ -218,6 +218,8 @@ def test_bench_quick_runs_a_benchmark(gl, tmp_path):
     import subprocess
     import sys
 
+    import os
+
     repo = Path(__file__).resolve().parents[1]
     done = subprocess.run(
         [sys.executable, "-m", "izbshadow", "bench", "--quick", "table1"],
@@ -225,9 +227,11 @@ def test_bench_quick_runs_a_benchmark(gl, tmp_path):
         capture_output=True,
         text=True,
         timeout=600,
+        env={**os.environ, "IZBSHADOW_BENCH_RESULTS": str(tmp_path)},
     )
     assert done.returncode == 0, done.stderr
     assert "bench/table1.py" in done.stdout and "wrote" in done.stdout
+    assert (tmp_path / "table1.json").exists()  # the named folder, not a new temporary one
 
 
 def test_bench_unknown_name_exits_2(capsys):

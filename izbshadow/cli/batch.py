@@ -209,8 +209,10 @@ def run_bench(args: argparse.Namespace) -> int:
     env = dict(os.environ)
     extra = []
     if args.quick:
-        # Smoke runs write their results aside, never over the measured ones.
-        env["IZBSHADOW_BENCH_RESULTS"] = tempfile.mkdtemp(prefix="izbshadow-bench-")
+        # Smoke runs write their results aside (a folder the caller names, or a new one),
+        # never over the measured ones.
+        if "IZBSHADOW_BENCH_RESULTS" not in env:
+            env["IZBSHADOW_BENCH_RESULTS"] = tempfile.mkdtemp(prefix="izbshadow-bench-")
         print(f"quick run: results go to {env['IZBSHADOW_BENCH_RESULTS']}")
         extra = ["--quick"]
     for name in names:
