@@ -215,10 +215,9 @@ def test_python_dash_m_help():
 
 def test_bench_quick_runs_a_benchmark(gl, tmp_path):
     """`izbshadow bench --quick NAME` runs bench/NAME.py at a tiny size (no docs rewritten)."""
+    import os
     import subprocess
     import sys
-
-    import os
 
     repo = Path(__file__).resolve().parents[1]
     done = subprocess.run(
