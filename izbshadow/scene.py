@@ -24,7 +24,7 @@ def srgb_to_linear(c: np.ndarray) -> np.ndarray:
     return linear
 
 
-@dataclass(frozen=True, init=False)
+@dataclass(frozen=True, init=False, repr=False)
 class Scene:
     """Triangles to render.
 
@@ -119,6 +119,13 @@ class Scene:
 
     def __eq__(self, other: object) -> bool:
         return self is other
+
+    def __repr__(self) -> str:
+        lo, hi = self.bounds
+        return (
+            f"Scene({self.name!r}, {self.triangle_count:,} triangles, {len(self.vertices):,} vertices, "
+            f"bounds {np.round(lo, 3).tolist()} .. {np.round(hi, 3).tolist()})"
+        )
 
     @property
     def triangle_count(self) -> int:
