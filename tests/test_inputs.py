@@ -355,7 +355,8 @@ def test_an_empty_scene_warns_at_the_callers_line() -> None:
 
 
 def test_a_scenes_repr_is_one_short_line() -> None:
-    scene = izb.Scene(np.random.default_rng(0).random((3000, 3)), np.arange(3000).reshape(-1, 3), name="cloud")
+    points = np.random.default_rng(0).random((3000, 3))
+    scene = izb.Scene(points, np.arange(3000).reshape(-1, 3), name="cloud")
     text = repr(scene)
     assert text.startswith("Scene('cloud', 1,000 triangles, 3,000 vertices") and "\n" not in text
     assert len(text) < 200
