@@ -12,8 +12,8 @@
 // ROTATED_FIT 1 (cascades): also each frustum's extents along six more directions in the
 // light's image plane, at multiples of 22.5 degrees, so the host can turn each cascade's grid
 // to its samples' smallest bounding rectangle (light_fit.rotated_extents).
-// Each invocation reduces a PIXELS_PER_SIDE-square pixel block in registers first (passes/
-// bounds.py: PIXELS_PER_INVOCATION): atomics are slow on llvmpipe.
+// Each invocation reduces a PIXELS_PER_SIDE-square pixel block in registers first
+// (izbshadow/pipeline/passes/bounds.py): atomics are slow on llvmpipe.
 // Mode 0 may read every STRIDE-th pixel of each row and column: the splits need the depth
 // range only roughly (the outer splits are open), and mode 1 then fits every frustum to all
 // of its samples.

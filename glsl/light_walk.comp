@@ -28,9 +28,9 @@
 #define TILE WALK_TILE_SIDE  // texels a tile side (izbshadow/pipeline/layout.py)
 #define PER_SIDE (TILE / 8)  // texels a side each of a tile's 8 x 8 invocations walks
 #define LISTERS 64      // invocations per large footprint in stage 2
-#if STAGE == 3
+#if STAGE == WALK_STAGE_WALK_TILES
 layout(local_size_x = 8, local_size_y = 8) in;
-#elif STAGE == 2
+#elif STAGE == WALK_STAGE_LIST_TILES
 layout(local_size_x = LISTERS) in;
 #else
 layout(local_size_x = 64) in;
@@ -164,7 +164,7 @@ bool triangle_footprint(uint t, out Footprint fp) {
     return light_footprint(a, b, c, fp);
 }
 
-#if STAGE == 1
+#if STAGE == WALK_STAGE_TRIANGLES
 void run_stage() {
     uint t = u_first_listed + linear_group_index() * 64u + gl_LocalInvocationIndex;
     if (t >= u_triangles) return;
@@ -199,7 +199,7 @@ void run_stage() {
             uvec4(floatBitsToUint(fp.depth_min), uint(fp.line_count), u_first_triangle + t, 0u));
     }
 }
-#elif STAGE == 2
+#elif STAGE == WALK_STAGE_LIST_TILES
 void run_stage() {
     uint record = u_first_large + linear_group_index();
     if (record >= u_large_end) return;
@@ -223,7 +223,7 @@ void run_stage() {
         ++slot;
     }
 }
-#elif STAGE == 0
+#elif STAGE == WALK_STAGE_TILE_DEPTHS
 void run_stage() {
     int tiles_per_side = (u_light_res + TILE - 1) / TILE;
     uint tile = linear_group_index() * 64u + gl_LocalInvocationIndex;

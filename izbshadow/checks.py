@@ -1,6 +1,7 @@
 """Argument checks of the public types: single ``Settings`` field values (each returned in
-its stored type: Python ints, floats, bools, tuples), image sizes, and ``render()``'s
-arguments; each failure raises ``IzbValueError`` saying what to write."""
+its stored type: Python ints, floats, bools, tuples), image sizes, and the scene sizes
+``render()`` accepts (its argument checks are ``izbshadow.renderer.check_render_arguments``);
+each failure raises ``IzbValueError`` saying what to write."""
 
 from __future__ import annotations
 

@@ -5,6 +5,7 @@ checks its arguments, and hands each render to the paper's pipeline
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 import moderngl
@@ -142,16 +143,10 @@ class ShadowRenderer:
         comparison = _COMPARISON_METHODS.get(settings.method)
         if comparison is not None:
             return comparison(self, scene, camera, light, settings.for_image(self.width, self.height))
-        with self.ctx:
-            caller_fbo, caller_viewport = self.ctx.fbo, self.ctx.viewport
-            try:
-                plan = self.pipeline.plan(self.width, self.height, settings, light)
-                self._last_settings = plan.settings
-                return self.pipeline.render(plan, scene, camera)
-            finally:
-                # Leave a caller's context as we found it: its framebuffer and viewport.
-                (caller_fbo or self.pipeline.parking_fbo).use()
-                self.ctx.viewport = caller_viewport
+        with self._callers_state_kept():
+            plan = self.pipeline.plan(self.width, self.height, settings, light)
+            self._last_settings = plan.settings
+            return self.pipeline.render(plan, scene, camera)
 
     def render_sequence(
         self,
@@ -190,14 +185,22 @@ class ShadowRenderer:
         settings = settings if settings is not None else self.settings
         check_render_arguments(scene, camera, light, settings)
         settings = settings.replace(clock=self.pipeline.clock(settings))  # one clock for both sides
+        with self._callers_state_kept():
+            plan = self.pipeline.plan(self.width, self.height, settings, light)
+            self._last_settings = plan.settings
+            return measure_speed_of_light(self.pipeline, plan, scene, camera, repeats)
+
+    @contextmanager
+    def _callers_state_kept(self) -> Iterator[None]:
+        """Make the context current and leave it as the caller had it: its framebuffer and
+        viewport (the renderer may share a caller's context)."""
         with self.ctx:
-            caller_fbo = self.ctx.fbo
+            caller_fbo, caller_viewport = self.ctx.fbo, self.ctx.viewport
             try:
-                plan = self.pipeline.plan(self.width, self.height, settings, light)
-                self._last_settings = plan.settings
-                return measure_speed_of_light(self.pipeline, plan, scene, camera, repeats)
+                yield
             finally:
                 (caller_fbo or self.pipeline.parking_fbo).use()
+                self.ctx.viewport = caller_viewport
 
 
 def check_render_arguments(scene: object, camera: object, light: object, settings: object) -> None:

@@ -9,7 +9,7 @@ import numpy as np
 
 from izbshadow.settings import Settings
 
-# The counters of the public contract (RenderResult.counters; shared/DESIGN.md section 4).
+# The counters of the public contract (RenderResult.counters; the public contract, docs/api.md).
 COUNTER_NAMES = (
     "pixels",
     "izb_nodes",

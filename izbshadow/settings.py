@@ -17,6 +17,9 @@ from izbshadow import checks as check
 from izbshadow.errors import IzbValueError
 from izbshadow.sampling import DEFAULT_LUT_RESOLUTION, SUPPORTED_SPP, default_pattern, validate_pattern
 
+# Sides, in texels, of the light grids and depth maps Settings holds.
+GRID_SIDE_RANGE = (16, 16384)
+
 Method = Literal["izb", "shadow_map", "pyrender"]
 Conservative = Literal["auto", "geometry", "nv"]
 Clock = Literal["auto", "wall", "gpu"]
@@ -248,7 +251,7 @@ class Settings:
         for name in _BOOL_FIELDS:
             set_field(name, check.boolean(name, getattr(self, name)))
         if self.light_resolution is not None:
-            side = check.int_range("light_resolution", self.light_resolution, 16, 16384)
+            side = check.int_range("light_resolution", self.light_resolution, *GRID_SIDE_RANGE)
             set_field("light_resolution", side)
         set_field("cascades", check.int_range("cascades", self.cascades, 1, 4))
         if self.cascade_splits is not None:
@@ -262,7 +265,7 @@ class Settings:
         if self.shadow_map_resolution is not None:
             set_field(
                 "shadow_map_resolution",
-                check.int_range("shadow_map_resolution", self.shadow_map_resolution, 16, 16384),
+                check.int_range("shadow_map_resolution", self.shadow_map_resolution, *GRID_SIDE_RANGE),
             )
         set_field("pcf", check.integer("pcf", self.pcf, hint="1, 3 or 5 taps per side"))
         if self.pcf not in (1, 3, 5):

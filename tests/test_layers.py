@@ -142,6 +142,25 @@ def test_imports_run_from_the_surfaces_down_to_gl_and_the_model() -> None:
     assert not found, "imports against the layering:\n" + "\n".join(found)
 
 
+def test_the_model_types_and_the_pipeline_plan_need_no_gl() -> None:
+    """The model layer (and nothing it imports) touches moderngl: it is usable without GL."""
+    files = module_files(PACKAGE)
+    found = []
+    for module, path in sorted(files.items()):
+        if layer_of(module) != "model":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            found += [f"{module} imports {name}" for name in names if name.split(".")[0] == "moderngl"]
+    assert not found, "\n".join(found)
+
+
 def test_every_layer_holds_modules() -> None:
     layers = {layer_of(module) for module in import_graph(PACKAGE)}
     assert layers == set(LAYERS)

@@ -358,7 +358,8 @@ def test_scenes_larger_than_a_storage_block_draw_in_chunks(renderer, monkeypatch
 
 
 def test_speed_of_light_refuses_a_scene_its_plane_block_cannot_hold() -> None:
-    from izbshadow.pipeline.passes.speed_of_light import PLANE_BYTES, check_scene_fits
+    from izbshadow.pipeline.layout import OCCLUDER_PLANE_BYTES as PLANE_BYTES
+    from izbshadow.pipeline.passes.speed_of_light import check_scene_fits
 
     scene = scenes.get("ground_sphere", triangles=2000).scene
     check_scene_fits(scene, PLANE_BYTES * scene.triangle_count)

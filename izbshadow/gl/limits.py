@@ -55,6 +55,4 @@ class GLLimits:
             "max_viewport_dims": self.max_viewport_dims,
             "max_compute_work_group_count": self.max_compute_work_group_count,
             "max_compute_work_group_invocations": self.max_compute_work_group_invocations,
-            "max_ssbo_bindings": self.storage_bindings,
-            "max_geometry_ssbo_blocks": self.geometry_storage_blocks,
         }

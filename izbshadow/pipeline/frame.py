@@ -48,7 +48,6 @@ class Frame:
     grids: LightGrids
     fixed: FixedBuffers
     camera: Camera
-    view: np.ndarray
     proj: np.ndarray
     view_proj_local: np.ndarray
     uniforms: dict[str, Any]
@@ -58,6 +57,11 @@ class Frame:
     frusta: tuple[LightFrustum | None, ...] = ()
     frustum_index: int = 0
     counts: FrameCounts = field(default_factory=FrameCounts)
+
+    @property
+    def view(self) -> np.ndarray:
+        """(4, 4) float64 the camera's view matrix (world coordinates)."""
+        return self.camera.view
 
     @property
     def settings(self) -> Settings:

@@ -120,6 +120,22 @@ SLOT_UINTS = 2 * SLOT_VALUES + 4
 LARGE_FOOTPRINT_BYTES = 144
 TILE_RECORD_BYTES = 8
 WALK_TILE_SIDE = 16  # texels a side of the compute walk's tiles, a multiple of 8
+
+
+class WalkStage(IntEnum):
+    """glsl/light_walk.comp's stages (its STAGE define), in the order they run."""
+
+    TILE_DEPTHS = 0  # a thread per grid tile: its furthest node (for the z-cull)
+    TRIANGLES = 1  # a thread per triangle: walk small footprints, store large ones
+    LIST_TILES = 2  # a group per stored footprint: list the tiles it touches
+    WALK_TILES = 3  # a group per listed tile: walk its texels
+
+
+# The speed of light's test records: a header (count, pad), then (pixel, triangle) per test;
+# and each triangle's four occluder planes (vec4 each).
+TEST_RECORD_HEADER_BYTES = 8
+TEST_RECORD_BYTES = 8
+OCCLUDER_PLANE_BYTES = 64
 # glsl/triangle_cull.comp's struct CullGroup.
 CULL_GROUP_BYTES = 16
 INDEX_BYTES = 12  # three uint32 indices per triangle
@@ -135,6 +151,7 @@ def glsl_defines() -> dict[str, int | str]:
     defines: dict[str, int | str] = {f"BINDING_{name}": int(b) for name, b in Binding.__members__.items()}
     defines.update({f"UNIT_{name}": int(u) for name, u in Unit.__members__.items()})
     defines.update({f"CTR_{name.upper()}": slot for slot, name in enumerate(COUNTER_SLOTS)})
+    defines.update({f"WALK_STAGE_{name}": int(s) for name, s in WalkStage.__members__.items()})
     defines.update(
         {
             "NODES_PER_PIXEL": f"{NODES_PER_PIXEL}u",

@@ -65,7 +65,7 @@ class Pipeline:
         self.light_walk = LightWalkPass(ctx, self.shaders, self.limits, self.edge_masks)
         self.shade = ShadePass(ctx, self.shaders)
         self.shadow_map = ShadowMapPass(ctx, self.shaders)
-        self.speed_of_light = SpeedOfLightPass(ctx, self.shaders, self.edge_masks)
+        self.speed_of_light_pass = SpeedOfLightPass(ctx, self.shaders, self.edge_masks)
         # The frame's passes, in the order run_passes may run them.
         self.passes: tuple[Pass, ...] = (
             self.gbuffer,
@@ -165,7 +165,6 @@ class Pipeline:
             grids=self.targets.grids_for(grid, plan.frusta, or_more=settings.method != "izb"),
             fixed=self.fixed,
             camera=camera,
-            view=camera.view,
             proj=proj,
             view_proj_local=view_proj_local,
             uniforms={**uniforms, "u_canary_loops": CANARY_LOOPS},
@@ -197,12 +196,13 @@ class Pipeline:
         )
         frame.uniforms["u_light_res"] = frame.light_resolution
         izb = frame.settings.method == "izb"
+        walk_limit = frame.plan.walk_limit
         with timer.measure("build_izb"):
             self.build_izb.execute(frame)
-        if izb and self.walk_limit is not None:
+        if izb and walk_limit is not None:
             # Software rasterisers cap every invocation's loops: stop a frame whose walk they
             # would cut short (render then splits it over a finer grid).
-            check_longest_list(self.fixed.counters, self.walk_limit)
+            check_longest_list(self.fixed.counters, walk_limit)
         if izb:
             # One z-cull prepass and one light-space raster per frustum (cascade or cube face);
             # the compute walk reads the furthest-node depths itself.
@@ -219,7 +219,7 @@ class Pipeline:
                         self.zcull.execute(frame)
                 with timer.measure("light_raster"):
                     self.light_raster.execute(frame)
-            if self.walk_limit is not None:
+            if walk_limit is not None:
                 check_loops_cut(self.fixed.counters)
         elif frame.lit_at_all:
             with timer.measure("shadow_map"):
@@ -238,7 +238,7 @@ class Pipeline:
             "triangle_cull": self.light_raster.cull.nbytes,
             "edge_masks": self.edge_masks.nbytes,
             "compute_walk": self.light_walk.nbytes,
-            "speed_of_light": self.speed_of_light.nbytes,
+            "speed_of_light": self.speed_of_light_pass.nbytes,
             "fixed": self.fixed.nbytes,
         }
         out["total"] = sum(out.values())
@@ -251,5 +251,5 @@ class Pipeline:
         self.targets.release()
         for frame_pass in self.passes:
             frame_pass.release()
-        for part in (self.speed_of_light, self.edge_masks, self.fixed, self.shaders):
+        for part in (self.speed_of_light_pass, self.edge_masks, self.fixed, self.shaders):
             part.release()

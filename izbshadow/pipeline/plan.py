@@ -7,16 +7,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from izbshadow.errors import IzbLimitError
+from izbshadow.errors import IzbLimitError, IzbValueError
 from izbshadow.gl.limits import GLLimits
-from izbshadow.lights import Light, PointLight, SpotLight
+from izbshadow.lights import Light, PointLight, SpotLight, is_positional
 from izbshadow.pipeline.layout import LAYOUT_CASCADES, LAYOUT_CUBE, NODES_PER_PIXEL
-from izbshadow.settings import Settings
+from izbshadow.settings import GRID_SIDE_RANGE, Settings
 
 Band = tuple[int, int]  # (first row, rows) of the image
 
 # Settings holds light grids up to this many texels a side.
-FINEST_LIGHT_GRID = 16384
+FINEST_LIGHT_GRID = GRID_SIDE_RANGE[1]
+# The methods the pipeline's passes render (others are comparisons, see izbshadow.renderer).
+PIPELINE_METHODS = ("izb", "shadow_map")
 
 
 @dataclass(frozen=True)
@@ -26,7 +28,8 @@ class FramePlan:
     Attributes
     ----------
     settings : Settings
-        The caller's settings for this image: ``light_resolution`` resolved.
+        The settings this frame renders with: the caller's, ``light_resolution`` resolved for
+        the image (a retry over a finer grid renders :meth:`with_settings` of them).
     light : Light
     width, height : int
         The whole image.
@@ -53,14 +56,14 @@ class FramePlan:
     @property
     def cube(self) -> bool:
         """True when the frusta are a point light's six cube faces."""
-        return isinstance(self.light, PointLight) and self.settings.method == "izb"
+        return cube_faces(self.light, self.settings)
 
     @property
     def light_defines(self) -> dict[str, int]:
         """Compile-time switches for the light's kind and frustum layout."""
         return {
             "FRUSTUM_LAYOUT": LAYOUT_CUBE if self.cube else LAYOUT_CASCADES,
-            "LIGHT_POSITIONAL": int(isinstance(self.light, (SpotLight, PointLight))),
+            "LIGHT_POSITIONAL": int(is_positional(self.light)),
             "LIGHT_SPOT": int(isinstance(self.light, SpotLight)),
         }
 
@@ -79,18 +82,28 @@ def plan_frame(
     IzbLimitError
         Something bands cannot help passes a limit (the image's size, the light grids).
     """
+    if settings.method not in PIPELINE_METHODS:
+        raise IzbValueError(
+            f"method={settings.method!r} is not rendered by this pipeline (it renders {PIPELINE_METHODS}); "
+            "a comparison method is registered by the module that brings its library in"
+        )
     settings = settings.for_image(width, height)
     rows = band_rows(limits, width, height, settings, light)
     bands = None if rows >= height else tuple(band_windows(height, rows))
     return FramePlan(settings, light, width, height, bands, walk_limit)
 
 
+def cube_faces(light: Light, settings: Settings) -> bool:
+    """Whether the IZB covers the light with the six faces of a cube: point lights."""
+    return settings.method == "izb" and isinstance(light, PointLight)
+
+
 def frusta_for(light: Light, settings: Settings) -> int:
     """Light frusta of a frame: six cube faces for an IZB point light, else the cascades (one for
     the shadow-map baseline)."""
-    if settings.method != "izb":
-        return 1
-    return 6 if isinstance(light, PointLight) else settings.cascades
+    if cube_faces(light, settings):
+        return 6
+    return settings.cascades if settings.method == "izb" else 1
 
 
 def storage_blocks(width: int, height: int, settings: Settings, light: Light) -> list[tuple[str, int, str]]:

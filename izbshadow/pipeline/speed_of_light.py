@@ -9,6 +9,7 @@ import numpy as np
 
 from izbshadow.camera import Camera
 from izbshadow.errors import IzbLimitError, IzbValueError
+from izbshadow.pipeline.layout import TEST_RECORD_BYTES, TEST_RECORD_HEADER_BYTES
 from izbshadow.pipeline.passes.speed_of_light import check_scene_fits, speed_of_light_summary
 from izbshadow.pipeline.pipeline import Pipeline
 from izbshadow.pipeline.plan import FramePlan
@@ -33,8 +34,9 @@ def measure_speed_of_light(
     frames = [pipeline.render(plan, scene, camera) for _ in range(max(1, repeats) + 1)][1:]
     raster_ms = float(np.median([f.timings_ms.get("light_raster", 0.0) for f in frames]))
     walk_tests = frames[-1].counters["visibility_tests"]
-    capacity = min(int(walk_tests * 1.1) + 1024, max_block // 8 - 1)
-    sol = pipeline.speed_of_light
+    most = (max_block - TEST_RECORD_HEADER_BYTES) // TEST_RECORD_BYTES  # one storage block
+    capacity = min(int(walk_tests * 1.1) + 1024, most)
+    sol = pipeline.speed_of_light_pass
     frame = pipeline.frame(plan, scene, camera)
     frame.record = sol.record_buffer(capacity)
     pipeline.fixed.clear_counters()

@@ -21,7 +21,13 @@ from izbshadow.gl.dispatch import dispatch_linear, set_uniforms
 from izbshadow.gl.limits import GLLimits
 from izbshadow.gl.shaders import ShaderLibrary
 from izbshadow.pipeline.frame import Frame
-from izbshadow.pipeline.layout import LARGE_FOOTPRINT_BYTES, TILE_RECORD_BYTES, WALK_TILE_SIDE, Binding
+from izbshadow.pipeline.layout import (
+    LARGE_FOOTPRINT_BYTES,
+    TILE_RECORD_BYTES,
+    WALK_TILE_SIDE,
+    Binding,
+    WalkStage,
+)
 from izbshadow.pipeline.passes.edge_masks import EdgeMaskTables
 from izbshadow.pipeline.passes.list_walk import bind_walk_inputs, frustum_walk_uniforms, walk_defines
 from izbshadow.pipeline.scene_buffers import bind_index_chunks, triangles_per_chunk
@@ -30,13 +36,7 @@ from izbshadow.pipeline.scene_buffers import bind_index_chunks, triangles_per_ch
 INLINE_TEXELS = 256
 FIRST_TILE_CAPACITY = 1 << 16
 
-# glsl/light_walk.comp's stages, in the order they run.
-STAGE_TILE_DEPTHS = 0  # a thread per grid tile: its furthest node (for the z-cull)
-STAGE_TRIANGLES = 1  # a thread per triangle: walk small footprints, store large ones
-STAGE_LIST_TILES = 2  # a group per stored footprint: list the tiles it touches
-STAGE_WALK_TILES = 3  # a group per listed tile: walk its texels
-
-Stages = dict[tuple[int, int], moderngl.ComputeShader]
+Stages = dict[tuple[WalkStage, int], moderngl.ComputeShader]
 
 
 class LightWalkPass:
@@ -105,11 +105,11 @@ class LightWalkPass:
                 label="izb.light_walk",
             )
             for stage, inline in (
-                (STAGE_TRIANGLES, 1),
-                (STAGE_TRIANGLES, 0),
-                (STAGE_WALK_TILES, 1),
-                (STAGE_TILE_DEPTHS, 1),
-                (STAGE_LIST_TILES, 1),
+                (WalkStage.TRIANGLES, 1),
+                (WalkStage.TRIANGLES, 0),
+                (WalkStage.WALK_TILES, 1),
+                (WalkStage.TILE_DEPTHS, 1),
+                (WalkStage.LIST_TILES, 1),
             )
         }
         for shader in stages.values():
@@ -123,7 +123,7 @@ class LightWalkPass:
             tile = WALK_TILE_SIDE
             grid_tiles = ((grids.resolution + tile - 1) // tile) ** 2
             self._tile_depth_buffer(grid_tiles).bind_to_storage_buffer(Binding.WALK_TILE_DEPTHS)
-            dispatch_linear(stages[(STAGE_TILE_DEPTHS, 1)], grid_tiles, 64)
+            dispatch_linear(stages[(WalkStage.TILE_DEPTHS, 1)], grid_tiles, 64)
             self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
 
         scene = frame.scene_buffers
@@ -137,7 +137,7 @@ class LightWalkPass:
         large ones are stored again in a longer list (or in parts of the chunk, when one
         storage block cannot hold them), without walking the small ones twice. Returns the
         tiles listed."""
-        larges = self._store_large(stages[(STAGE_TRIANGLES, 1)], first, 0, triangles)
+        larges = self._store_large(stages[(WalkStage.TRIANGLES, 1)], first, 0, triangles)
         if larges <= self.large_capacity:
             return self._walk_large(stages, 0, larges)
         self.tile_overflows += 1
@@ -150,7 +150,7 @@ class LightWalkPass:
             mid = (start + end) // 2
             walked = 0
             for a, b in ((start, mid), (mid, end)):
-                stored = self._store_large(stages[(STAGE_TRIANGLES, 0)], first, a, b)
+                stored = self._store_large(stages[(WalkStage.TRIANGLES, 0)], first, a, b)
                 walked += (
                     self._walk_large(stages, 0, stored)
                     if stored <= self.large_capacity
@@ -158,13 +158,13 @@ class LightWalkPass:
                 )
             return walked
         self._grow((0, larges))
-        self._store_large(stages[(STAGE_TRIANGLES, 0)], first, start, end)
+        self._store_large(stages[(WalkStage.TRIANGLES, 0)], first, start, end)
         return self._walk_large(stages, 0, larges)
 
     def _walk_large(self, stages: Stages, start: int, end: int) -> int:
         """List the tiles of stored footprints [start, end) and walk them;
         halves of the footprints while one storage block cannot hold their tiles."""
-        tiles = self._list_tiles(stages[(STAGE_LIST_TILES, 1)], start, end)
+        tiles = self._list_tiles(stages[(WalkStage.LIST_TILES, 1)], start, end)
         if tiles > self.tile_capacity:
             if tiles > self.max_tiles and end - start > 1:
                 mid = (start + end) // 2
@@ -177,9 +177,9 @@ class LightWalkPass:
                 )
             self.tile_overflows += 1
             self._grow((tiles, 0))
-            self._list_tiles(stages[(STAGE_LIST_TILES, 1)], start, end)
+            self._list_tiles(stages[(WalkStage.LIST_TILES, 1)], start, end)
         if tiles:
-            walk = stages[(STAGE_WALK_TILES, 1)]
+            walk = stages[(WalkStage.WALK_TILES, 1)]
             set_uniforms(walk, {"u_tiles": tiles})
             dispatch_linear(walk, tiles, 1)
             self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)

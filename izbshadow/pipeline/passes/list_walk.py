@@ -10,7 +10,7 @@ import numpy as np
 
 from izbshadow.gl.dispatch import Program, set_uniforms
 from izbshadow.pipeline.frame import Frame
-from izbshadow.pipeline.layout import Binding
+from izbshadow.pipeline.layout import TEST_RECORD_BYTES, TEST_RECORD_HEADER_BYTES, Binding
 from izbshadow.pipeline.passes.edge_masks import EdgeMaskTables
 
 # A box no plane has in front of it (common/light_footprint.glsl's samples_in_front).
@@ -81,7 +81,8 @@ def bind_walk_inputs(program: Program, frame: Frame, edge_masks: EdgeMaskTables)
     frame.fixed.counters.bind_to_storage_buffer(Binding.COUNTERS)
     if frame.record is not None:
         frame.record.bind_to_storage_buffer(Binding.TEST_RECORDS)
-        set_uniforms(program, {"u_record_capacity": (frame.record.size - 8) // 8})
+        capacity = (frame.record.size - TEST_RECORD_HEADER_BYTES) // TEST_RECORD_BYTES
+        set_uniforms(program, {"u_record_capacity": capacity})
     bind_multisample(program, frame, edge_masks)
 
 

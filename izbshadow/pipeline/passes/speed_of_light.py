@@ -19,12 +19,15 @@ from izbshadow.gl.dispatch import dispatch_linear, set_uniforms
 from izbshadow.gl.shaders import ShaderLibrary
 from izbshadow.gl.timing import PassTimer
 from izbshadow.pipeline.frame import Frame
-from izbshadow.pipeline.layout import Binding
+from izbshadow.pipeline.layout import (
+    OCCLUDER_PLANE_BYTES,
+    TEST_RECORD_BYTES,
+    TEST_RECORD_HEADER_BYTES,
+    Binding,
+)
 from izbshadow.pipeline.passes.edge_masks import EdgeMaskTables
 from izbshadow.pipeline.passes.list_walk import bind_multisample
 from izbshadow.scene import Scene
-
-PLANE_BYTES = 64  # four vec4 planes per triangle (glsl/sol_planes.comp)
 
 
 def check_scene_fits(scene: Scene, max_block_bytes: int) -> None:
@@ -33,8 +36,8 @@ def check_scene_fits(scene: Scene, max_block_bytes: int) -> None:
     for what, size, most in (
         (
             "occluder planes",
-            PLANE_BYTES * scene.triangle_count,
-            f"{max_block_bytes // PLANE_BYTES:,} triangles",
+            OCCLUDER_PLANE_BYTES * scene.triangle_count,
+            f"{max_block_bytes // OCCLUDER_PLANE_BYTES:,} triangles",
         ),
         ("vertex positions", 12 * len(scene.vertices_local), f"{max_block_bytes // 12:,} vertices"),
     ):
@@ -66,7 +69,7 @@ class SpeedOfLightPass:
 
     def record_buffer(self, capacity: int) -> moderngl.Buffer:
         """A test-record buffer for ``capacity`` tests, its counter zeroed."""
-        records = self.records.exactly(8 + 8 * capacity)
+        records = self.records.exactly(TEST_RECORD_HEADER_BYTES + TEST_RECORD_BYTES * capacity)
         records.write(np.zeros(2, np.uint32).tobytes())
         return records
 
@@ -78,7 +81,7 @@ class SpeedOfLightPass:
         ``"speed_of_light"`` (on the clock the frame's passes were timed with)."""
         settings = frame.settings
         scene = frame.scene_buffers
-        plane_bytes = max(scene.triangle_count, 1) * PLANE_BYTES
+        plane_bytes = max(scene.triangle_count, 1) * OCCLUDER_PLANE_BYTES
         occluder_planes = self.planes.exactly(plane_bytes)
         planes = self.shaders.compute("sol_planes.comp", frame.light_defines, label="izb.sol_planes")
         set_uniforms(planes, {**frame.uniforms, "u_triangles": scene.triangle_count})
