@@ -9,7 +9,8 @@ sample pattern and ray offset). Also how often the two agree on pixels where bot
 same surface. Writes bench/results/cpu_frames.json and the "cpu_frames" section of
 docs/benchmarks.md.
 
-embreex casts rays on one thread; llvmpipe uses every core. Benchmark on a quiet machine.
+Both sides use every core: llvmpipe its threads, the Embree pipeline one thread per core, each
+casting a share of every query's rays. Benchmark on a quiet machine.
 
     python bench/cpu_frames.py
     python bench/cpu_frames.py --sizes 320x240 --spps 1 --scenes wires --repeats 2 --no-docs
@@ -17,10 +18,11 @@ embreex casts rays on one thread; llvmpipe uses every core. Benchmark on a quiet
 
 from __future__ import annotations
 
+import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -61,51 +63,113 @@ def load_scene(name: str) -> Any:
 
 
 class EmbreePipeline:
-    """Primary rays, then shadow rays from the hits, over one BVH built for the scene."""
+    """Primary rays, then shadow rays from the hits, over one BVH built for the scene: lean
+    float32 numpy around embreex, occlusion queries only for the pixels that face the light,
+    the rays of each query shared out over one thread per core (embreex releases the GIL)."""
 
-    def __init__(self, scene: izb.Scene) -> None:
-        self.scene = scene
-        self.bvh = reference.EmbreeScene(scene)
+    def __init__(self, scene: izb.Scene, threads: int | None = None) -> None:
+        from embreex import mesh_construction, rtcore_scene
+
+        self.threads = threads or os.cpu_count() or 1
+        self.pool = ThreadPoolExecutor(self.threads)
+        self.origin = np.asarray(scene.origin, np.float64)
+        self.bvh = rtcore_scene.EmbreeScene()
+        self.mesh = mesh_construction.TriangleMesh(
+            self.bvh, np.ascontiguousarray(scene.triangles_local(), np.float32)
+        )
+        # The first query commits the BVH: do it here, outside the timed frames.
+        self.bvh.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32), query="OCCLUDED")
+
+    def occluded(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """(K,) bool: the ray meets a triangle (to infinity)."""
+        parts = self._parts(len(origins))
+        runs = self.pool.map(lambda s: self.bvh.run(origins[s], directions[s], query="OCCLUDED"), parts)
+        return np.concatenate([np.asarray(r) != -1 for r in runs]) if parts else np.zeros(0, bool)
+
+    def nearest(self, origins: np.ndarray, directions: np.ndarray) -> dict[str, np.ndarray]:
+        """embreex's hit record (primID, tfar, Ng, ...) of each ray."""
+        parts = self._parts(len(origins))
+        runs = list(self.pool.map(lambda s: self.bvh.run(origins[s], directions[s], output=1), parts))
+        return {key: np.concatenate([r[key] for r in runs]) for key in runs[0]}
+
+    def _parts(self, rays: int) -> list[slice]:
+        step = -(-rays // self.threads)
+        return [slice(lo, min(rays, lo + step)) for lo in range(0, rays, step)] if rays else []
+
+    def close(self) -> None:
+        self.pool.shutdown()
 
     def frame(
         self, camera: izb.Camera, light: izb.DirectionalLight, settings: izb.Settings, size: tuple[int, int]
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(H, W) uint32 visibility masks like RenderResult.visibility (bit i = sample i lit), the
-        (H, W, 3) scene-local surface points seen, and the (H, W) valid pixels."""
+        (H, W, 3) scene-local surface points seen (NaN: none), and the (H, W) valid pixels."""
         width, height = size
-        origin = self.scene.origin
-        near, far = 0.1, 1000.0  # only the ray directions matter
-        proj = camera.projection(width / height, near, far)
-        base, dx, dy = pixel_ray_steps(camera.view, proj, width, height)
-        eye = camera.eye - origin
-        ys, xs = np.mgrid[0:height, 0:width]
-        dirs = base + (xs[..., None] + 0.5) * dx + (ys[..., None] + 0.5) * dy
-        eyes = np.broadcast_to(eye, dirs.shape).reshape(-1, 3)
-        t, _, normal = self.bvh.intersect(eyes, dirs.reshape(-1, 3))
-        hit = np.isfinite(t).reshape(height, width)
-        position = np.full((height, width, 3), np.nan)
-        position[hit] = (eye + dirs.reshape(-1, 3) * t[:, None]).reshape(height, width, 3)[hit]
-        normal = normal.reshape(height, width, 3)
-        length = np.linalg.norm(normal, axis=-1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            normal = normal / length
-        # Geometric normals facing the camera, as the G-buffer stores them.
-        facing = np.einsum("hwc,hwc->hw", normal, eye - np.nan_to_num(position))
-        normal = np.where((facing < 0)[..., None], -normal, normal)
-        normal[~hit] = np.nan
-        to_light = -np.asarray(light.direction, np.float64)
-        valid = hit & (np.einsum("hwc,c->hw", np.nan_to_num(normal), to_light) > 0)
-        # The reference's sample definitions read these fields of a result.
-        seen = SimpleNamespace(
-            position_local=position,
-            normal=normal,
-            view=camera.view,
-            proj=proj,
-            origin=origin,
-            valid=valid,
-            settings=settings,
-        )
-        return reference.visibility(self.scene, seen, light, embree=self.bvh), position, valid
+        proj = camera.projection(width / height, 0.1, 1000.0)  # only the ray directions matter
+        base, dx, dy = (v.astype(np.float32) for v in pixel_ray_steps(camera.view, proj, width, height))
+        eye = (camera.eye - self.origin).astype(np.float32)
+        xs = np.arange(width, dtype=np.float32) + 0.5
+        ys = np.arange(height, dtype=np.float32) + 0.5
+        dirs = (base + xs[None, :, None] * dx + ys[:, None, None] * dy).reshape(-1, 3)
+        eyes = np.empty_like(dirs)
+        eyes[:] = eye
+        hit = self.nearest(eyes, dirs)
+        seen = np.flatnonzero(hit["primID"] >= 0)
+        d = dirs[seen]
+        p = eye + d * hit["tfar"][seen, None]
+        n = hit["Ng"][seen]
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        n[np.einsum("ij,ij->i", n, d) > 0] *= -1.0  # facing the camera, as the G-buffer stores it
+        to_light = (-np.asarray(light.direction, np.float64)).astype(np.float32)
+        facing = n @ to_light > 0
+        pixels, p, n, d = seen[facing], p[facing], n[facing], d[facing]
+        # The IZB's shadow-ray origin: off the surface by ray_offset pixel footprints, at most
+        # half-way to the camera's side.
+        forward = -camera.view[2, :3].astype(np.float32)
+        footprint = ((p - eye) @ forward) * np.float32(2.0 / (proj[1, 1] * height))
+        bias = np.minimum(settings.ray_offset * footprint, 0.5 * np.einsum("ij,ij->i", n, eye - p))
+        raised = p + n * bias[:, None]
+        spp = settings.spp
+        lit = np.full(height * width, (1 << spp) - 1 if spp < 32 else 0xFFFFFFFF, np.uint32)
+        # Sample i of a pixel: where the eye ray through its image point (the pixel centre's ray
+        # plus the offset's steps) meets the raised tangent plane.
+        offsets = settings.pattern.astype(np.float32)
+        steps = offsets[:, :1] * dx + offsets[:, 1:] * dy  # (spp, 3)
+
+        def lost_samples(part: slice) -> np.ndarray:
+            """Bits of the samples of pixels ``part`` whose shadow rays are blocked."""
+            if spp == 1:
+                origins = raised[part]
+            else:
+                rays = d[part, None, :] + steps[None]  # (K, spp, 3)
+                plane = np.einsum("ij,ij->i", n[part], raised[part] - eye)[:, None]
+                scale = plane / (np.einsum("ij,ij->i", n[part], d[part])[:, None] + n[part] @ steps.T)
+                rays *= scale[..., None]
+                rays += eye
+                origins = rays.reshape(-1, 3)
+            towards = np.empty_like(origins)
+            towards[:] = to_light
+            blocked = np.asarray(self.bvh.run(origins, towards, query="OCCLUDED")) != -1
+            packed = np.packbits(blocked.reshape(-1, spp), axis=1, bitorder="little")
+            if spp == 1:
+                return packed[:, 0].astype(np.uint32)
+            return np.ascontiguousarray(packed).view(np.uint32)[:, 0] if spp == 32 else _to_uint32(packed)
+
+        parts = self._parts(len(pixels))
+        if parts:
+            lit[pixels] &= ~np.concatenate(list(self.pool.map(lost_samples, parts)))
+        position = np.full((height * width, 3), np.nan)
+        position[seen] = eye + dirs[seen] * hit["tfar"][seen, None]
+        valid = np.zeros(height * width, bool)
+        valid[pixels] = True
+        return lit.reshape(height, width), position.reshape(height, width, 3), valid.reshape(height, width)
+
+
+def _to_uint32(packed: np.ndarray) -> np.ndarray:
+    """(K, B) little-endian bytes of sample bits (B < 4) as (K,) uint32."""
+    wide = np.zeros((len(packed), 4), np.uint8)
+    wide[:, : packed.shape[1]] = packed
+    return wide.view(np.uint32)[:, 0]
 
 
 def measure(fn: Any, repeats: int) -> tuple[float, Any]:
@@ -172,7 +236,8 @@ def docs_section(payload: dict[str, Any]) -> None:
         "### Whole frames on a CPU against an Embree pipeline (BVH reused)\n\n"
         f"{device_line(payload['device'])}; `{payload['command']}`. Median wall time per frame "
         "(izbshadow: `render()` with readback; Embree: primary rays, then occlusion rays from the "
-        "valid hits, one per sample, on one thread). Ratio > 1: izbshadow is faster. Agreement: "
+        f"valid hits, one per sample, on {payload['embree_threads']} threads). Ratio > 1: izbshadow is "
+        "faster. Agreement: "
         "samples of the pixels where both see the same point of a surface facing the light.\n\n"
         + table
     )
@@ -200,6 +265,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.scenes.split(","):
             ps = load_scene(name)
             embree = EmbreePipeline(ps.scene)
+            threads = embree.threads
             for size in sizes:
                 for spp in spps:
                     case = {"scene": name, "triangles": ps.scene.triangle_count}
@@ -211,7 +277,10 @@ def main(argv: list[str] | None = None) -> int:
                         f"ratio {case['embree_over_izbshadow']:5.2f}  agree {case['agreement'] * 100:.3f} %",
                         flush=True,
                     )
-    payload = make_payload("cpu_frames", argv, device, repeats=args.repeats, cases=cases)
+            embree.close()
+    payload = make_payload(
+        "cpu_frames", argv, device, repeats=args.repeats, embree_threads=threads, cases=cases
+    )
     return publish("cpu_frames", payload, args.no_docs, docs=docs_section)
 
 
