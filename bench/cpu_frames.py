@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -38,6 +37,7 @@ from _common import (
     parse_size,
     publish,
     republish,
+    timed,
     update_docs_section,
 )
 
@@ -174,13 +174,9 @@ def _to_uint32(packed: np.ndarray) -> np.ndarray:
 
 def measure(fn: Any, repeats: int) -> tuple[float, Any]:
     """Median seconds of ``repeats`` calls after one untimed call, and the last result."""
-    out = fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return median(times), out
+    fn()
+    times, out = timed(fn, repeats)
+    return median(times) / 1e3, out
 
 
 def run_case(

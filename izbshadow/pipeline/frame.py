@@ -3,6 +3,7 @@ uniforms, and what the passes find as they run (the fitted frusta, host-side cou
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -85,7 +86,7 @@ class Frame:
         return self.scene_buffers.scene
 
     @property
-    def light_defines(self) -> dict[str, int]:
+    def light_defines(self) -> Mapping[str, int]:
         return self.plan.light_defines
 
     @property

@@ -35,7 +35,7 @@ from izbshadow.pipeline.passes.shade import ShadePass
 from izbshadow.pipeline.passes.shadow_map import ShadowMapPass
 from izbshadow.pipeline.passes.speed_of_light import SpeedOfLightPass
 from izbshadow.pipeline.passes.zcull import ZCullPass
-from izbshadow.pipeline.plan import Band, FramePlan, finer_light_grid, plan_frame
+from izbshadow.pipeline.plan import Band, FramePlan, finer_light_grid, grid_side, plan_frame
 from izbshadow.pipeline.readback import Staging, assemble_result, read_counters
 from izbshadow.pipeline.scene_buffers import SceneCache
 from izbshadow.pipeline.targets import FixedBuffers, TargetCache
@@ -155,14 +155,12 @@ class Pipeline:
         proj, view_proj_local, uniforms = camera_light_uniforms(
             scene, camera, plan.light, settings, width, plan.height, band
         )
-        grid = settings.light_resolution
-        assert grid is not None  # resolved by the plan
         return Frame(
             plan=plan,
             band=band,
             scene_buffers=self.scenes.get(scene),
             screen=self.targets.screen_for(width, height, settings.spp > 1),
-            grids=self.targets.grids_for(grid, plan.frusta, or_more=settings.method != "izb"),
+            grids=self.targets.grids_for(grid_side(settings), plan.frusta, or_more=settings.method != "izb"),
             fixed=self.fixed,
             camera=camera,
             proj=proj,

@@ -5,7 +5,10 @@ Every refusal names the setting to change."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from functools import cached_property
+from types import MappingProxyType
 
 from izbshadow.errors import IzbLimitError, IzbValueError
 from izbshadow.gl.limits import GLLimits
@@ -58,14 +61,17 @@ class FramePlan:
         """True when the frusta are a point light's six cube faces."""
         return cube_faces(self.light, self.settings)
 
-    @property
-    def light_defines(self) -> dict[str, int]:
-        """Compile-time switches for the light's kind and frustum layout."""
-        return {
-            "FRUSTUM_LAYOUT": LAYOUT_CUBE if self.cube else LAYOUT_CASCADES,
-            "LIGHT_POSITIONAL": int(is_positional(self.light)),
-            "LIGHT_SPOT": int(isinstance(self.light, SpotLight)),
-        }
+    @cached_property
+    def light_defines(self) -> Mapping[str, int]:
+        """Compile-time switches for the light's kind and frustum layout (read by every pass,
+        so made once)."""
+        return MappingProxyType(
+            {
+                "FRUSTUM_LAYOUT": LAYOUT_CUBE if self.cube else LAYOUT_CASCADES,
+                "LIGHT_POSITIONAL": int(is_positional(self.light)),
+                "LIGHT_SPOT": int(isinstance(self.light, SpotLight)),
+            }
+        )
 
     def with_settings(self, settings: Settings) -> FramePlan:
         """The same frame with other settings (a retry over another light grid)."""

@@ -122,7 +122,7 @@ class BoundsPass:
         origin = scene.origin
         settings = frame.settings
         light = frame.light
-        cube = frame.light_defines["FRUSTUM_LAYOUT"] == 1
+        cube = frame.plan.cube
         cascades = settings.cascades if settings.method == "izb" else 1
         depth_range, center = (1.0, 1.0), None
         if not cube and (cascades > 1 or isinstance(light, PointLight)):

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from izbshadow.gl.dispatch import Program, set_uniforms
+from izbshadow.lights import is_positional
 from izbshadow.pipeline.frame import Frame
 from izbshadow.pipeline.layout import TEST_RECORD_BYTES, TEST_RECORD_HEADER_BYTES, Binding
 from izbshadow.pipeline.passes.edge_masks import EdgeMaskTables
@@ -22,7 +23,7 @@ def sloped_zcull(frame: Frame) -> bool:
     (``Settings.sloped_zcull``): 1 spp, directional lights, with the z-cull on. Elsewhere it
     compares the occluder's nearest depth."""
     settings = frame.settings
-    directional = not frame.light_defines["LIGHT_POSITIONAL"]
+    directional = not is_positional(frame.light)
     return settings.sloped_zcull and settings.zcull and settings.spp == 1 and directional
 
 
