@@ -20,7 +20,7 @@ from izbshadow.sampling import DEFAULT_LUT_RESOLUTION, SUPPORTED_SPP, default_pa
 # Sides, in texels, of the light grids and depth maps Settings holds.
 GRID_SIDE_RANGE = (16, 16384)
 
-Method = Literal["izb", "shadow_map", "pyrender"]
+Method = Literal["izb", "shadow_map", "pyrender", "rays"]
 Conservative = Literal["auto", "geometry", "nv"]
 Clock = Literal["auto", "wall", "gpu"]
 
@@ -58,10 +58,12 @@ class Settings:
         paper's edge-mask lookup table) or ``"exact"`` (every sample against every line; the
         table's quality reference).
     method
-        ``"izb"`` (irregular z-buffer, exact), ``"shadow_map"`` (the classic baseline over
-        one light frustum, fitted like the IZB's at ``cascades=1``), or ``"pyrender"`` (the
-        same view through pyrender's own shadow mapping; needs
-        ``pip install "izbshadow[pyrender]"``), for comparisons.
+        ``"izb"`` (irregular z-buffer, exact; the default), and for comparisons:
+        ``"shadow_map"`` (the classic baseline over one light frustum, fitted like the IZB's
+        at ``cascades=1``), ``"pyrender"`` (the same view through pyrender's own shadow
+        mapping; needs ``pip install "izbshadow[pyrender]"``), or ``"rays"`` (Embree shadow
+        rays from the G-buffer's sample points, the ray-traced peer at any ``spp``; needs
+        ``pip install "izbshadow[reference]"``). Never chosen for you.
     cascades
         Light frusta that split the visible eye depths logarithmically (paper 6.4), 1 to 4, each
         with its own IZB; point lights use the six faces of a cube instead. Changes speed, never
@@ -173,6 +175,14 @@ class Settings:
     strict
         Raise :class:`~izbshadow.errors.IzbOverflowError` when IZB nodes overflow (exact
         multi-sample insertion), instead of warning.
+    outputs
+        The images a render reads back into its :class:`~izbshadow.result.RenderResult`, as
+        names of its fields: any of ``"lit"``, ``"position"`` (with ``position_local``),
+        ``"normal"`` and ``"color"``; ``visibility`` and ``valid`` are always read. ``None``
+        (the default) reads them all. A field left out is not read (and ``"color"`` left out
+        skips the shade pass), and reading it from the result raises
+        :class:`~izbshadow.errors.IzbValueError` naming the field to add. At 1920x1080 each of
+        position, normal and color is a 33 MB copy.
     statistics
         Also read back every list's length and report per-frustum list statistics in
         ``RenderResult.statistics`` (needs ``counters``; costs a readback of the light grids).
@@ -210,6 +220,7 @@ class Settings:
     counters: bool = True
     statistics: bool = False
     strict: bool = False
+    outputs: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         # Normalise types first (numpy integers to int, ints to float where a float is meant,
@@ -237,8 +248,8 @@ class Settings:
                 f"got {self.lut_resolution!r}"
             )
         set_field("lut_resolution", lut)
-        check.choice("method", self.method, ("izb", "shadow_map", "pyrender"))
-        if self.method != "izb" and self.spp != 1:
+        check.choice("method", self.method, ("izb", "shadow_map", "pyrender", "rays"))
+        if self.method in ("shadow_map", "pyrender") and self.spp != 1:
             raise IzbValueError(
                 f"method={self.method!r} samples pixel centres only; use spp=1 with it "
                 "(its filtering gives the lit fraction)"
@@ -296,6 +307,8 @@ class Settings:
         if any(not check.finite(c) for c in background):
             raise IzbValueError(f"background must be 3 finite numbers, got {self.background}")
         set_field("background", background)
+        if self.outputs is not None:
+            set_field("outputs", check_outputs(self.outputs))
 
     @property
     def effective_dilation(self) -> float:
@@ -355,6 +368,25 @@ def auto_light_resolution(width: int, height: int) -> int:
     pixels, side = AUTO_LIGHT_RESOLUTION
     scaled = side * math.sqrt(width * height / pixels)
     return int(min(side, max(16, 16 * math.ceil(scaled / 16))))
+
+
+# The RenderResult images Settings.outputs may name (visibility and valid are always read).
+OPTIONAL_OUTPUTS = ("lit", "position", "normal", "color")
+
+
+def check_outputs(outputs: object) -> tuple[str, ...]:
+    """``Settings.outputs`` as a tuple of known names in :data:`OPTIONAL_OUTPUTS` order."""
+    hint = f"a sequence of names among {('visibility', 'valid', *OPTIONAL_OUTPUTS)}, or None for all"
+    if isinstance(outputs, str) or not isinstance(outputs, (list, tuple, set, frozenset)):
+        raise IzbValueError(f"outputs must be {hint}, got {outputs!r}")
+    names: set[str] = set()
+    for name in outputs:
+        if name == "position_local":
+            name = "position"
+        if not isinstance(name, str) or name not in (*OPTIONAL_OUTPUTS, "visibility", "valid"):
+            raise IzbValueError(f"outputs: unknown field {name!r}; outputs must be {hint}")
+        names.add(name)
+    return tuple(name for name in OPTIONAL_OUTPUTS if name in names)
 
 
 _BOOL_FIELDS = tuple(f.name for f in fields(Settings) if f.type == "bool")
