@@ -1,5 +1,6 @@
 """izbshadow: exact, alias-free hard shadows with irregular z-buffers (Wyman et al. 2015)."""
 
+from izbshadow import rays as _rays  # noqa: F401  (registers method="rays")
 from izbshadow.camera import Camera
 from izbshadow.errors import (
     IzbContextError,
