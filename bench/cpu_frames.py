@@ -6,8 +6,10 @@ a BVH built once per scene (not timed): primary rays through the pixel centres, 
 rays towards the light from the valid hits only (1 spp: one per pixel; 8-32 spp: one per
 sample, from the tangent-plane sample points of shared/DESIGN.md, section 4, with the IZB's
 sample pattern and ray offset). Also how often the two agree on pixels where both see the
-same surface. Writes bench/results/cpu_frames.json and the "cpu_frames" section of
-docs/benchmarks.md.
+same surface. A third column times izbshadow's own ray-traced peer, ``Settings(method="rays")``
+(the G-buffer and shading of the IZB, Embree shadow rays from its sample points, the BVH
+reused), with its masks' agreement with the IZB's. Writes bench/results/cpu_frames.json and
+the "cpu_frames" section of docs/benchmarks.md.
 
 Both sides use every core: llvmpipe its threads, the Embree pipeline one thread per core, each
 casting a share of every query's rays. Benchmark on a quiet machine.
@@ -194,6 +196,10 @@ def run_case(
     ray_s, (mask, position, valid) = measure(
         lambda: embree.frame(ps.camera, ps.light, resolved, size), repeats
     )
+    # izbshadow's own ray-traced method over the same G-buffer (its BVH built by the untimed call).
+    rays_settings = settings.replace(method="rays")
+    rays_s, rays = measure(lambda: renderer.render(ps.scene, ps.camera, ps.light, rays_settings), repeats)
+    rays_agree = reference.agreement(res.visibility, rays.visibility, res.valid & rays.valid, spp)
     # Pixels where both see the same point of a surface that faces the light.
     same = np.linalg.norm(np.nan_to_num(res.position_local - position), axis=-1) < 1e-4 * ps.scene.diagonal
     both = res.valid & valid & same
@@ -205,7 +211,11 @@ def run_case(
         "embree_ms": ray_s * 1e3,
         "embree_over_izbshadow": ray_s / izb_s,
         "agreement": agree,
+        "rays_ms": rays_s * 1e3,
+        "rays_over_izbshadow": rays_s / izb_s,
+        "rays_agreement": rays_agree,
         "timings_ms": res.timings_ms,
+        "rays_timings_ms": rays.timings_ms,
         "settings": {k: resolved.as_dict()[k] for k in ("cascades", "light_resolution", "light_walk")},
     }
 
@@ -221,21 +231,38 @@ def docs_section(payload: dict[str, Any]) -> None:
             f"{case['embree_ms']:.0f}",
             f"{case['embree_over_izbshadow']:.2f}",
             f"{case['agreement'] * 100:.2f} %",
+            f"{case['rays_ms']:.0f}" if "rays_ms" in case else "–",
+            f"{case['rays_over_izbshadow']:.2f}" if "rays_ms" in case else "–",
+            f"{case['rays_agreement'] * 100:.2f} %" if "rays_ms" in case else "–",
         ]
         for case in payload["cases"]
     ]
     table = markdown_table(
-        ["scene", "triangles", "size", "spp", "izbshadow ms", "Embree ms", "Embree ÷ izbshadow", "agree"],
+        [
+            "scene",
+            "triangles",
+            "size",
+            "spp",
+            "izbshadow ms",
+            "Embree ms",
+            "Embree ÷ izbshadow",
+            "agree",
+            'method="rays" ms',
+            "rays ÷ izbshadow",
+            "rays agree",
+        ],
         rows,
     )
     body = (
         "### Whole frames on a CPU against an Embree pipeline (BVH reused)\n\n"
         f"{device_line(payload['device'])}; `{payload['command']}`. Median wall time per frame "
         "(izbshadow: `render()` with readback; Embree: primary rays, then occlusion rays from the "
-        f"valid hits, one per sample, on {payload['embree_threads']} threads). Ratio > 1: izbshadow is "
+        f"valid hits, one per sample, on {payload['embree_threads']} threads; "
+        '`Settings(method="rays")`: izbshadow\'s G-buffer and shading with Embree shadow rays from '
+        "its sample points, the reference's maths, its BVH reused). Ratio > 1: izbshadow is "
         "faster. Agreement: "
-        "samples of the pixels where both see the same point of a surface facing the light.\n\n"
-        + table
+        "samples of the pixels where both see the same point of a surface facing the light "
+        "(rays: the IZB's masks against the rays', over the pixels both find valid).\n\n" + table
     )
     update_docs_section("cpu_frames", body)
 
@@ -271,6 +298,8 @@ def main(argv: list[str] | None = None) -> int:
                         f"{name:14s} {case['size']:>9s} {spp:2d} spp",
                         f"izbshadow {case['izbshadow_ms']:8.1f} ms  Embree {case['embree_ms']:8.1f} ms",
                         f"ratio {case['embree_over_izbshadow']:5.2f}  agree {case['agreement'] * 100:.3f} %",
+                        f"| rays {case['rays_ms']:8.1f} ms  ratio {case['rays_over_izbshadow']:5.2f}",
+                        f"agree {case['rays_agreement'] * 100:.3f} %",
                         flush=True,
                     )
             embree.close()
