@@ -86,7 +86,9 @@ def numeric_array(name: str, value: object) -> np.ndarray:
     return arr.astype(np.float64)
 
 
-def split_fractions(value: object, cascades: int) -> tuple[float, ...]:
+def split_fractions(value: object, cascades: int | None) -> tuple[float, ...]:
+    """Cascade splits: ``cascades - 1`` increasing fractions in (0, 1); with ``cascades``
+    None (chosen for the device), 1 to 3 of them, which then set the count."""
     try:
         # A value that is not iterable raises TypeError, refused below.
         fractions = tuple(real("cascade_splits", v) for v in cast(Iterable[object], value))
@@ -97,16 +99,20 @@ def split_fractions(value: object, cascades: int) -> tuple[float, ...]:
         valid = all(finite(v) for v in fractions)
     valid = (
         valid
-        and len(fractions) == cascades - 1
+        and (len(fractions) == cascades - 1 if cascades is not None else 1 <= len(fractions) <= 3)
         and all(0.0 < v < 1.0 for v in fractions)
         and all(a < b for a, b in pairwise(fractions))
     )
     if not valid:
         raise IzbValueError(
-            f"cascade_splits must be cascades - 1 = {cascades - 1} increasing fractions in (0, 1) "
+            f"cascade_splits must be {_split_count(cascades)} increasing fractions in (0, 1) "
             f"(log-scale positions between the nearest and furthest visible depth), got {value!r}"
         )
     return fractions
+
+
+def _split_count(cascades: int | None) -> str:
+    return "1 to 3 (cascades - 1)" if cascades is None else f"cascades - 1 = {cascades - 1}"
 
 
 def choice(name: str, value: object, allowed: tuple[str, ...]) -> None:

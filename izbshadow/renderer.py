@@ -142,9 +142,10 @@ class ShadowRenderer:
         check_render_arguments(scene, camera, light, settings)
         comparison = _COMPARISON_METHODS.get(settings.method)
         if comparison is not None:
-            return comparison(self, scene, camera, light, settings.for_image(self.width, self.height))
+            resolved = settings.for_image(self.width, self.height, self.pipeline.device_class)
+            return comparison(self, scene, camera, light, resolved)
         with self._callers_state_kept():
-            plan = self.pipeline.plan(self.width, self.height, settings, light)
+            plan = self.pipeline.plan(self.width, self.height, settings, light, scene)
             self._last_settings = plan.settings
             return self.pipeline.render(plan, scene, camera)
 
@@ -186,7 +187,7 @@ class ShadowRenderer:
         check_render_arguments(scene, camera, light, settings)
         settings = settings.replace(clock=self.pipeline.clock(settings))  # one clock for both sides
         with self._callers_state_kept():
-            plan = self.pipeline.plan(self.width, self.height, settings, light)
+            plan = self.pipeline.plan(self.width, self.height, settings, light, scene)
             self._last_settings = plan.settings
             return measure_speed_of_light(self.pipeline, plan, scene, camera, repeats)
 

@@ -27,6 +27,8 @@ Clock = Literal["auto", "wall", "gpu"]
 Insertion = Literal["approximate", "exact"]
 MaskTest = Literal["table", "exact"]
 LightWalk = Literal["raster", "compute"]
+# What a renderer's GL runs on: Mesa's CPU rasterisers ("cpu") or a graphics chip ("gpu").
+DeviceClass = Literal["cpu", "gpu"]
 
 
 @dataclass(frozen=True)
@@ -67,7 +69,11 @@ class Settings:
     cascades
         Light frusta that split the visible eye depths logarithmically (paper 6.4), 1 to 4, each
         with its own IZB; point lights use the six faces of a cube instead. Changes speed, never
-        the mask. The shadow-map baseline always uses one frustum.
+        the mask. The shadow-map baseline always uses one frustum. ``None`` (the default) picks
+        for the device (:func:`device_defaults`): the paper's 4 on a GPU, 1 on a CPU
+        rasteriser, where cascades cost more than their shorter lists save;
+        ``len(cascade_splits) + 1`` where splits are given. ``RenderResult.settings`` has the
+        count used.
     cascade_splits
         Where the cascades split the visible eye depths, as ``cascades - 1`` increasing
         fractions in (0, 1) of the way from the nearest to the furthest visible sample on a
@@ -154,7 +160,10 @@ class Settings:
         whose graphics pipeline is a small part of the chip; on llvmpipe it is slower
         (docs/benchmarks.md, ablation). Changes speed, never the mask, but for rare samples of
         approximate 32-spp insertion, whose coverage depends on which texels a footprint's
-        edge reaches.
+        edge reaches. ``None`` (the default) picks for the device (:func:`device_defaults`):
+        the raster on a GPU; on a CPU rasteriser the compute walk over small light grids, whose
+        triangles cover few texels each (it skips the geometry stage, which llvmpipe runs on
+        one thread), the raster over larger ones. ``RenderResult.settings`` has the walk used.
     conservative
         Conservative raster: ``"geometry"`` (geometry-shader dilation, Hasselgren et al.),
         ``"nv"`` (``GL_NV_conservative_raster``; an error where the context lacks it) or ``"auto"``
@@ -194,7 +203,7 @@ class Settings:
     lut_resolution: tuple[int, int] = DEFAULT_LUT_RESOLUTION
     mask_test: MaskTest = "table"
     method: Method = "izb"
-    cascades: int = 4
+    cascades: int | None = None
     cascade_splits: tuple[float, ...] | None = None
     rotate_cascades: bool = True
     light_resolution: int | None = None
@@ -211,7 +220,7 @@ class Settings:
     pipelining: bool = True
     frustum_culling: bool = True
     plane_culling: bool = True
-    light_walk: LightWalk = "raster"
+    light_walk: LightWalk | None = None
     conservative: Conservative = "auto"
     dilation: float | None = None
     ambient: float = 0.08
@@ -255,7 +264,8 @@ class Settings:
                 "(its filtering gives the lit fraction)"
             )
         check.choice("conservative", self.conservative, ("auto", "geometry", "nv"))
-        check.choice("light_walk", self.light_walk, ("raster", "compute"))
+        if self.light_walk is not None:
+            check.choice("light_walk", self.light_walk, ("raster", "compute"))
         if self.light_walk == "compute" and self.conservative == "nv":
             raise IzbValueError("conservative='nv' is a raster mode; use light_walk='raster' with it")
         check.choice("clock", self.clock, ("auto", "wall", "gpu"))
@@ -264,7 +274,8 @@ class Settings:
         if self.light_resolution is not None:
             side = check.int_range("light_resolution", self.light_resolution, *GRID_SIDE_RANGE)
             set_field("light_resolution", side)
-        set_field("cascades", check.int_range("cascades", self.cascades, 1, 4))
+        if self.cascades is not None:
+            set_field("cascades", check.int_range("cascades", self.cascades, 1, 4))
         if self.cascade_splits is not None:
             set_field("cascade_splits", check.split_fractions(self.cascade_splits, self.cascades))
         if self.texels_per_pixel is not None:
@@ -330,16 +341,36 @@ class Settings:
             return self.shadow_map_resolution
         return self.light_resolution if self.light_resolution is not None else AUTO_LIGHT_RESOLUTION[1]
 
-    def for_image(self, width: int, height: int) -> Settings:
-        """These settings with ``light_resolution`` resolved for a ``width`` x ``height``
-        image (:func:`auto_light_resolution` when it is ``None``), and with it the baseline's
-        ``shadow_map_resolution`` (2048 unless given)."""
-        if self.light_resolution is not None:
-            return self
-        return self.replace(
-            light_resolution=auto_light_resolution(width, height),
-            shadow_map_resolution=self.effective_shadow_map_resolution,
-        )
+    def for_image(self, width: int, height: int, device: DeviceClass = "gpu") -> Settings:
+        """These settings with every automatic field resolved for a ``width`` x ``height``
+        image on a ``device``: ``light_resolution`` (:func:`auto_light_resolution`), and with
+        it the baseline's ``shadow_map_resolution`` (2048 unless given), then ``cascades`` and
+        ``light_walk`` (:func:`device_defaults`)."""
+        resolved = self
+        if resolved.light_resolution is None:
+            resolved = resolved.replace(
+                light_resolution=auto_light_resolution(width, height),
+                shadow_map_resolution=self.effective_shadow_map_resolution,
+            )
+        if resolved.cascades is None or resolved.light_walk is None:
+            assert resolved.light_resolution is not None
+            chosen = device_defaults(device, resolved.light_resolution)
+            changes: dict[str, Any] = {}
+            if resolved.cascades is None:
+                splits = resolved.cascade_splits
+                changes["cascades"] = chosen.cascades if splits is None else len(splits) + 1
+            if resolved.light_walk is None:
+                # The compute walk has no NV conservative raster to use.
+                changes["light_walk"] = "raster" if self.conservative == "nv" else chosen.light_walk
+            resolved = resolved.replace(**changes)
+        return resolved
+
+    @property
+    def resolved_cascades(self) -> int:
+        """``cascades``, which :meth:`for_image` resolves first."""
+        if self.cascades is None:
+            raise ValueError("Settings.cascades is resolved by Settings.for_image first")
+        return self.cascades
 
     def replace(self, **changes: Any) -> Settings:
         """A copy with some fields changed (validated again)."""
@@ -348,6 +379,31 @@ class Settings:
     def as_dict(self) -> dict[str, Any]:
         """Plain dict of every field, for JSON and file headers."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class DeviceDefaults:
+    """What ``Settings`` fields left ``None`` resolve to on a device class."""
+
+    cascades: int
+    light_walk: LightWalk
+
+
+# On a CPU rasteriser the compute walk beats the raster up to this light grid side, past
+# which its per-texel loops cost more than the raster's early-z (bench/device_defaults.py).
+CPU_COMPUTE_WALK_MAX_GRID = 512
+
+
+def device_defaults(device: DeviceClass, light_resolution: int) -> DeviceDefaults:
+    """The cascades and light walk ``Settings`` leaves to the device, for a light grid of
+    ``light_resolution`` texels a side: on a GPU the paper's (4 cascades, the raster); on a
+    CPU rasteriser one frustum, and the compute walk over grids up to
+    :data:`CPU_COMPUTE_WALK_MAX_GRID` texels a side. Measured by bench/device_defaults.py
+    (docs/benchmarks.md, device defaults)."""
+    if device == "gpu":
+        return DeviceDefaults(cascades=4, light_walk="raster")
+    walk: LightWalk = "compute" if light_resolution <= CPU_COMPUTE_WALK_MAX_GRID else "raster"
+    return DeviceDefaults(cascades=1, light_walk=walk)
 
 
 # (pixels, grid side): the light grid of a 1920x1080 image, which smaller images scale down.

@@ -24,7 +24,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-HOOK = '''
+HOOK = """
 import hashlib, json, os
 import izbshadow
 
@@ -48,7 +48,7 @@ def render(self, *args, **kwargs):
 
 
 izbshadow.ShadowRenderer.render = render
-'''
+"""
 
 
 def record(out: Path, command: list[str]) -> int:

@@ -43,7 +43,7 @@ def test_band_windows_share_the_rows_out_evenly() -> None:
     assert windows == [(0, 25), (25, 25), (50, 25), (75, 25)]
 
 
-BAND_SETTINGS = izb.Settings(spp=32, light_resolution=GRID)
+BAND_SETTINGS = izb.Settings(spp=32, light_resolution=GRID, cascades=4)
 BAND_LIMITS = limits_with(
     max_block_bytes=1024 * 8 * 4 * 100
 )  # node buffer of 100 rows of 1024 pixels at 8 nodes each
@@ -86,7 +86,7 @@ def test_band_rows_name_the_drivers_largest_image() -> None:
 def test_banded_1spp_is_exact_and_matches_the_whole_frame(banded, name, report_rate) -> None:
     renderer, limit_to = banded
     ps = scenes.get(name)
-    settings = izb.Settings(light_resolution=GRID)
+    settings = izb.Settings(light_resolution=GRID, cascades=4)
     whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
     limit_to(settings, ps.light)
     res = renderer.render(ps.scene, ps.camera, ps.light, settings)
@@ -116,7 +116,7 @@ def test_banded_1spp_is_exact_and_matches_the_whole_frame(banded, name, report_r
 def test_banded_32spp_matches_embree(banded, report_rate) -> None:
     renderer, limit_to = banded
     ps = scenes.get("wires")
-    settings = izb.Settings(spp=32, insertion="exact", light_resolution=GRID, statistics=True)
+    settings = izb.Settings(spp=32, insertion="exact", light_resolution=GRID, statistics=True, cascades=4)
     limit_to(settings, ps.light)
     res = renderer.render(ps.scene, ps.camera, ps.light, settings)
     assert len(res.extra["bands"]) >= 3
@@ -133,7 +133,7 @@ def test_banded_32spp_matches_embree(banded, report_rate) -> None:
 def test_speed_of_light_refuses_a_frame_that_needs_bands(banded) -> None:
     renderer, limit_to = banded
     ps = scenes.get("wires")
-    settings = izb.Settings(light_resolution=GRID)
+    settings = izb.Settings(light_resolution=GRID, cascades=4)
     limit_to(settings, ps.light)
     with pytest.raises(IzbLimitError, match="lower width/height"):
         renderer.speed_of_light(ps.scene, ps.camera, ps.light, settings, repeats=1)
@@ -142,7 +142,7 @@ def test_speed_of_light_refuses_a_frame_that_needs_bands(banded) -> None:
 def test_a_last_band_past_the_bottom_counts_only_image_rows(renderer, monkeypatch) -> None:
     renderer.resize(256, 190)  # three bands of 64 rows: the last reaches 2 rows past the image
     ps = scenes.get("ground_sphere")
-    settings = izb.Settings(light_resolution=GRID)
+    settings = izb.Settings(light_resolution=GRID, cascades=4)
     whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
     per_pixel = max(size for _, size, _ in storage_blocks(256, 190, settings, ps.light)[:2])
     limits = dataclasses.replace(renderer.pipeline.limits, max_block_bytes=per_pixel * 70 // 190)  # 70 rows

@@ -182,7 +182,7 @@ def test_chosen_cascade_splits_are_where_the_samples_split(renderer) -> None:
     res = renderer.render(
         ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256, cascade_splits=(0.1, 0.2, 0.3))
     )
-    base = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256))
+    base = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256, cascades=4))
     inner, default = res.extra["plan"].splits[1:-1], base.extra["plan"].splits[1:-1]
     near = default[0] ** 2 / default[1]  # the even log splits give back the depth range
     far = default[2] ** 2 / default[1]
@@ -221,7 +221,10 @@ def test_counters_are_consistent(renderer) -> None:
     assert c["overflow"] == 0
     assert c["light_fragments"] > 0 and c["visibility_tests"] > 0
     shadowed = int(((res.visibility & 1) == 0)[res.valid].sum())
-    assert c["mask_updates"] == shadowed  # each pixel's bit is written once
+    # Each pixel's bit is written once, but where two compute-walk threads test one pixel at
+    # once both may write it (1 in 30 frames here: 32,747 writes for 32,746 pixels).
+    exact = res.settings.light_walk == "raster"
+    assert c["mask_updates"] == shadowed if exact else shadowed <= c["mask_updates"] <= shadowed + 8
     assert c["nodes_removed"] >= shadowed
     assert c["max_list_length"] >= 1
 

@@ -124,7 +124,14 @@ def test_settings_converts_numpy_numbers_and_sequences(changes, stored) -> None:
 
 def test_settings_defaults_are_unchanged() -> None:
     s = izb.Settings()
-    assert (s.spp, s.lut_resolution, s.light_resolution, s.cascades, s.pcf) == (1, (1024, 1024), None, 4, 1)
+    assert (s.spp, s.lut_resolution, s.light_resolution, s.cascades, s.pcf) == (
+        1,
+        (1024, 1024),
+        None,
+        None,
+        1,
+    )
+    assert s.light_walk is None  # cascades and the walk are chosen per device (device_defaults)
     assert s.for_image(1920, 1080).light_resolution == 2048 == s.effective_shadow_map_resolution
     assert (s.shadow_map_bias, s.ray_offset, s.ambient, s.background) == ((1.0, 2.0), 0.1, 0.08, (0.0,) * 3)
     assert s.as_dict()["shadow_map_resolution"] is None and s.dilation is None

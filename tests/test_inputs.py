@@ -144,7 +144,16 @@ def test_settings_validation(field: str, value: object) -> None:
 )
 def test_settings_refuse_bad_cascade_splits(splits) -> None:
     with pytest.raises(ValueError, match="cascade_splits"):
-        izb.Settings(cascade_splits=splits)
+        izb.Settings(cascades=4, cascade_splits=splits)
+
+
+def test_cascade_splits_without_a_count_set_the_count() -> None:
+    """Left to the device, the count is what the splits say, on every device."""
+    two = izb.Settings(cascade_splits=(0.5,))
+    assert two.cascades is None
+    assert two.for_image(320, 240, "cpu").cascades == 2 == two.for_image(320, 240, "gpu").cascades
+    with pytest.raises(ValueError, match="1 to 3"):
+        izb.Settings(cascade_splits=(0.1, 0.2, 0.3, 0.4))
 
 
 def test_settings_store_cascade_splits_as_a_tuple() -> None:

@@ -7,6 +7,8 @@ bit for bit; approximate 32-spp insertion must still agree with Embree.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from geometry import centre_point_light, empty_scene
@@ -19,7 +21,8 @@ from izbshadow.pipeline.scene_buffers import CHUNK_ALIGN
 
 pytestmark = [pytest.mark.gl]
 
-RASTER = izb.Settings(light_resolution=512)
+# The paper's choices (what a GPU picks); Settings() would pick for this device.
+RASTER = izb.Settings(light_resolution=512, cascades=4, light_walk="raster")
 COMPUTE = RASTER.replace(light_walk="compute")
 
 
@@ -231,3 +234,19 @@ def test_a_gl_with_too_few_storage_bindings_is_refused_clearly(renderer, monkeyp
         renderer.render(ps.scene, ps.camera, ps.light, COMPUTE)
     res = renderer.render(ps.scene, ps.camera, ps.light, RASTER)  # the renderer goes on
     assert res.valid.any()
+
+
+def test_the_device_default_is_the_raster_where_the_compute_walk_cannot_run(renderer, monkeypatch) -> None:
+    """Left to the device, a GL the compute walk cannot bind its blocks on gets the raster,
+    with the same mask; the compute walk where it can (a small grid on a CPU rasteriser)."""
+    renderer.resize(32, 32)
+    ps = scenes.get("wires")
+    pipeline = renderer.pipeline
+    chosen = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings()).settings
+    expected = "compute" if pipeline.device_class == "cpu" else "raster"
+    assert chosen.light_walk == expected and chosen.cascades == (1 if expected == "compute" else 4)
+    base = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings())
+    monkeypatch.setattr(pipeline, "limits", dataclasses.replace(pipeline.limits, storage_bindings=8))
+    res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings())
+    assert res.settings.light_walk == "raster"
+    assert np.array_equal(res.visibility, base.visibility)

@@ -34,7 +34,9 @@ def test_a_ground_plane_is_dropped_and_the_mask_kept(renderer, report_rate, ligh
     light = LIGHTS[light_name] or ps.light
     # Grids as given (texels_per_pixel would widen the 32-spp cube faces over 96x72 pixels,
     # and the ground then covers less of them: 0.84 of the fragments kept, not < 0.8).
-    settings = izb.Settings(spp=spp, light_resolution=256, texels_per_pixel=None)
+    settings = izb.Settings(
+        light_walk="raster", cascades=4, spp=spp, light_resolution=256, texels_per_pixel=None
+    )
     culled = renderer.render(ps.scene, ps.camera, light, settings)
     kept = renderer.render(ps.scene, ps.camera, light, settings.replace(plane_culling=False))
     assert np.array_equal(culled.visibility, kept.visibility)
@@ -62,7 +64,7 @@ def test_a_plane_with_samples_behind_it_keeps_its_triangles(renderer) -> None:
     scene = merge(ground, plate)
     camera = izb.Camera.look_at(eye=(0.0, 9.0, 11.0), target=(0.0, 0.0, 0.0), fov_y=50.0)
     light = sun()
-    settings = izb.Settings(light_resolution=256, cascades=1)
+    settings = izb.Settings(light_walk="raster", light_resolution=256, cascades=1)
     culled = renderer.render(scene, camera, light, settings)
     kept = renderer.render(scene, camera, light, settings.replace(plane_culling=False))
     assert np.array_equal(culled.visibility, kept.visibility)
@@ -95,7 +97,7 @@ def test_a_point_light_inside_a_room_drops_the_room(renderer, report_rate) -> No
     scene = merge(*walls, ceiling, (cube_v, cube_f))
     camera = izb.Camera.look_at(eye=(3.5, 6.0, 4.5), target=(-1.0, 0.0, -2.0), fov_y=70.0)
     light = izb.PointLight(position=(3.0, 4.5, 2.5))
-    settings = izb.Settings(light_resolution=256)
+    settings = izb.Settings(light_walk="raster", cascades=4, light_resolution=256)
     culled = renderer.render(scene, camera, light, settings)
     kept = renderer.render(scene, camera, light, settings.replace(plane_culling=False))
     assert np.array_equal(culled.visibility, kept.visibility)
@@ -114,7 +116,7 @@ def test_a_point_light_inside_a_room_drops_the_room(renderer, report_rate) -> No
 def test_the_sample_box_holds_the_points_the_frustum_tests(renderer, spp) -> None:
     renderer.resize(80, 60)
     ps = scenes.get("ground_sphere", triangles=2000)
-    settings = izb.Settings(spp=spp, light_resolution=256, cascades=1)
+    settings = izb.Settings(light_walk="raster", spp=spp, light_resolution=256, cascades=1)
     res = renderer.render(ps.scene, ps.camera, ps.light, settings)
     (frustum,) = res.frusta
     box = frustum.sample_box

@@ -266,7 +266,8 @@ def test_a_finer_grid_for_one_cascade_doubles_it() -> None:
 
 
 def test_no_finer_grid_when_none_fits() -> None:
-    assert _finer_light_grid(128 * 2**20, 1920, 1080, izb.Settings(light_resolution=2896)) is None
+    four = izb.Settings(cascades=4, light_resolution=2896)
+    assert _finer_light_grid(128 * 2**20, 1920, 1080, four) is None
 
 
 def test_a_finer_grid_stops_at_the_largest_grid_settings_holds() -> None:
@@ -279,9 +280,10 @@ def test_a_finer_grid_stops_at_the_largest_grid_settings_holds() -> None:
 
 
 def _advice(settings: izb.Settings, light) -> str:
+    """The advice for a frame with these settings, resolved as on a GPU (4 cascades, the raster)."""
     from izbshadow.pipeline.loop_budget import walk_budget_advice
 
-    return walk_budget_advice(settings, light)
+    return walk_budget_advice(settings.for_image(1920, 1080, "gpu"), light)
 
 
 BULB = izb.PointLight([0.0, 2.0, 0.0])

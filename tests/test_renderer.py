@@ -88,7 +88,9 @@ def test_visibility_lit_and_valid_agree(renderer) -> None:
 
 
 def test_timings_name_every_pass_and_sum_to_the_total(renderer) -> None:
-    res = _quad_frame(renderer)
+    renderer.resize(W, H)
+    raster = izb.Settings(light_resolution=256, light_walk="raster")
+    res = renderer.render(_quad_scene(), overview_camera(), sun(), raster)
     assert res.clock in ("wall", "gpu")
     assert set(res.timings_ms) >= {
         "gbuffer",
@@ -190,14 +192,15 @@ def test_alternating_methods_keeps_the_light_grids(renderer) -> None:
     ps = scenes.get("ground_sphere", triangles=4000)
     maps = izb.Settings(method="shadow_map", light_resolution=256)
     first = renderer.render(ps.scene, ps.camera, ps.light, maps)
-    izb_frame = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256))
+    four = izb.Settings(light_resolution=256, cascades=4)
+    izb_frame = renderer.render(ps.scene, ps.camera, ps.light, four)
     grids = renderer.pipeline.targets.grids
     again = renderer.render(ps.scene, ps.camera, ps.light, maps)
     assert renderer.pipeline.targets.grids is grids and grids.frusta == 4
     assert np.array_equal(first.lit, again.lit)
     assert np.array_equal(
         izb_frame.visibility,
-        renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256)).visibility,
+        renderer.render(ps.scene, ps.camera, ps.light, four).visibility,
     )
 
 
@@ -336,7 +339,7 @@ def test_limits_are_checked_before_allocating(renderer) -> None:
     if side > renderer.device_info["limits"]["max_texture_size"]:
         pytest.skip("this GL's storage blocks are larger than any light grid it can texture")
     with pytest.raises(izb.IzbLimitError, match="lower light_resolution or cascades"):
-        renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=side))
+        renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=side, cascades=4))
     renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256))  # still fine
 
 

@@ -76,7 +76,7 @@ def test_light_raster_profiling_stages_skip_the_walk_and_reset(renderer) -> None
     """bench/table2.py's stages: no list walked means no tests and nothing shadowed."""
     ps = scenes.get("ground_sphere")
     renderer.resize(*SIZE)
-    settings = izb.Settings(light_resolution=RES)
+    settings = izb.Settings(light_resolution=RES, light_walk="raster")
     full = renderer.render(ps.scene, ps.camera, ps.light, settings)
     assert full.counters["visibility_tests"] > 0 and (full.visibility[full.valid] == 0).any()
     try:

@@ -32,7 +32,9 @@ def test_culling_changes_what_is_drawn_not_the_mask(renderer, light_name, spp) -
     light = LIGHTS[light_name] or ps.light
     # Without the plane cull, which drops every triangle under the point light (nothing there
     # can shadow a sample) and has its own tests (tests/test_plane_culling.py).
-    settings = izb.Settings(spp=spp, light_resolution=256, plane_culling=False)
+    settings = izb.Settings(
+        light_walk="raster", cascades=4, spp=spp, light_resolution=256, plane_culling=False
+    )
     culled = renderer.render(ps.scene, ps.camera, light, settings)
     whole = renderer.render(ps.scene, ps.camera, light, settings.replace(frustum_culling=False))
     assert np.array_equal(culled.visibility, whole.visibility)
@@ -55,7 +57,7 @@ def test_a_scene_culled_in_chunks_keeps_the_same_triangles(renderer, monkeypatch
     kept-triangle list) reproduces the walk's masks."""
     renderer.resize(96, 64)
     ps = scenes.get("wires", triangles=5000)
-    settings = izb.Settings(light_resolution=256)
+    settings = izb.Settings(light_walk="raster", cascades=4, light_resolution=256)
     whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
     monkeypatch.setattr(renderer.pipeline.light_raster.cull, "chunk_triangles", 1024)
     assert ps.scene.triangle_count > 3 * 1024
@@ -69,7 +71,12 @@ def test_a_scene_culled_in_chunks_keeps_the_same_triangles(renderer, monkeypatch
 def test_counters_off_counts_no_triangles(renderer) -> None:
     renderer.resize(64, 48)
     ps = scenes.get("wires", triangles=2000)
-    res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(counters=False, light_resolution=128))
+    res = renderer.render(
+        ps.scene,
+        ps.camera,
+        ps.light,
+        izb.Settings(light_walk="raster", cascades=4, counters=False, light_resolution=128),
+    )
     assert res.counters["light_triangles"] == 0
 
 
@@ -90,7 +97,7 @@ def test_a_gl_or_scene_the_cull_cannot_take_draws_the_whole_scene(
 
     renderer.resize(64, 48)
     ps = scenes.get("wires", triangles=2000)
-    settings = izb.Settings(light_resolution=128)
+    settings = izb.Settings(light_walk="raster", cascades=4, light_resolution=128)
     culled = renderer.render(ps.scene, ps.camera, ps.light, settings)
     block, bindings, geometry = limits
     cull = renderer.pipeline.light_raster.cull
@@ -108,7 +115,9 @@ def test_a_gl_or_scene_the_cull_cannot_take_draws_the_whole_scene(
 def test_the_kept_lists_are_counted_in_memory(renderer) -> None:
     renderer.resize(64, 48)
     ps = scenes.get("wires", triangles=2000)
-    renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=128))
+    renderer.render(
+        ps.scene, ps.camera, ps.light, izb.Settings(light_walk="raster", cascades=4, light_resolution=128)
+    )
     memory = renderer.memory_bytes()
     assert memory["triangle_cull"] >= 16 * ps.scene.triangle_count
     assert memory["total"] == sum(v for k, v in memory.items() if k != "total")

@@ -59,8 +59,8 @@ def walk_budget_advice(settings: Settings, light: Light) -> str:
     """What may shorten the walks when no finer grid fits: the changes that apply to these
     settings and this light, as one clause."""
     changes = ["lower width/height (fewer pixels per light texel)"]
-    if not isinstance(light, PointLight) and settings.cascades < 4:
-        changes.append(f"raise cascades (now {settings.cascades}, up to 4)")
+    if not isinstance(light, PointLight) and settings.resolved_cascades < 4:
+        changes.append(f"raise cascades (now {settings.resolved_cascades}, up to 4)")
     if settings.spp > 1 and settings.mask_test == "exact":
         changes.append("use mask_test='table' (the exact test loops over every sample of every node)")
     if settings.light_walk == "raster":

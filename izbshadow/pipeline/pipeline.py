@@ -41,7 +41,7 @@ from izbshadow.pipeline.scene_buffers import SceneCache
 from izbshadow.pipeline.targets import FixedBuffers, TargetCache
 from izbshadow.result import RenderResult
 from izbshadow.scene import Scene
-from izbshadow.settings import Settings
+from izbshadow.settings import DeviceClass, Settings
 
 SCENE_CACHE_SIZE = 4
 
@@ -88,11 +88,18 @@ class Pipeline:
         self.parking_fbo = ctx.detect_framebuffer(0)
         # The longest list one fragment may walk: software rasterisers stop loops early.
         self.walk_limit: int | None = SOFTWARE_WALK_LIMIT if is_software(ctx) else None
+        # Settings left to the device resolve for the class this GL runs on.
+        self.device_class: DeviceClass = "cpu" if is_software(ctx) else "gpu"
 
     # -- planning -------------------------------------------------------------------------
-    def plan(self, width: int, height: int, settings: Settings, light: Light) -> FramePlan:
-        """The plan of one render call on this GL (see :func:`plan_frame`)."""
-        return plan_frame(self.limits, width, height, settings, light, self.walk_limit)
+    def plan(
+        self, width: int, height: int, settings: Settings, light: Light, scene: Scene | None = None
+    ) -> FramePlan:
+        """The plan of one render call of ``scene`` on this GL (see :func:`plan_frame`)."""
+        vertex_bytes = 12 * len(scene.vertices_local) if scene is not None else 0
+        return plan_frame(
+            self.limits, width, height, settings, light, self.walk_limit, self.device_class, vertex_bytes
+        )
 
     def clock(self, settings: Settings) -> str:
         """The clock ``settings`` asks for, ``"auto"`` resolved for this GL."""

@@ -13,8 +13,8 @@ from types import MappingProxyType
 from izbshadow.errors import IzbLimitError, IzbValueError
 from izbshadow.gl.limits import GLLimits
 from izbshadow.lights import Light, PointLight, SpotLight, is_positional
-from izbshadow.pipeline.layout import LAYOUT_CASCADES, LAYOUT_CUBE, NODES_PER_PIXEL
-from izbshadow.settings import GRID_SIDE_RANGE, Settings
+from izbshadow.pipeline.layout import LAYOUT_CASCADES, LAYOUT_CUBE, NODES_PER_PIXEL, Binding
+from izbshadow.settings import GRID_SIDE_RANGE, DeviceClass, Settings
 
 Band = tuple[int, int]  # (first row, rows) of the image
 
@@ -79,9 +79,19 @@ class FramePlan:
 
 
 def plan_frame(
-    limits: GLLimits, width: int, height: int, settings: Settings, light: Light, walk_limit: int | None
+    limits: GLLimits,
+    width: int,
+    height: int,
+    settings: Settings,
+    light: Light,
+    walk_limit: int | None,
+    device: DeviceClass = "gpu",
+    scene_vertex_bytes: int = 0,
 ) -> FramePlan:
-    """The plan of a ``width`` x ``height`` render.
+    """The plan of a ``width`` x ``height`` render on a ``device``, with the fields
+    ``settings`` leaves automatic resolved (``Settings.for_image``). A compute walk the
+    device would pick but this GL or a scene of ``scene_vertex_bytes`` of positions cannot run
+    is the raster instead.
 
     Raises
     ------
@@ -93,10 +103,33 @@ def plan_frame(
             f"method={settings.method!r} is not rendered by this pipeline (it renders {PIPELINE_METHODS}); "
             "a comparison method is registered by the module that brings its library in"
         )
-    settings = settings.for_image(width, height)
+    resolved = settings.for_image(width, height, device)
+    chosen_compute = settings.light_walk is None and resolved.light_walk == "compute"
+    if chosen_compute and compute_walk_unavailable(limits, scene_vertex_bytes) is not None:
+        resolved = resolved.replace(light_walk="raster")
+    settings = resolved
     rows = band_rows(limits, width, height, settings, light)
     bands = None if rows >= height else tuple(band_windows(height, rows))
     return FramePlan(settings, light, width, height, bands, walk_limit)
+
+
+def compute_walk_unavailable(limits: GLLimits, scene_vertex_bytes: int) -> str | None:
+    """Why ``light_walk="compute"`` cannot run on this GL for a scene of ``scene_vertex_bytes``
+    of positions (None when it can): it binds storage blocks up to ``Binding.WALK_LARGE`` and
+    reads every position as one block."""
+    if limits.storage_bindings <= Binding.WALK_LARGE:
+        return (
+            f"light_walk='compute' binds storage buffers up to binding {int(Binding.WALK_LARGE)}, and "
+            f"this GL has {limits.storage_bindings} (GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS); use "
+            "light_walk='raster'"
+        )
+    if scene_vertex_bytes > limits.max_block_bytes:
+        return (
+            f"light_walk='compute' reads the scene's {scene_vertex_bytes:,} bytes of vertex positions "
+            f"as one storage block, over this GL's {limits.max_block_bytes:,}-byte limit "
+            "(GL_MAX_SHADER_STORAGE_BLOCK_SIZE); use light_walk='raster'"
+        )
+    return None
 
 
 def cube_faces(light: Light, settings: Settings) -> bool:
@@ -109,7 +142,7 @@ def frusta_for(light: Light, settings: Settings) -> int:
     the shadow-map baseline)."""
     if cube_faces(light, settings):
         return 6
-    return settings.cascades if settings.method == "izb" else 1
+    return settings.resolved_cascades if settings.method == "izb" else 1
 
 
 def storage_blocks(width: int, height: int, settings: Settings, light: Light) -> list[tuple[str, int, str]]:

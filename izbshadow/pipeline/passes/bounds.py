@@ -123,7 +123,7 @@ class BoundsPass:
         settings = frame.settings
         light = frame.light
         cube = frame.plan.cube
-        cascades = settings.cascades if settings.method == "izb" else 1
+        cascades = settings.resolved_cascades if settings.method == "izb" else 1
         depth_range, center = (1.0, 1.0), None
         if not cube and (cascades > 1 or isinstance(light, PointLight)):
             # A point light's single frustum is aimed at the samples' centre: aim it from all.

@@ -6,11 +6,14 @@ raster's geometry stage would cover (glsl/common/light_footprint.glsl), and walk
 small footprints itself; large footprints are stored, a group per footprint lists the
 16 x 16-texel tiles it touches, and a group per listed tile walks them. Z-cull reads the
 furthest-node depths directly, so there is no z-cull prepass. For GPUs whose graphics pipeline
-is a small part of the chip; on llvmpipe the raster's early-z visits texels far more cheaply
-(docs/platform-notes.md).
+is a small part of the chip, and on llvmpipe for small light grids, where it spares the
+single-threaded geometry stage; over large grids llvmpipe's early-z visits texels far more
+cheaply (docs/platform-notes.md).
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import moderngl
 import numpy as np
@@ -30,6 +33,7 @@ from izbshadow.pipeline.layout import (
 )
 from izbshadow.pipeline.passes.edge_masks import EdgeMaskTables
 from izbshadow.pipeline.passes.list_walk import bind_walk_inputs, frustum_walk_uniforms, walk_defines
+from izbshadow.pipeline.plan import compute_walk_unavailable
 from izbshadow.pipeline.scene_buffers import bind_index_chunks, triangles_per_chunk
 
 # Footprints of at most this many texels are walked by their triangle's own thread.
@@ -56,6 +60,7 @@ class LightWalkPass:
         self.ctx = ctx
         self.shaders = shaders
         self.edge_masks = edge_masks
+        self.limits = limits
         max_block_bytes = limits.max_block_bytes
         self.max_block_bytes = max_block_bytes
         self.max_bindings = limits.storage_bindings
@@ -72,21 +77,13 @@ class LightWalkPass:
         self.tile_overflows = 0  # times a footprint or tile list had to grow (and was filled again)
 
     def check_fits(self, frame: Frame) -> None:
-        """The positions are one storage block, and the walk binds storage buffers up to
-        binding Binding.WALK_LARGE: refuse, clearly, a scene or a GL that cannot."""
-        if self.max_bindings <= Binding.WALK_LARGE:
-            raise IzbLimitError(
-                f"light_walk='compute' binds storage buffers up to binding {int(Binding.WALK_LARGE)}, and "
-                f"this GL has {self.max_bindings} (GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS); use "
-                "light_walk='raster'"
-            )
-        size = frame.scene_buffers.vertices.size
-        if size > self.max_block_bytes:
-            raise IzbLimitError(
-                f"light_walk='compute' reads the scene's {size:,} bytes of vertex positions as one "
-                f"storage block, over this GL's {self.max_block_bytes:,}-byte limit "
-                "(GL_MAX_SHADER_STORAGE_BLOCK_SIZE); use light_walk='raster'"
-            )
+        """Refuse, clearly, a scene or a GL the walk cannot run on (``compute_walk_unavailable``)."""
+        limits = replace(
+            self.limits, storage_bindings=self.max_bindings, max_block_bytes=self.max_block_bytes
+        )
+        why = compute_walk_unavailable(limits, frame.scene_buffers.vertices.size)
+        if why is not None:
+            raise IzbLimitError(why)
 
     def execute(self, frame: Frame) -> None:
         """Walk the grid of the frustum at ``frame.frustum_index``; while the speed of light
