@@ -8,6 +8,9 @@
 #ifndef SHADOW_SOURCE_PCF
 #error "SHADOW_SOURCE_PCF must be defined (0: IZB masks, 1: shadow-map PCF fractions)"
 #endif
+#ifndef SHADE_COLOR
+#error "SHADE_COLOR must be defined (0: the masks only, when Settings.outputs leaves out color)"
+#endif
 
 SAMPLES_BUFFER(readonly);
 OCCLUDED_BUFFER(readonly);
@@ -30,6 +33,11 @@ void main() {
     }
     bool valid = samples[node].w == SAMPLE_VALID;
     uint visibility = valid ? (~occluded[node] & FULL_MASK) : FULL_MASK;
+    out_mask = uvec2(visibility, valid ? 3u : 1u);
+#if !SHADE_COLOR
+    out_color = vec4(0.0);
+    return;
+#endif
 #if SHADOW_SOURCE_PCF
     float lit = valid ? pcf_lit[node] : 1.0;
 #else
@@ -40,5 +48,4 @@ void main() {
     vec3 albedo = texelFetch(u_galbedo, pix, 0).rgb;
     vec3 direct = u_light_color * (n_dot_l * lit * (1.0 - u_ambient));
     out_color = vec4(albedo * (vec3(u_ambient) + direct), 1.0);
-    out_mask = uvec2(visibility, valid ? 3u : 1u);
 }

@@ -58,6 +58,11 @@ class IzbLimitError(IzbError, ValueError):
     """A buffer or dispatch would exceed the context's limits; names the setting to lower."""
 
 
+class OutputNotReadError(IzbValueError, AttributeError):
+    """A RenderResult image that its ``Settings.outputs`` left out was read (the message names
+    what to add). An AttributeError too, so ``hasattr(res, "normal")`` says False."""
+
+
 class RendererReleasedError(IzbError, RuntimeError):
     """The renderer was released; create a new ``ShadowRenderer``."""
 

@@ -7,7 +7,21 @@ from typing import Any
 
 import numpy as np
 
+from izbshadow.errors import OutputNotReadError
 from izbshadow.settings import Settings
+
+# Passed for a RenderResult image that ``Settings.outputs`` left out: the result then has no
+# such attribute, and reading it raises OutputNotReadError naming the output to add.
+NOT_READ: np.ndarray = np.empty(0, np.float32)
+NOT_READ.setflags(write=False)
+# The images Settings.outputs chooses, by field: the output name that reads each.
+OPTIONAL_FIELDS = {
+    "lit": "lit",
+    "position": "position",
+    "position_local": "position",
+    "normal": "normal",
+    "color": "color",
+}
 
 # The counters of the public contract (RenderResult.counters; the public contract, docs/api.md).
 COUNTER_NAMES = (
@@ -73,7 +87,7 @@ class LightFrustum:
         return depth
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False, repr=False)
 class RenderResult:
     """Everything one ``ShadowRenderer.render`` call produced. Row 0 is the top of the image.
 
@@ -85,6 +99,10 @@ class RenderResult:
     lit : (H, W) float32
         ``popcount(visibility) / spp``. For ``method="shadow_map"``, the PCF-filtered
         fraction (its ``visibility`` bit is ``lit >= 0.5``).
+
+        ``lit``, ``position``, ``position_local``, ``normal`` and ``color`` are read back only
+        where ``Settings.outputs`` names them (``None``: all); a field left out is absent, and
+        reading it raises :class:`~izbshadow.errors.OutputNotReadError` (see ``outputs``).
     valid : (H, W) bool
         True where a surface faces the light (N.L > 0, and inside a spot light's cone).
     position : (H, W, 3) float32
@@ -131,6 +149,12 @@ class RenderResult:
         (:func:`izbshadow.pipeline.list_statistics.list_statistics`); else empty. The raw lengths, a
         (frusta, R, R) uint32 array (row 0 at the light frustum's bottom), are in
         ``extra["list_lengths"]``.
+    extra : dict
+        What the frame found and planned (the camera, the frusta's plan, per-method notes).
+    surface : (H, W) bool
+        True where a surface was seen (always read; computed from ``position`` when not given).
+    outputs : tuple of str
+        The images held (:attr:`outputs`).
     """
 
     visibility: np.ndarray
@@ -152,6 +176,41 @@ class RenderResult:
     frusta: tuple[LightFrustum | None, ...] = ()
     statistics: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+    surface: np.ndarray = field(default_factory=lambda: NOT_READ)
+
+    def __post_init__(self) -> None:
+        if self.surface is NOT_READ:
+            if self.position is NOT_READ:
+                raise ValueError("RenderResult needs surface where position is not read")
+            object.__setattr__(self, "surface", ~np.isnan(self.position[..., 0]))
+        for name in OPTIONAL_FIELDS:
+            if getattr(self, name) is NOT_READ:
+                object.__delattr__(self, name)
+
+    def __getattr__(self, name: str) -> Any:
+        # Only reached for attributes the instance lacks: the images its outputs left out.
+        if name in OPTIONAL_FIELDS:
+            settings = self.__dict__.get("settings")
+            chosen = settings.outputs if isinstance(settings, Settings) else None
+            raise OutputNotReadError(
+                f"res.{name} was not read back: add {OPTIONAL_FIELDS[name]!r} to Settings.outputs "
+                f"(this render's outputs: {chosen!r})"
+            )
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def __repr__(self) -> str:
+        images = ", ".join(self.outputs)
+        return (
+            f"RenderResult({self.width}x{self.height}, spp={self.settings.spp}, "
+            f"method={self.settings.method!r}, outputs=({images}), clock={self.clock!r})"
+        )
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The images this result holds, as ``Settings.outputs`` names them (``visibility``
+        and ``valid`` always)."""
+        held = {OPTIONAL_FIELDS[name] for name in OPTIONAL_FIELDS if name in self.__dict__}
+        return ("visibility", "valid", *(n for n in ("lit", "position", "normal", "color") if n in held))
 
     @property
     def width(self) -> int:
@@ -160,12 +219,6 @@ class RenderResult:
     @property
     def height(self) -> int:
         return int(self.visibility.shape[0])
-
-    @property
-    def surface(self) -> np.ndarray:
-        """(H, W) bool: True where a surface was seen."""
-        seen: np.ndarray = ~np.isnan(self.position[..., 0])
-        return seen
 
     @property
     def table1(self) -> dict[str, float]:

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from izbshadow.result import RenderResult
+from izbshadow.result import NOT_READ, OPTIONAL_FIELDS, RenderResult
 
 # Counters that are a property of the frame, not a sum over its bands.
 _MAX_COUNTERS = ("max_list_length", "light_resolution")
@@ -37,6 +37,8 @@ def stitch(bands: list[RenderResult], height: int) -> RenderResult:
     first = bands[0]
 
     def stack(name: str) -> np.ndarray:
+        if name in OPTIONAL_FIELDS and name not in first.__dict__:
+            return NOT_READ  # Settings.outputs left it out
         out = np.concatenate([getattr(b, name) for b in bands], axis=0)[:height]
         out.setflags(write=False)
         return out
@@ -73,6 +75,7 @@ def stitch(bands: list[RenderResult], height: int) -> RenderResult:
         position_local=stack("position_local"),
         normal=stack("normal"),
         color=stack("color"),
+        surface=stack("surface"),
         counters=counters,
         timings_ms=timings,
         frusta=tuple(f for b in bands for f in b.frusta),

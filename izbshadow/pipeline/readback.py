@@ -12,7 +12,8 @@ from izbshadow.errors import IzbOverflowError, IzbOverflowWarning, warn_caller
 from izbshadow.pipeline.frame import Frame
 from izbshadow.pipeline.layout import COUNTER_SLOTS, NODES_PER_PIXEL
 from izbshadow.pipeline.list_statistics import list_statistics
-from izbshadow.result import COUNTER_NAMES, RenderResult, popcount32
+from izbshadow.result import COUNTER_NAMES, NOT_READ, RenderResult, popcount32
+from izbshadow.settings import OPTIONAL_OUTPUTS
 
 
 class Staging:
@@ -34,6 +35,15 @@ class Staging:
         buf = self._buffer(key, (tex.height, tex.width, channels), dtype)
         tex.read_into(buf)
         return buf[::-1]
+
+    def read_rgb(self, fbo: moderngl.Framebuffer, attachment: int) -> np.ndarray:
+        """(H, W, 3) float32 of one float attachment, row 0 = top, in a fresh contiguous array:
+        the GL drops the fourth channel as it copies, so only the rows are flipped here (a
+        strided copy of a 4-channel read costs 3x as long)."""
+        width, height = fbo.size
+        buf = self._buffer(("rgb", str(attachment)), (height, width, 3), np.float32)
+        fbo.read_into(buf, components=3, attachment=attachment, dtype="f4")
+        return np.ascontiguousarray(buf[::-1])
 
     def read_buffer(self, buffer: moderngl.Buffer, dtype: type, height: int, width: int) -> np.ndarray:
         """(H, W) view of a per-pixel storage buffer, row 0 = top."""
@@ -63,20 +73,26 @@ def assemble_result(
     surface = (flags & 1) != 0
     valid = (flags & 2) != 0
     visibility = np.ascontiguousarray(mask[..., 0])
-    # One contiguous copy each: the G-buffer already holds NaN where no surface is.
-    local = np.array(staging.read(screen.position, 4, np.float32)[..., :3])
-    origin = frame.scene.origin
-    # World positions in float32 (what float32 can hold); position_local keeps the exact
-    # values. Both are read-only, so without an origin they can share one array.
-    position = local + origin.astype(np.float32) if origin.any() else local
-    normal = np.array(staging.read(screen.normal, 4, np.float32)[..., :3])
-    color = np.array(staging.read(screen.color, 4, np.float32)[..., :3])
     settings = frame.settings
-    if settings.method == "shadow_map" and frame.lit_at_all:
-        pcf = staging.read_buffer(screen.pcf_lit, np.float32, h, w)
-        lit = np.where(valid, pcf, np.float32(1.0)).astype(np.float32)
-    else:
-        lit = (popcount32(visibility).astype(np.float32) / settings.spp).astype(np.float32)
+    outputs = OPTIONAL_OUTPUTS if settings.outputs is None else settings.outputs
+    origin = frame.scene.origin
+    local = position = normal = color = lit = NOT_READ
+    if "position" in outputs:
+        # The G-buffer already holds NaN where no surface is.
+        local = staging.read_rgb(screen.surface_attributes, 0)
+        # World positions in float32 (what float32 can hold); position_local keeps the exact
+        # values. Both are read-only, so without an origin they can share one array.
+        position = local + origin.astype(np.float32) if origin.any() else local
+    if "normal" in outputs:
+        normal = staging.read_rgb(screen.surface_attributes, 1)
+    if "color" in outputs:
+        color = staging.read_rgb(screen.output, 0)
+    if "lit" in outputs:
+        if settings.method == "shadow_map" and frame.lit_at_all:
+            pcf = staging.read_buffer(screen.pcf_lit, np.float32, h, w)
+            lit = np.where(valid, pcf, np.float32(1.0)).astype(np.float32)
+        else:
+            lit = (popcount32(visibility).astype(np.float32) / settings.spp).astype(np.float32)
     timings = dict(timings)
     timings["readback"] = (time.perf_counter() - start) * 1e3
 
@@ -119,7 +135,7 @@ def assemble_result(
         )
         statistics = list_statistics(lengths, all_counters["izb_nodes"], all_counters["valid_pixels"])
     frustum = next((f for f in frame.frusta if f is not None), None)
-    for arr in (visibility, lit, valid, position, local, normal, color):
+    for arr in (visibility, lit, valid, surface, position, local, normal, color):
         arr.setflags(write=False)
     return RenderResult(
         visibility=visibility,
@@ -141,6 +157,7 @@ def assemble_result(
         frusta=frame.frusta,
         statistics=statistics,
         extra=_result_extra(frame, lengths),
+        surface=surface,
     )
 
 

@@ -11,7 +11,8 @@ from izbshadow.pipeline.layout import Binding, Unit
 
 
 class ShadePass:
-    """Lambert shading times visibility; also writes the final masks and pixel flags.
+    """Lambert shading times visibility (unless ``Settings.outputs`` leaves out color); also
+    writes the final masks and pixel flags.
 
     Reads: G-buffer, sample kinds, occlusion masks (or the baseline's PCF fractions).
     Writes: ``frame.screen.color`` and ``frame.screen.mask`` (visibility, flags).
@@ -28,7 +29,14 @@ class ShadePass:
         settings = frame.settings
         # The shadow-map baseline's lit fractions where it ran (something faces the light).
         pcf = settings.method != "izb" and frame.lit_at_all
-        defines = {**frame.light_defines, "SPP": settings.spp, "SHADOW_SOURCE_PCF": int(pcf)}
+        # Without color in the outputs only the masks and flags are written.
+        color = settings.outputs is None or "color" in settings.outputs
+        defines = {
+            **frame.light_defines,
+            "SPP": settings.spp,
+            "SHADOW_SOURCE_PCF": int(pcf),
+            "SHADE_COLOR": int(color),
+        }
         program = self.shaders.program("fullscreen.vert", "shade.frag", defines=defines, label="izb.shade")
         set_uniforms(
             program,
