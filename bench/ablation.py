@@ -61,7 +61,16 @@ SWITCHES = [
     ("dilation +0.5 texel (6.1)", lambda s: {"dilation": s.effective_dilation + 0.5}, "-"),
     # Not an optimisation but the other way to walk: positive = the raster walk is faster.
     ("raster walk -> compute walk (5.5)", {"light_walk": "compute"}, "(not in the paper)"),
+    # Small footprints walked on compute, the rest rasterised: positive = the raster is faster.
+    ("raster walk -> hybrid walk (5.5)", {"light_walk": "hybrid"}, "(not in the paper)"),
+    # What Settings() picks for this device (izbshadow.settings.device_defaults) against the
+    # paper's choices: negative = the device's defaults are faster.
+    ("paper's choices -> device defaults", {"cascades": None, "light_walk": None}, "-"),
+    # Settings.outputs=(): the shade pass writes the masks only (readback is not in "total").
+    ("every output -> masks only", {"outputs": ()}, "-"),
 ]
+# The paper's system, every switch on: 4 cascades and the raster walk on every device.
+BASE = {"cascades": 4, "light_walk": "raster"}
 
 
 PARSER = {"scenes": SCENES}  # bench_parser options
@@ -69,7 +78,7 @@ PARSER = {"scenes": SCENES}  # bench_parser options
 
 def run_scene(r: izb.ShadowRenderer, name: str, spp: int, repeats: int) -> list[dict]:
     ps = scenes.get(name)
-    base_settings = izb.Settings(spp=spp)
+    base_settings = izb.Settings(spp=spp, **BASE)
     base_ms, base = measure(r, ps, base_settings, repeats)
     out = []
     for label, change, paper in SWITCHES:
@@ -130,7 +139,8 @@ def write_docs(payload: dict) -> None:
     body = (
         f"## Ablation: each optimisation's gain, {width}×{height}\n\n{device_line(payload['device'])}\n"
         f"Command: `{payload['command']}`. Gain = frame time with the switch off ÷ with every "
-        f"switch on − 1, both measured in the same run (median of {payload['repeats']} frames), "
+        "switch on (the paper's system: 4 cascades, the raster walk) − 1, both measured in the "
+        f"same run (median of {payload['repeats']} frames), "
         f"over the scenes {', '.join(payload['scenes'])}. A negative gain means the optimisation "
         "costs more than it saves on this device. The mask column checks every scene's "
         "visibility bit for bit (at 32 spp, approximate insertion's coverage depends on the grids "

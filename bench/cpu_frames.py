@@ -53,6 +53,8 @@ SIZES = "320x240,640x480,1920x1080"
 SPPS = "1,32"
 # The scene of our own: a scanned mesh (shared/scenes/bunny.ply) on a ground plane.
 OWN_MESH = "bunny.ply"
+# The resolved Settings each case reports.
+REPORTED_SETTINGS = ("cascades", "light_resolution", "light_walk", "outputs")
 
 
 def load_scene(name: str) -> Any:
@@ -190,8 +192,11 @@ def run_case(
     repeats: int,
 ) -> dict[str, Any]:
     renderer.resize(*size)
-    settings = izb.Settings(spp=spp)
-    izb_s, res = measure(lambda: renderer.render(ps.scene, ps.camera, ps.light, settings), repeats)
+    # Timed as the Embree pipeline delivers its frame: the masks (visibility, valid) read back.
+    settings = izb.Settings(spp=spp, outputs=())
+    izb_s, timed_res = measure(lambda: renderer.render(ps.scene, ps.camera, ps.light, settings), repeats)
+    # One more frame, untimed, with the positions the agreement compares.
+    res = renderer.render(ps.scene, ps.camera, ps.light, settings.replace(outputs=("position",)))
     resolved = res.settings
     ray_s, (mask, position, valid) = measure(
         lambda: embree.frame(ps.camera, ps.light, resolved, size), repeats
@@ -214,9 +219,9 @@ def run_case(
         "rays_ms": rays_s * 1e3,
         "rays_over_izbshadow": rays_s / izb_s,
         "rays_agreement": rays_agree,
-        "timings_ms": res.timings_ms,
+        "timings_ms": timed_res.timings_ms,
         "rays_timings_ms": rays.timings_ms,
-        "settings": {k: resolved.as_dict()[k] for k in ("cascades", "light_resolution", "light_walk")},
+        "settings": {k: timed_res.settings.as_dict()[k] for k in REPORTED_SETTINGS},
     }
 
 
@@ -253,6 +258,22 @@ def docs_section(payload: dict[str, Any]) -> None:
         ],
         rows,
     )
+    passes = ["gbuffer", "bounds", "build_izb", "zcull", "light_raster", "shade", "readback"]
+    where = markdown_table(
+        ["scene", "size", "spp", "walk", *passes, "frame"],
+        [
+            [
+                case["scene"],
+                case["size"],
+                case["spp"],
+                f"{case['settings']['cascades']} {case['settings']['light_walk']}",
+                *(f"{case['timings_ms'].get(p, 0.0):.0f}" for p in passes),
+                f"{case['izbshadow_ms']:.0f}",
+            ]
+            for case in payload["cases"]
+            if case["size"] in ("320x240", "1920x1080")
+        ],
+    )
     body = (
         "### Whole frames on a CPU against an Embree pipeline (BVH reused)\n\n"
         f"{device_line(payload['device'])}; `{payload['command']}`. Median wall time per frame "
@@ -262,7 +283,14 @@ def docs_section(payload: dict[str, Any]) -> None:
         "its sample points, the reference's maths, its BVH reused). Ratio > 1: izbshadow is "
         "faster. Agreement: "
         "samples of the pixels where both see the same point of a surface facing the light "
-        "(rays: the IZB's masks against the rays', over the pixels both find valid).\n\n" + table
+        "(rays: the IZB's masks against the rays', over the pixels both find valid). Both "
+        "sides deliver the masks: izbshadow renders with `Settings(outputs=())` (the agreement "
+        "comes from one more, untimed frame that also reads positions).\n\n"
+        + table
+        + "\n\n#### Where the time goes\n\n"
+        "The timed izbshadow frames above, per pass (ms, the last frame's wall clock after "
+        "`ctx.finish()`; *walk*: the cascades and light walk `Settings()` chose; `zcull` is the "
+        "raster's z-cull prepass, `light_raster` the light-space pass whichever walk runs it).\n\n" + where
     )
     update_docs_section("cpu_frames", body)
 

@@ -1,7 +1,7 @@
 """What ``Settings(cascades=None, light_walk=None)`` should pick on this device.
 
 For each size, scene and spp: the frame ``total`` of the paper's choices (4 cascades, the raster
-walk), of one frustum with the raster, and of one frustum with the compute walk (medians of
+walk), and of one frustum with the raster, the compute walk and the hybrid walk (medians of
 interleaved frames, so all see the same machine), and the samples whose masks differ from the
 paper's choices' (0 at 1 spp; approximate 32-spp insertion moves a few, docs/quality.md) with
 each one's agreement with Embree shadow rays from the very sample points. The defaults in
@@ -45,6 +45,7 @@ CHOICES = {
     "4 raster": {"cascades": 4, "light_walk": "raster"},
     "1 raster": {"cascades": 1, "light_walk": "raster"},
     "1 compute": {"cascades": 1, "light_walk": "compute"},
+    "1 hybrid": {"cascades": 1, "light_walk": "hybrid"},
 }
 
 
@@ -112,7 +113,7 @@ def write_docs(payload: dict[str, Any]) -> None:
             "## Device defaults: cascades and light walk\n\n"
             f"{device_line(payload['device'])}\nCommand: `{payload['command']}`. Frame `total` (ms, "
             f"median of {payload['repeats']} interleaved frames) of 4 cascades with the raster walk "
-            "(the paper's choices), one frustum with the raster, and one with the compute walk; "
+            "(the paper's choices), and one frustum with the raster, the compute and the hybrid walk; "
             "*default* is what `Settings()` picks on this device "
             "(`izbshadow.settings.device_defaults`); *samples moved*: the most samples any choice's "
             "mask differs from the paper's choices' by; *agree*: valid (pixel, sample) pairs "

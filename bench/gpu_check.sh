@@ -101,6 +101,8 @@ run() {
     # the raster walk: where the graphics pipeline is a small part of the chip, fragment
     # arithmetic runs far slower than compute and the compute walk may win.
     step gpu_ablation.log bench/ablation.py --scenes sunset_city,terrain
+    # What Settings() should pick on a GPU (cascades, light walk): today the paper's choices.
+    step gpu_device_defaults.log bench/device_defaults.py --sizes 320x240,1920x1080 --scenes sunset_city,terrain --repeats 2
     # Last: where cascades cut the longest list most (the city from the ground), whether the
     # frame follows on a GPU, where divergence costs.
     step gpu_cascades.log bench/cascades.py

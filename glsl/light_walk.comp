@@ -14,6 +14,9 @@
 //           grid's tiles: software drivers cut an invocation's loops short past 65,535
 //           iterations, see common/loop_budget.glsl).
 //  STAGE 3, a group per listed tile: each invocation walks PER_SIDE x PER_SIDE texels of it.
+// With HYBRID (Settings.light_walk = "hybrid") only stage 1 runs: the triangles whose
+// footprints are too large to walk in one invocation are listed for the light raster's
+// indirect draw instead (common/kept_triangles.glsl), whose early-z visits their texels.
 // For GPUs whose graphics pipeline is a small part of the chip; on llvmpipe the raster's
 // early-z rejects texels far more cheaply (docs/platform-notes.md).
 #ifndef STAGE
@@ -24,6 +27,9 @@
 #endif
 #ifndef INLINE_WALKS
 #error "INLINE_WALKS must be defined (0: stage 1 only stores large footprints, after an overflow)"
+#endif
+#ifndef HYBRID
+#error "HYBRID must be defined (1: stage 1 lists its large footprints' triangles for the light raster)"
 #endif
 #define TILE WALK_TILE_SIDE  // texels a tile side (izbshadow/pipeline/layout.py)
 #define PER_SIDE (TILE / 8)  // texels a side each of a tile's 8 x 8 invocations walks
@@ -44,8 +50,12 @@ layout(local_size_x = 64) in;
 #include "common/visibility_test.glsl"
 #include "common/list_walk.glsl"
 #include "common/loop_budget.glsl"
+#if HYBRID
+#include "common/kept_triangles.glsl"
+#endif
 FURTHEST_DEPTH_BUFFER(readonly);
 
+#if !HYBRID  // the tile stages' blocks: a hybrid walk stays within 16 storage blocks
 // (large footprint, tile y << 16 | tile x) of every large footprint's tiles.
 layout(std430, binding = BINDING_WALK_TILES) buffer Tiles { uint tile_count; uint large_count; uvec2 tiles[]; };
 // Each large footprint, stored once by stage 1 so stage 3's invocations need not rebuild it.
@@ -53,6 +63,7 @@ struct LargeFootprint { vec4 edge0, edge1, edge2, plane, bounds; vec4 lines[3]; 
 layout(std430, binding = BINDING_WALK_LARGE) buffer LargeFootprints { LargeFootprint large[]; };
 // Per tile of this frustum's grid: its furthest node depth as float bits (0 = no node).
 layout(std430, binding = BINDING_WALK_TILE_DEPTHS) buffer TileDepths { uint tile_furthest[]; };
+#endif
 
 // A rasteriser snaps vertices to 1/256 of a pixel (8 sub-pixel bits, llvmpipe's too), so its
 // coverage of the footprint's edges can reach that much further: grow the footprint by it, so
@@ -122,6 +133,7 @@ ivec2 row_span(Footprint fp, int y, ivec2 columns) {
     return ivec2(max(first, columns.x), min(last, columns.y));
 }
 
+#if !HYBRID
 // Whether the footprint's lines leave any of the tile's texel centres inside, and (with
 // z-cull) the tile holds a node the triangle may shadow.
 bool touches_tile(Footprint fp, ivec2 tile) {
@@ -156,6 +168,7 @@ Footprint stored_footprint(uint record, out uint triangle) {
     triangle = stored.info.z;
     return fp;
 }
+#endif
 
 // Triangle t of the bound chunk: its conservative footprint in this light frustum.
 bool triangle_footprint(uint t, out Footprint fp) {
@@ -188,6 +201,14 @@ void run_stage() {
 #endif
         return;
     }
+#if HYBRID
+    // A large footprint: the light raster draws it (in no fixed order: the masks do not depend
+    // on it, the test counts of node removal may).
+    keep_triangle(atomicAdd(kept_index_count, 3u) / 3u, t, u_first_triangle + t);
+#if COUNTERS
+    atomicAdd(counters[CTR_LIGHT_TRIANGLES], 1u);
+#endif
+#else
     // A large footprint: stored, for stage 2 to list its tiles.
     uint record = atomicAdd(large_count, 1u);
     if (record < u_large_capacity) {
@@ -198,6 +219,7 @@ void run_stage() {
                     vec4(fp.lines[2], fp.depth_plane.z)),
             uvec4(floatBitsToUint(fp.depth_min), uint(fp.line_count), u_first_triangle + t, 0u));
     }
+#endif
 }
 #elif STAGE == WALK_STAGE_LIST_TILES
 void run_stage() {

@@ -32,13 +32,7 @@ layout(local_size_x = 64) in;
 #include "common/occluder_planes.glsl"
 #include "common/light_footprint.glsl"
 #include "common/scene_triangles.glsl"
-
-// DrawElementsIndirectCommand: index count (3 a kept triangle), instance count, first index,
-// base vertex, base instance; the host writes (0, 1, 0, 0, 0) before each chunk, stage 1 the count.
-layout(std430, binding = BINDING_CULL_COMMAND) buffer DrawCommand { uint kept_index_count; uint command_rest[4]; };
-layout(std430, binding = BINDING_CULL_KEPT) writeonly buffer KeptIndices { uint kept_indices[]; };
-// Each kept triangle's index in the scene: the raster's gl_PrimitiveID counts kept triangles.
-layout(std430, binding = BINDING_CULL_TRIANGLES) writeonly buffer KeptTriangles { uint kept_triangles[]; };
+#include "common/kept_triangles.glsl"     // stage 1 writes the draw's count
 // Per group of 64 triangles: which it keeps (bit i: its triangle i), and how many (stage 0),
 // then its first place in the kept list (stage 1).
 struct CullGroup { uvec2 kept; uint count; uint first; };
@@ -120,10 +114,6 @@ void main() {
     if ((g.kept[word] & (1u << bit)) == 0u) return;
     // Kept triangles of the group before this one: the low words, then this word's lower bits.
     uint before = (word == 1u ? uint(bitCount(g.kept.x)) : 0u) + uint(bitCount(g.kept[word] & ((1u << bit) - 1u)));
-    uint slot = g.first + before;
-    kept_indices[3u * slot] = indices[3u * t];
-    kept_indices[3u * slot + 1u] = indices[3u * t + 1u];
-    kept_indices[3u * slot + 2u] = indices[3u * t + 2u];
-    kept_triangles[slot] = u_first_triangle + t;
+    keep_triangle(g.first + before, t, u_first_triangle + t);
 }
 #endif

@@ -26,7 +26,7 @@ Clock = Literal["auto", "wall", "gpu"]
 
 Insertion = Literal["approximate", "exact"]
 MaskTest = Literal["table", "exact"]
-LightWalk = Literal["raster", "compute"]
+LightWalk = Literal["raster", "compute", "hybrid"]
 # What a renderer's GL runs on: Mesa's CPU rasterisers ("cpu") or a graphics chip ("gpu").
 DeviceClass = Literal["cpu", "gpu"]
 
@@ -156,14 +156,20 @@ class Settings:
         How the light-space pass (5) visits each triangle's conservative footprint:
         ``"raster"`` (the paper: a conservative rasterisation whose fragments walk the lists)
         or ``"compute"`` (a compute thread per triangle walks the same texels without the
-        raster pipeline; large footprints are shared out in 16 x 16-texel tiles). For GPUs
+        raster pipeline; large footprints are shared out in 16 x 16-texel tiles), or
+        ``"hybrid"`` (a compute thread per triangle walks footprints of up to 256 texels, and
+        the raster draws the triangles with larger ones: the single-threaded geometry stage of
+        a CPU rasteriser then runs only on those, and no footprint is shared out in tiles; it
+        needs the per-frustum cull's storage blocks, and ignores ``frustum_culling``, whose
+        test it makes itself). For GPUs
         whose graphics pipeline is a small part of the chip; on llvmpipe it is slower
         (docs/benchmarks.md, ablation). Changes speed, never the mask, but for rare samples of
         approximate 32-spp insertion, whose coverage depends on which texels a footprint's
         edge reaches. ``None`` (the default) picks for the device (:func:`device_defaults`):
-        the raster on a GPU; on a CPU rasteriser the compute walk over small light grids, whose
-        triangles cover few texels each (it skips the geometry stage, which llvmpipe runs on
-        one thread), the raster over larger ones. ``RenderResult.settings`` has the walk used.
+        the raster on a GPU; on a CPU rasteriser the hybrid walk over light grids of up to
+        1024 texels a side (images up to about 960x540), whose triangles mostly cover few
+        texels each, and the raster over larger ones. ``RenderResult.settings`` has the walk
+        used.
     conservative
         Conservative raster: ``"geometry"`` (geometry-shader dilation, Hasselgren et al.),
         ``"nv"`` (``GL_NV_conservative_raster``; an error where the context lacks it) or ``"auto"``
@@ -265,9 +271,12 @@ class Settings:
             )
         check.choice("conservative", self.conservative, ("auto", "geometry", "nv"))
         if self.light_walk is not None:
-            check.choice("light_walk", self.light_walk, ("raster", "compute"))
-        if self.light_walk == "compute" and self.conservative == "nv":
-            raise IzbValueError("conservative='nv' is a raster mode; use light_walk='raster' with it")
+            check.choice("light_walk", self.light_walk, ("raster", "compute", "hybrid"))
+        if self.light_walk in ("compute", "hybrid") and self.conservative == "nv":
+            raise IzbValueError(
+                "conservative='nv' is a raster mode; use light_walk='raster' with it, "
+                f"not {self.light_walk!r}"
+            )
         check.choice("clock", self.clock, ("auto", "wall", "gpu"))
         for name in _BOOL_FIELDS:
             set_field(name, check.boolean(name, getattr(self, name)))
@@ -389,20 +398,20 @@ class DeviceDefaults:
     light_walk: LightWalk
 
 
-# On a CPU rasteriser the compute walk beats the raster up to this light grid side, past
-# which its per-texel loops cost more than the raster's early-z (bench/device_defaults.py).
-CPU_COMPUTE_WALK_MAX_GRID = 512
+# On a CPU rasteriser the hybrid walk beats the raster up to this light grid side, past which
+# most footprints are large and its compute stage is cost without gain (bench/device_defaults.py).
+CPU_HYBRID_WALK_MAX_GRID = 1024
 
 
 def device_defaults(device: DeviceClass, light_resolution: int) -> DeviceDefaults:
     """The cascades and light walk ``Settings`` leaves to the device, for a light grid of
     ``light_resolution`` texels a side: on a GPU the paper's (4 cascades, the raster); on a
-    CPU rasteriser one frustum, and the compute walk over grids up to
-    :data:`CPU_COMPUTE_WALK_MAX_GRID` texels a side. Measured by bench/device_defaults.py
+    CPU rasteriser one frustum, and the hybrid walk over grids up to
+    :data:`CPU_HYBRID_WALK_MAX_GRID` texels a side. Measured by bench/device_defaults.py
     (docs/benchmarks.md, device defaults)."""
     if device == "gpu":
         return DeviceDefaults(cascades=4, light_walk="raster")
-    walk: LightWalk = "compute" if light_resolution <= CPU_COMPUTE_WALK_MAX_GRID else "raster"
+    walk: LightWalk = "hybrid" if light_resolution <= CPU_HYBRID_WALK_MAX_GRID else "raster"
     return DeviceDefaults(cascades=1, light_walk=walk)
 
 

@@ -25,12 +25,14 @@ GLSL = Path(__file__).resolve().parents[1] / "glsl"
 
 # Frames that between them compile every program of the pipeline.
 FRAMES = [
-    ("sun", {}),
-    ("sun", {"spp": 32}),
+    ("sun", {"light_walk": "raster"}),
+    ("sun", {"spp": 32, "light_walk": "raster"}),
     ("sun", {"spp": 8, "insertion": "exact", "light_walk": "compute"}),
     ("sun", {"light_walk": "compute"}),
+    ("sun", {"light_walk": "hybrid"}),
+    ("sun", {"spp": 32, "light_walk": "hybrid"}),
     ("sun", {"method": "shadow_map", "pcf": 3}),
-    ("point", {}),
+    ("point", {"light_walk": "raster"}),
 ]
 
 

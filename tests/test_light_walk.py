@@ -26,18 +26,26 @@ RASTER = izb.Settings(light_resolution=512, cascades=4, light_walk="raster")
 COMPUTE = RASTER.replace(light_walk="compute")
 
 
-def _both(renderer, ps, settings: izb.Settings):
-    raster = renderer.render(ps.scene, ps.camera, ps.light, settings)
-    compute = renderer.render(ps.scene, ps.camera, ps.light, settings.replace(light_walk="compute"))
-    return raster, compute
+def _walks(renderer, ps, settings: izb.Settings):
+    """The raster, compute and hybrid walks' frames of ``settings``."""
+    return tuple(
+        renderer.render(ps.scene, ps.camera, ps.light, settings.replace(light_walk=walk))
+        for walk in ("raster", "compute", "hybrid")
+    )
 
 
 @pytest.mark.parametrize("name", scenes.NAMES)
 def test_compute_walk_equals_the_raster_walk(renderer, name, report_rate) -> None:
     renderer.resize(128, 96)
     ps = scenes.get(name)
-    raster, compute = _both(renderer, ps, RASTER)
+    raster, compute, hybrid = _walks(renderer, ps, RASTER)
     assert np.array_equal(compute.visibility, raster.visibility)
+    assert np.array_equal(hybrid.visibility, raster.visibility)
+    report_rate(
+        f"{name}: the hybrid walk drew {hybrid.counters['light_triangles']:,} of the raster's "
+        f"{raster.counters['light_triangles']:,} triangles"
+    )
+    assert hybrid.counters["light_triangles"] <= raster.counters["light_triangles"]
     # The same texels pass z-cull, and a few more: the compute walk grows each footprint by
     # the 1/256 texel a rasteriser may snap its edges outwards.
     frags = raster.counters["light_fragments"], compute.counters["light_fragments"]
@@ -57,17 +65,19 @@ def test_compute_walk_equals_the_raster_walk_for_positional_lights(renderer, lig
     else:
         lamp = centre_point_light(base.scene)  # six cube faces; triangles cross the faces' near planes
     ps = scenes.ProceduralScene(base.scene, base.camera, lamp, f"hairball {light}", {})
-    raster, compute = _both(renderer, ps, RASTER)
+    raster, compute, hybrid = _walks(renderer, ps, RASTER)
     assert ((raster.visibility & 1) == 0)[raster.valid].sum() > 50
     assert np.array_equal(compute.visibility, raster.visibility)
+    assert np.array_equal(hybrid.visibility, raster.visibility)
 
 
 def test_exact_multisample_insertion_is_equal_too(renderer) -> None:
     renderer.resize(96, 96)
     ps = scenes.get("wires")
     settings = izb.Settings(spp=32, insertion="exact", cascades=1, light_resolution=48)
-    raster, compute = _both(renderer, ps, settings)
+    raster, compute, hybrid = _walks(renderer, ps, settings)
     assert np.array_equal(compute.visibility, raster.visibility)
+    assert np.array_equal(hybrid.visibility, raster.visibility)
 
 
 @pytest.mark.reference
@@ -76,17 +86,18 @@ def test_compute_walk_at_32_spp_matches_embree(renderer, name, report_rate) -> N
     renderer.resize(128, 96)
     ps = scenes.get(name)
     settings = izb.Settings(spp=32, light_resolution=128)
-    raster, res = _both(renderer, ps, settings)
+    raster, res, hybrid = _walks(renderer, ps, settings)
     ref = reference.visibility(ps.scene, res, ps.light)
-    rep = reference.mismatch_report(res.visibility, ref, res.valid, spp=32)
     raster_rep = reference.mismatch_report(raster.visibility, ref, raster.valid, spp=32)
-    samples = max(rep["valid_pixels"] * 32, 1)
-    report_rate(
-        f"{name} 32 spp: compute walk agrees on {100 - rep['rate'] * 100:.3f} % of samples, "
-        f"the raster walk on {100 - raster_rep['rate'] * 100:.3f} %"
-    )
-    assert 1 - rep["rate"] >= 0.995 and rep["leaks"] / samples <= 0.01
-    assert rep["rate"] <= raster_rep["rate"] + 1e-4
+    for walk, frame in (("compute", res), ("hybrid", hybrid)):
+        rep = reference.mismatch_report(frame.visibility, ref, frame.valid, spp=32)
+        samples = max(rep["valid_pixels"] * 32, 1)
+        report_rate(
+            f"{name} 32 spp: {walk} walk agrees on {100 - rep['rate'] * 100:.3f} % of samples, "
+            f"the raster walk on {100 - raster_rep['rate'] * 100:.3f} %"
+        )
+        assert 1 - rep["rate"] >= 0.995 and rep["leaks"] / samples <= 0.01
+        assert rep["rate"] <= raster_rep["rate"] + 1e-4
 
 
 @pytest.mark.slow  # seven sunset_city frames: 11-18 s
@@ -243,8 +254,8 @@ def test_the_device_default_is_the_raster_where_the_compute_walk_cannot_run(rend
     ps = scenes.get("wires")
     pipeline = renderer.pipeline
     chosen = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings()).settings
-    expected = "compute" if pipeline.device_class == "cpu" else "raster"
-    assert chosen.light_walk == expected and chosen.cascades == (1 if expected == "compute" else 4)
+    expected = "hybrid" if pipeline.device_class == "cpu" else "raster"
+    assert chosen.light_walk == expected and chosen.cascades == (1 if expected == "hybrid" else 4)
     base = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings())
     monkeypatch.setattr(pipeline, "limits", dataclasses.replace(pipeline.limits, storage_bindings=8))
     res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings())

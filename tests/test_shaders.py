@@ -344,7 +344,7 @@ def test_a_missing_define_points_at_the_guard_in_its_include(gl) -> None:
     lib = ShaderLibrary(gl, defines=glsl_defines())
     defines = {"FRUSTUM_LAYOUT": 0, "LIGHT_POSITIONAL": 0, "LIGHT_SPOT": 0, "SPP": 1}
     with pytest.raises(ShaderCompileError) as info:
-        lib.compute("light_walk.comp", {**defines, "STAGE": 1, "ZCULL": 1, "INLINE_WALKS": 1})
+        lib.compute("light_walk.comp", {**defines, "STAGE": 1, "ZCULL": 1, "INLINE_WALKS": 1, "HYBRID": 0})
     err = info.value
     assert err.file is not None and err.file.startswith("common/") and err.line is not None
     lines = (glsl_root() / err.file).read_text().splitlines()

@@ -104,8 +104,9 @@ def plan_frame(
             "a comparison method is registered by the module that brings its library in"
         )
     resolved = settings.for_image(width, height, device)
-    chosen_compute = settings.light_walk is None and resolved.light_walk == "compute"
-    if chosen_compute and compute_walk_unavailable(limits, scene_vertex_bytes) is not None:
+    walk = resolved.light_walk or "raster"
+    chosen_walk = settings.light_walk is None and walk != "raster"
+    if chosen_walk and compute_walk_unavailable(limits, scene_vertex_bytes, walk) is not None:
         resolved = resolved.replace(light_walk="raster")
     settings = resolved
     rows = band_rows(limits, width, height, settings, light)
@@ -113,19 +114,26 @@ def plan_frame(
     return FramePlan(settings, light, width, height, bands, walk_limit)
 
 
-def compute_walk_unavailable(limits: GLLimits, scene_vertex_bytes: int) -> str | None:
-    """Why ``light_walk="compute"`` cannot run on this GL for a scene of ``scene_vertex_bytes``
-    of positions (None when it can): it binds storage blocks up to ``Binding.WALK_LARGE`` and
-    reads every position as one block."""
-    if limits.storage_bindings <= Binding.WALK_LARGE:
+def compute_walk_unavailable(limits: GLLimits, scene_vertex_bytes: int, walk: str = "compute") -> str | None:
+    """Why ``light_walk=walk`` (``"compute"`` or ``"hybrid"``) cannot run on this GL for a scene
+    of ``scene_vertex_bytes`` of positions (None when it can): it binds storage blocks up to
+    ``Binding.WALK_LARGE`` (the hybrid walk up to ``Binding.CULL_TRIANGLES``, read in the
+    geometry stage too) and reads every position as one block."""
+    last = Binding.WALK_LARGE if walk == "compute" else max(Binding.WALK_LARGE, Binding.CULL_TRIANGLES)
+    if limits.storage_bindings <= last:
         return (
-            f"light_walk='compute' binds storage buffers up to binding {int(Binding.WALK_LARGE)}, and "
+            f"light_walk={walk!r} binds storage buffers up to binding {int(last)}, and "
             f"this GL has {limits.storage_bindings} (GL_MAX_SHADER_STORAGE_BUFFER_BINDINGS); use "
             "light_walk='raster'"
         )
+    if walk == "hybrid" and limits.geometry_storage_blocks < 1:
+        return (
+            "light_walk='hybrid' reads the listed triangles in the geometry stage, where this GL "
+            "has no storage blocks (GL_MAX_GEOMETRY_SHADER_STORAGE_BLOCKS); use light_walk='raster'"
+        )
     if scene_vertex_bytes > limits.max_block_bytes:
         return (
-            f"light_walk='compute' reads the scene's {scene_vertex_bytes:,} bytes of vertex positions "
+            f"light_walk={walk!r} reads the scene's {scene_vertex_bytes:,} bytes of vertex positions "
             f"as one storage block, over this GL's {limits.max_block_bytes:,}-byte limit "
             "(GL_MAX_SHADER_STORAGE_BLOCK_SIZE); use light_walk='raster'"
         )

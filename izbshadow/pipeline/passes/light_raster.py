@@ -10,6 +10,7 @@ from izbshadow.gl.limits import GLLimits
 from izbshadow.gl.shaders import ShaderLibrary
 from izbshadow.pipeline.frame import Frame
 from izbshadow.pipeline.passes.edge_masks import EdgeMaskTables
+from izbshadow.pipeline.passes.light_walk import LightWalkPass
 from izbshadow.pipeline.passes.list_walk import bind_walk_inputs, frustum_walk_uniforms, walk_defines
 from izbshadow.pipeline.passes.triangle_cull import TriangleCullPass, culling_unavailable
 
@@ -45,9 +46,16 @@ class LightRasterPass:
     PROFILE_STAGES = ("full", "no_walk", "no_fragments")
 
     def __init__(
-        self, ctx: moderngl.Context, shaders: ShaderLibrary, limits: GLLimits, edge_masks: EdgeMaskTables
+        self,
+        ctx: moderngl.Context,
+        shaders: ShaderLibrary,
+        limits: GLLimits,
+        edge_masks: EdgeMaskTables,
+        compute_walk: LightWalkPass,
     ) -> None:
         self.ctx = ctx
+        # With light_walk="hybrid" it walks the small footprints and lists the rest for us.
+        self.compute_walk = compute_walk
         self.shaders = shaders
         self.edge_masks = edge_masks
         self.profile_stage = "full"
@@ -61,8 +69,9 @@ class LightRasterPass:
         settings = frame.settings
         frustum = frame.frustum_index
         mode = conservative_mode(settings.conservative, set(self.ctx.extensions))
-        no_culling = culling_unavailable(frame, self.cull.limits)
-        frame.counts.frustum_culling = no_culling or "on"
+        hybrid = settings.light_walk == "hybrid"
+        no_culling = None if hybrid else culling_unavailable(frame, self.cull.limits)
+        frame.counts.frustum_culling = "by the hybrid walk" if hybrid else no_culling or "on"
         defines = {
             **walk_defines(frame),
             "PROFILE_STAGE": self.PROFILE_STAGES.index(self.profile_stage),
@@ -104,7 +113,9 @@ class LightRasterPass:
             self.ctx.enable_direct(GL_CONSERVATIVE_RASTERIZATION_NV)
 
         def draw() -> None:
-            if no_culling is None:
+            if hybrid:
+                self.compute_walk.draw_hybrid(frame, self.cull, program)
+            elif no_culling is None:
                 self.cull.draw(frame, cull_uniforms, program)  # counts what it keeps on the GPU
             else:
                 frame.scene_buffers.draw(program)

@@ -33,10 +33,12 @@ from izbshadow.pipeline.layout import (
 )
 from izbshadow.pipeline.passes.edge_masks import EdgeMaskTables
 from izbshadow.pipeline.passes.list_walk import bind_walk_inputs, frustum_walk_uniforms, walk_defines
+from izbshadow.pipeline.passes.triangle_cull import TriangleCullPass
 from izbshadow.pipeline.plan import compute_walk_unavailable
 from izbshadow.pipeline.scene_buffers import bind_index_chunks, triangles_per_chunk
 
-# Footprints of at most this many texels are walked by their triangle's own thread.
+# Footprints of at most this many texels are walked by their triangle's own thread (with
+# light_walk="hybrid" the larger ones go to the light raster).
 INLINE_TEXELS = 256
 FIRST_TILE_CAPACITY = 1 << 16
 
@@ -81,7 +83,8 @@ class LightWalkPass:
         limits = replace(
             self.limits, storage_bindings=self.max_bindings, max_block_bytes=self.max_block_bytes
         )
-        why = compute_walk_unavailable(limits, frame.scene_buffers.vertices.size)
+        walk = frame.settings.light_walk or "compute"
+        why = compute_walk_unavailable(limits, frame.scene_buffers.vertices.size, walk)
         if why is not None:
             raise IzbLimitError(why)
 
@@ -92,7 +95,7 @@ class LightWalkPass:
         self.check_fits(frame)
         # Its thread per triangle makes the footprint test itself: nothing to cull before it.
         frame.counts.frustum_culling = "not used by light_walk='compute'"
-        defines = {**walk_defines(frame), "ZCULL": int(settings.zcull)}
+        defines = {**walk_defines(frame), "ZCULL": int(settings.zcull), "HYBRID": 0}
         grids = frame.grids
         uniforms = {**frustum_walk_uniforms(frame), "u_inline_texels": INLINE_TEXELS}
         stages = {
@@ -127,6 +130,39 @@ class LightWalkPass:
         for first, triangles in bind_index_chunks(scene.indices, scene.triangle_count, self.chunk_triangles):
             listed = self._walk_chunk(stages, first, triangles)
             frame.counts.light_walk_tiles = (frame.counts.light_walk_tiles or 0) + listed
+
+    def draw_hybrid(self, frame: Frame, cull: TriangleCullPass, program: moderngl.Program) -> None:
+        """``light_walk="hybrid"`` over the frustum at ``frame.frustum_index``: walk the
+        footprints of at most INLINE_TEXELS texels here, and list the larger ones'
+        triangles for ``program`` (the light raster's, reading the kept triangles) to draw."""
+        self.check_fits(frame)
+        settings = frame.settings
+        defines = {
+            **walk_defines(frame),
+            "ZCULL": int(settings.zcull),
+            "STAGE": WalkStage.TRIANGLES,
+            "INLINE_WALKS": 1,
+            "HYBRID": 1,
+        }
+        shader = self.shaders.compute("light_walk.comp", defines, label="izb.light_walk.hybrid")
+        set_uniforms(
+            shader,
+            {
+                **frustum_walk_uniforms(frame),
+                "u_inline_texels": INLINE_TEXELS,
+                "u_first_listed": 0,
+                "u_large_capacity": 0,
+            },
+        )
+        bind_walk_inputs(shader, frame, self.edge_masks)
+        frame.grids.furthest_depth.bind_to_storage_buffer(Binding.FURTHEST_DEPTH)
+
+        def list_chunk(first: int, triangles: int) -> None:
+            set_uniforms(shader, {"u_triangles": triangles, "u_first_triangle": first})
+            dispatch_linear(shader, triangles, 64)
+            self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+
+        cull.draw_listed(frame, program, list_chunk)
 
     def _walk_chunk(self, stages: Stages, first: int, triangles: int) -> int:
         """Stage 0 over one chunk of triangles (walking the small footprints, storing the large

@@ -9,6 +9,7 @@ GL_MAX_SHADER_STORAGE_BLOCK_SIZE.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import moderngl
@@ -22,6 +23,8 @@ from izbshadow.pipeline.layout import CULL_GROUP_BYTES, INDEX_BYTES, Binding
 from izbshadow.pipeline.scene_buffers import SceneBuffers, bind_index_chunks, triangles_per_chunk
 
 GROUP = 64  # triangles per work group (glsl/triangle_cull.comp)
+# Lists a chunk's triangles to draw: (first triangle of the chunk, its triangles).
+ChunkLister = Callable[[int, int], None]
 # DrawElementsIndirectCommand before a chunk: no indices yet, one instance.
 EMPTY_COMMAND = np.array([0, 1, 0, 0, 0], np.uint32).tobytes()
 
@@ -83,8 +86,30 @@ class TriangleCullPass:
         ]
         for stage in stages:
             set_uniforms(stage, uniforms)
+
+        def list_chunk(first: int, triangles: int) -> None:
+            assert self.groups is not None
+            self.groups.bind_to_storage_buffer(Binding.CULL_GROUPS)
+            chunk = {"u_triangles": triangles, "u_first_triangle": first, "u_groups": -(-triangles // GROUP)}
+            for k, stage in enumerate(stages):
+                set_uniforms(stage, chunk)
+                if k == 1:
+                    stage.run(1, 1, 1)
+                else:
+                    dispatch_linear(stage, triangles, GROUP)
+                self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+
+        self.draw_listed(frame, program, list_chunk)
+
+    def draw_listed(self, frame: Frame, program: moderngl.Program, list_chunk: ChunkLister) -> None:
+        """Per chunk of the scene's triangles (its indices bound): ``list_chunk(first,
+        triangles)`` lists triangles to draw in the kept list and its draw command (bound, the
+        command emptied), then ``program`` draws them with one indirect draw."""
+        scene = frame.scene_buffers
+        if not scene.triangle_count:
+            return
         self._reserve(min(self.chunk_triangles, scene.triangle_count))
-        assert self.kept is not None and self.kept_triangles is not None and self.groups is not None
+        assert self.kept is not None and self.kept_triangles is not None
         scene.vertices.bind_to_storage_buffer(Binding.SCENE_POSITIONS)
         frame.fixed.counters.bind_to_storage_buffer(Binding.COUNTERS)
         vao = self._vertex_array(frame, program)
@@ -96,15 +121,7 @@ class TriangleCullPass:
             self.command.bind_to_storage_buffer(Binding.CULL_COMMAND)
             self.kept.bind_to_storage_buffer(Binding.CULL_KEPT)
             self.kept_triangles.bind_to_storage_buffer(Binding.CULL_TRIANGLES)
-            self.groups.bind_to_storage_buffer(Binding.CULL_GROUPS)
-            chunk = {"u_triangles": triangles, "u_first_triangle": first, "u_groups": -(-triangles // GROUP)}
-            for k, stage in enumerate(stages):
-                set_uniforms(stage, chunk)
-                if k == 1:
-                    stage.run(1, 1, 1)
-                else:
-                    dispatch_linear(stage, triangles, GROUP)
-                self.ctx.memory_barrier(moderngl.ALL_BARRIER_BITS)
+            list_chunk(first, triangles)
             vao.render_indirect(self.command, moderngl.TRIANGLES, count=1)
 
     @property
