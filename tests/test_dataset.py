@@ -18,6 +18,7 @@ from geometry import TRIANGLE_OBJ
 from izbshadow import image_io
 from izbshadow.dataset import SpecError, generate, load_index, load_spec, runner
 from izbshadow.dataset.storage import FsspecStorage, LocalStorage, storage_for
+from izbshadow.dataset.writer import DEPTH as WRITE_AHEAD
 from izbshadow.errors import IzbValueError
 
 SPEC = """\
@@ -135,12 +136,139 @@ def test_sigkill_then_resume_leaves_complete_frames_only(tmp_path, gl_context) -
             assert image_io.read_exr(path)["visibility"].shape == (48, 64)
 
 
+# -- a changed spec, the background writer ----------------------------------------------------
+KEYFRAMES = """
+keyframes = [
+  { time = 0, eye = [6, 3, 6], target = [0, 0, 0], sun = [30, 40] },
+  { time = 1, eye = [-6, 3, 6], target = [0, 0, 0], sun = [60, 50] },
+]
+"""
+
+
+def _spec_text(frames: int = 2, **replace: str) -> str:
+    text = SPEC.format(frames=frames, methods='["izb", "shadow_map"]')
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    return text
+
+
+def _key(tmp_path: Path, text: str, method: str = "izb") -> str:
+    path = tmp_path / f"{uuid.uuid4().hex}.toml"
+    path.write_text(text)
+    return load_spec(path).frame_key(method)
+
+
+def test_the_frame_key_follows_what_decides_a_frame(tmp_path) -> None:
+    mesh = tmp_path / "tri.obj"
+    mesh.write_text(TRIANGLE_OBJ)
+    with_mesh = {'procedural = "ground_sphere"\nparams = { triangles = 2000 }': 'mesh = "tri.obj"'}
+    (tmp_path / "spec.toml").write_text(_spec_text())
+    spec = load_spec(tmp_path / "spec.toml")
+    base = spec.frame_key("izb")
+    # Where the files go, which kinds, and (random views) how many frames: the same frames.
+    assert spec.with_output(tmp_path / "elsewhere").frame_key("izb") == base
+    assert _key(tmp_path, _spec_text(frames=7)) == base
+    assert _key(tmp_path, _spec_text(**{'dir = "out"': 'dir = "out"\npng = false'})) == base
+    changes = {
+        "seed": {"seed = 3": "seed = 4"},
+        "size": {"size = [64, 48]": "size = [64, 40]"},
+        "settings": {"light_resolution = 256": "light_resolution = 512"},
+        "another setting": {"cascades = 2": "cascades = 2, pcf = 3"},
+        "scene params": {"triangles = 3000": "triangles = 3001"},
+        "scene order": {'"wires"': '"hairball"'},
+        "camera": {"azimuth = [-20, 20]": "azimuth = [-20, 25]"},
+        "light": {"elevation = [20, 60]": "elevation = [20, 61]"},
+    }
+    keys = {}
+    for what, replace in changes.items():
+        if what == "spp":  # render.settings given another way: pcf = 2
+            replace = {
+                "light_resolution = 256, cascades = 2": "light_resolution = 256, cascades = 2, pcf = 2"
+            }
+        keys[what] = _key(tmp_path, _spec_text(**replace))
+    assert base not in keys.values() and len(set(keys.values())) == len(keys), keys
+    assert _key(tmp_path, _spec_text(), "shadow_map") != base
+    # A mesh by its contents; keyframed views by the frame count too.
+    one = _key(tmp_path, _spec_text(**with_mesh))
+    mesh.write_text(TRIANGLE_OBJ.replace("v 1 0 0", "v 2 0 0"))
+    assert _key(tmp_path, _spec_text(**with_mesh)) not in (one, base)
+    keyed = _spec_text(**{"[camera]": "[camera]" + KEYFRAMES, "azimuth = [-20, 20]\n": ""})
+    assert _key(tmp_path, keyed) != _key(tmp_path, keyed.replace("frames = 2", "frames = 3"))
+
+
+def test_the_frame_writer_keeps_order_and_the_frames_written_before_an_error(monkeypatch) -> None:
+    from izbshadow.dataset import writer
+
+    def fake_write(spec, index, views, storage):
+        time.sleep(0.01 * (index % 2))  # out of step with the caller
+        if index == 3:
+            raise OSError("disk full")
+        return [{"frame": index}]
+
+    monkeypatch.setattr(writer, "write_views", fake_write)
+    written: list[dict] = []
+    with pytest.raises(OSError, match="disk full"), writer.FrameWriter(None, None, written.extend) as w:
+        for i in range(6):
+            w.submit(i, [])
+    assert [r["frame"] for r in written] == [0, 1, 2, 4, 5]  # 4 and 5 were written after all
+
+
+@pytest.mark.gl
+def test_a_png_only_spec_reads_back_only_the_colour(tmp_path, gl_context) -> None:
+    (tmp_path / "both").mkdir()
+    (tmp_path / "png").mkdir()
+    both = load_spec(_write_spec(tmp_path / "both", frames=2))
+    text = SPEC.format(frames=2, methods='["izb"]').replace('dir = "out"', 'dir = "out"\nexr = false')
+    (tmp_path / "png" / "spec.toml").write_text(text)
+    png = load_spec(tmp_path / "png" / "spec.toml")
+    assert both.settings_for("izb").outputs is None and png.settings_for("izb").outputs == ("color",)
+    assert png.frame_key("izb") == both.frame_key("izb")  # the same frames, fewer files
+    for spec in (both, png):
+        generate(spec, progress=False)
+    records = [json.loads(line) for line in (png.out_dir / "index.jsonl").read_text().splitlines()]
+    assert [r["settings"]["outputs"] for r in records] == [["color"], ["color"]]
+    assert sorted(p.name for p in (png.out_dir / "frames").iterdir()) == ["000000_izb.png", "000001_izb.png"]
+    for name in ("000000_izb.png", "000001_izb.png"):
+        assert (png.out_dir / "frames" / name).read_bytes() == (both.out_dir / "frames" / name).read_bytes()
+
+
+@pytest.mark.gl
+def test_a_changed_spec_renders_its_frames_again(tmp_path, gl_context) -> None:
+    path = tmp_path / "spec.toml"
+    path.write_text(_spec_text().replace('["izb", "shadow_map"]', '["izb"]'))
+    assert generate(load_spec(path), progress=False).rendered == 2
+    # More frames of the same random views: only the new one renders.
+    path.write_text(path.read_text().replace("frames = 2", "frames = 3"))
+    report = generate(load_spec(path), progress=False)
+    assert (report.rendered, report.skipped) == (1, 2)
+    # Another light grid: every frame again, each listed once, with the new settings.
+    path.write_text(path.read_text().replace("light_resolution = 256", "light_resolution = 128"))
+    report = generate(load_spec(path), progress=False)
+    assert (report.rendered, report.skipped) == (3, 0)
+    records = _index(tmp_path)
+    assert sorted(r["frame"] for r in records) == [0, 1, 2]
+    assert {r["settings"]["light_resolution"] for r in records} == {128}
+    for rec in records:
+        exr = image_io.read_exr(tmp_path / "out" / rec["files"]["exr"])
+        assert exr["metadata"]["settings"]["light_resolution"] == 128
+    # A record without a key (written before frame keys) is not trusted either.
+    lines = (tmp_path / "out" / "index.jsonl").read_text().splitlines()
+    first = json.loads(lines[0])
+    del first["spec_key"]
+    (tmp_path / "out" / "index.jsonl").write_text("\n".join([json.dumps(first), *lines[1:]]) + "\n")
+    report = generate(load_spec(path), progress=False)
+    assert (report.rendered, report.skipped) == (1, 2)
+    assert sorted(r["frame"] for r in _index(tmp_path)) == [0, 1, 2]
+
+
 _BASE = SPEC.format(frames=2, methods='["izb"]')
 BAD_SPECS = {
     "render.methods": _BASE.replace('methods = ["izb"]', 'methods = ["raytrace"]'),
     "frames": _BASE.replace("frames = 2", "frames = 0"),
     "scenes[0].procedural": _BASE.replace('procedural = "wires"', 'procedural = "teapot"'),
     "render.settings": _BASE.replace("cascades = 2", "cascades = 9"),
+    "render.settings.outputs": _BASE.replace("cascades = 2", 'cascades = 2, outputs = ["color"]'),
     "unknown top-level": _BASE + "\n[bogus]\nx = 1\n",
     "camera.azimuth": _BASE.replace("azimuth = [-20, 20]", "azimuth = [20, -20]"),
     "not valid TOML": _BASE.replace("seed = 3", "seed = = 3"),
@@ -185,6 +313,9 @@ def test_mesh_entries_resolve_relative_to_the_spec(tmp_path) -> None:
 
 # -- fsspec URLs ---------------------------------------------------------------------------------
 UNSTABLE = ("timings_ms", "clock")  # measured per run; everything else must match
+# Work counters that depend on the order threads race in: node removal (paper 6.6) costs a
+# few extra tests or removals one run and not the next; the masks never change.
+RACY_COUNTERS = ("visibility_tests", "nodes_removed", "mask_updates")
 
 
 @pytest.fixture
@@ -199,7 +330,9 @@ def memory_url():
 
 
 def _stable(record: dict) -> dict:
-    return {k: v for k, v in record.items() if k not in UNSTABLE}
+    stable = {k: v for k, v in record.items() if k not in UNSTABLE}
+    stable["counters"] = {k: v for k, v in stable["counters"].items() if k not in RACY_COUNTERS}
+    return stable
 
 
 def _read_exr_bytes(data: bytes, folder: Path) -> dict:
@@ -241,18 +374,19 @@ def test_unflushed_index_records_are_redone_on_resume(tmp_path, gl_context, memo
     spec = load_spec(_write_spec(tmp_path, frames=5)).with_output(memory_url)
     storage = storage_for(memory_url)
     assert not storage.supports_append
-    real = runner.render_frame
+    real = runner.render_views
     seen: list[int] = []
 
-    def interrupted(renderer, spec_, index, cache, storage_=None):
+    def interrupted(renderer, spec_, index, cache):
         if index == 3:  # nothing flushed yet: the index is rewritten only every hour here
             assert storage.read_text("index.jsonl") == ""
             raise KeyboardInterrupt
-        return real(renderer, spec_, index, cache, storage_)
+        return real(renderer, spec_, index, cache)
 
-    monkeypatch.setattr(runner, "render_frame", interrupted)
+    monkeypatch.setattr(runner, "render_views", interrupted)
     with pytest.raises(KeyboardInterrupt):
         generate(spec, progress=False, index_flush_s=3600)
+    # Frames still being written when the interrupt came are finished and listed too.
     assert sorted(load_index(spec)) == [(i, "izb") for i in range(3)], "flushed on the interrupt"
 
     # A kill (no chance to flush) loses the records of frames 1 and 2; their files stay.
@@ -260,14 +394,15 @@ def test_unflushed_index_records_are_redone_on_resume(tmp_path, gl_context, memo
     storage.write_bytes("index.jsonl", text.splitlines(keepends=True)[0].encode())
     assert storage.files("frames") >= {"frames/000001_izb.png", "frames/000002_izb.exr"}
 
-    def counted(renderer, spec_, index, cache, storage_=None):
-        # index_flush_s = 0: every frame before this one is already in the index.
+    def counted(renderer, spec_, index, cache):
+        # index_flush_s = 0: every frame before this one is in the index, but for those
+        # the background writer may still be writing.
         lines = storage.read_text("index.jsonl").splitlines()
-        assert len(lines) == 1 + len(seen)
+        assert len(seen) - WRITE_AHEAD <= len(lines) - 1 <= len(seen)
         seen.append(index)
-        return real(renderer, spec_, index, cache, storage_)
+        return real(renderer, spec_, index, cache)
 
-    monkeypatch.setattr(runner, "render_frame", counted)
+    monkeypatch.setattr(runner, "render_views", counted)
     report = generate(spec, progress=False, index_flush_s=0)
     assert seen == [1, 2, 3, 4] and report.rendered == 4 and report.skipped == 1
     lines = storage.read_text("index.jsonl").splitlines()

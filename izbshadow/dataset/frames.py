@@ -4,6 +4,7 @@ a Ray cluster) calls, so their outputs cannot drift apart."""
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from functools import partial
 from typing import Any
 
@@ -120,20 +121,21 @@ def frame_files(spec: DatasetSpec, index: int, method: str) -> dict[str, str]:
     return files
 
 
-def render_frame(
-    renderer: Any, spec: DatasetSpec, index: int, cache: SceneCache, storage: Storage | None = None
-) -> list[dict[str, Any]]:
-    """Render every method of frame ``index``, write its files (each atomically, to ``storage``,
-    default the spec's output location) and return one JSON-ready index record per method."""
-    from izbshadow import image_io
+@dataclass(frozen=True)
+class RenderedView:
+    """One method's render of a frame, not yet written: its index-record inputs and result."""
 
-    storage = storage or spec.storage()
+    method: str
+    inputs: dict[str, Any]
+    result: Any  # a RenderResult
+
+
+def render_views(renderer: Any, spec: DatasetSpec, index: int, cache: SceneCache) -> list[RenderedView]:
+    """Render every method of frame ``index`` (the GL half of :func:`render_frame`)."""
     ps, camera, light = frame_view(spec, index, cache)
-    records = []
+    views = []
     for method in spec.methods:
-        settings = spec.settings_for(method)
-        res = renderer.render(ps.scene, camera, light, settings)
-        files = frame_files(spec, index, method)
+        res = renderer.render(ps.scene, camera, light, spec.settings_for(method))
         inputs = {
             "frame": index,
             "method": method,
@@ -141,6 +143,21 @@ def render_frame(
             "camera": describe_camera(camera),
             "light": describe_light(light),
         }
+        views.append(RenderedView(method, inputs, res))
+    return views
+
+
+def write_views(
+    spec: DatasetSpec, index: int, views: list[RenderedView], storage: Storage
+) -> list[dict[str, Any]]:
+    """Write the files of frame ``index`` (each atomically, to ``storage``) and return one
+    JSON-ready index record per method (the file half of :func:`render_frame`)."""
+    from izbshadow import image_io
+
+    records = []
+    for view in views:
+        res, inputs = view.result, view.inputs
+        files = frame_files(spec, index, view.method)
         if "png" in files:
             storage.write(files["png"], partial(image_io.write_png, rgb_linear=res.color))
         if "exr" in files:
@@ -155,9 +172,20 @@ def render_frame(
                 "counters": res.counters,
                 "timings_ms": res.timings_ms,
                 "clock": res.clock,
+                # What the frame was made from: a later run of a changed spec renders it again.
+                "spec_key": spec.frame_key(view.method),
             }
         )
     return records
+
+
+def render_frame(
+    renderer: Any, spec: DatasetSpec, index: int, cache: SceneCache, storage: Storage | None = None
+) -> list[dict[str, Any]]:
+    """Render every method of frame ``index``, write its files (each atomically, to ``storage``,
+    default the spec's output location) and return one JSON-ready index record per method."""
+    views = render_views(renderer, spec, index, cache)
+    return write_views(spec, index, views, storage or spec.storage())
 
 
 def _plain(value: Any) -> Any:

@@ -1,9 +1,12 @@
 """Generate a dataset on a Ray cluster: the same spec, the same files, the same index.
 
-Each Ray actor owns one :class:`~izbshadow.ShadowRenderer` (and its GL context) for its whole
-life and renders chunks of frames with :func:`~izbshadow.dataset.render_frame`, the very
-function the local runner uses. Workers write their frames to the output, which must be
-storage every node sees: a shared filesystem path, or an fsspec URL such as
+Each Ray actor owns one :class:`~izbshadow.ShadowRenderer` (and its GL context, compiled
+programs, targets and uploaded scenes) and its built scenes for its whole life, and renders
+chunks of frames with the functions the local runner uses
+(:func:`~izbshadow.dataset.frames.render_views`, then
+:func:`~izbshadow.dataset.frames.write_views` on a background thread while the next frame
+renders; a chunk returns once all its files are in place). Workers write their frames to the
+output, which must be storage every node sees: a shared filesystem path, or an fsspec URL such as
 ``s3://bucket/run1`` (see :mod:`izbshadow.dataset.storage`); the driver adds each finished
 chunk's records to ``index.jsonl``, so every frame is listed exactly once. Ray restarts an
 actor whose process dies and retries its chunk; a later run resumes like the local one.
@@ -21,9 +24,10 @@ import time
 from collections import defaultdict
 from typing import Any
 
-from izbshadow.dataset.frames import SceneCache, render_frame
+from izbshadow.dataset.frames import SceneCache, render_views
 from izbshadow.dataset.runner import GenerateReport, IndexWriter, prepare_output
 from izbshadow.dataset.spec import DatasetSpec, load_spec
+from izbshadow.dataset.writer import FrameWriter
 
 
 def _actor_class(ray: Any, gpus: float, max_restarts: int, max_task_retries: int) -> Any:
@@ -43,9 +47,10 @@ def _actor_class(ray: Any, gpus: float, max_restarts: int, max_task_retries: int
             return os.getpid()
 
         def render_chunk(self, frames: list[int]) -> tuple[int, list[dict[str, Any]]]:
-            records = []
-            for i in frames:
-                records += render_frame(self.renderer, self.spec, i, self.cache, self.storage)
+            records: list[dict[str, Any]] = []
+            with FrameWriter(self.spec, self.storage, records.extend) as writer:
+                for i in frames:
+                    writer.submit(i, render_views(self.renderer, self.spec, i, self.cache))
             return os.getpid(), records
 
     return FrameActor

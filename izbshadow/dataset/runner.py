@@ -8,6 +8,13 @@ re-run skips exactly the frames that are complete. ``index.jsonl`` holds one JSO
 The output is a local folder or an fsspec URL (see :mod:`izbshadow.dataset.storage`): the
 index is appended and synced frame by frame where the storage can append, and otherwise
 rewritten whole at most every ``index_flush_s`` seconds and at the end.
+
+Each record carries its spec's :meth:`~izbshadow.dataset.spec.DatasetSpec.frame_key`: a run of a
+changed spec drops the records of the old one and renders their frames again.
+
+One process keeps its renderer (context, compiled programs, targets, uploaded scenes) and its
+built scenes for the whole run, and writes each frame's files on a background thread while it
+renders the next (:class:`~izbshadow.dataset.writer.FrameWriter`).
 """
 
 from __future__ import annotations
@@ -19,9 +26,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from izbshadow.dataset.frames import SceneCache, frame_files, render_frame
+from izbshadow.dataset.frames import SceneCache, frame_files, render_frame, render_views
 from izbshadow.dataset.spec import DatasetSpec, load_spec
 from izbshadow.dataset.storage import Storage
+from izbshadow.dataset.writer import FrameWriter
 from izbshadow.errors import IzbValueError
 
 INDEX = "index.jsonl"
@@ -42,12 +50,15 @@ class GenerateReport:
 
 def load_index(spec: DatasetSpec) -> Records:
     """Complete records of an earlier run, by (frame, method): unreadable lines (a run killed
-    mid-write) and records whose files are gone are dropped; the index is rewritten clean."""
+    mid-write) and records whose files are gone are dropped; the index is rewritten clean.
+    Records of another spec (another :meth:`~DatasetSpec.frame_key`) are kept and returned."""
     storage = spec.storage()
     return _load_records(storage, storage.files("frames"))
 
 
-def _load_records(storage: Storage, present: set[str]) -> Records:
+def _load_records(storage: Storage, present: set[str], keys: dict[str, str] | None = None) -> Records:
+    """The index's complete records; with ``keys`` (method -> frame key), only those made
+    from a spec with the same key (older records, without one, count as another spec's)."""
     records: Records = {}
     for line in (storage.read_text(INDEX) or "").splitlines():
         try:
@@ -56,7 +67,7 @@ def _load_records(storage: Storage, present: set[str]) -> Records:
             complete = all(f in present for f in rec.get("files", {}).values())
         except (ValueError, KeyError, TypeError, AttributeError):  # cut short or not ours
             continue
-        if complete:
+        if complete and (keys is None or rec.get("spec_key") == keys.get(key[1])):
             records[key] = rec
     write_index(storage, records.values())
     return records
@@ -133,7 +144,7 @@ def prepare_output(spec: DatasetSpec, *, shared: bool) -> tuple[Storage, Records
     storage.makedirs("frames")
     storage.remove_temporaries(("", "frames"))
     present = storage.files("frames")
-    done = _load_records(storage, present)
+    done = _load_records(storage, present, {m: spec.frame_key(m) for m in spec.methods})
     return storage, done, pending_frames(spec, done, present)
 
 
@@ -197,13 +208,15 @@ def generate(
     try:
         with IndexWriter(storage, done, index_flush_s) as index:
             if workers == 1 or len(todo) <= 1:
-                _init_worker(spec, backend)
-                try:
-                    for i in todo:
-                        record(index, _work(i))
-                finally:
-                    _WORKER.pop("renderer").release()
-                    _WORKER.clear()
+                # Frame i's files are written while frame i + 1 renders.
+                with FrameWriter(spec, storage, lambda records: record(index, records)) as writer:
+                    _init_worker(spec, backend)
+                    try:
+                        for i in todo:
+                            writer.submit(i, render_views(_WORKER["renderer"], spec, i, _WORKER["cache"]))
+                    finally:
+                        _WORKER.pop("renderer").release()
+                        _WORKER.clear()
             else:
                 context = multiprocessing.get_context("spawn")
                 with ProcessPoolExecutor(

@@ -41,9 +41,12 @@ A ``keyframes`` list (``{time, eye, target, sun = [azimuth, elevation]}`` tables
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import math
 import sys
 from dataclasses import dataclass, field, fields
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -125,7 +128,62 @@ class DatasetSpec:
         return dataclasses.replace(self, out_dir=out_dir, out_url=out_url, storage_options=options)
 
     def settings_for(self, method: str) -> Settings:
+        """The settings frames of ``method`` render with: without EXRs, and unless the spec
+        names its own ``outputs``, only the colour a PNG needs is read back."""
+        settings = self._method_settings(method)
+        if settings.outputs is None and not self.exr:
+            settings = settings.replace(outputs=("color",))
+        return settings
+
+    def _method_settings(self, method: str) -> Settings:
         return self.settings.replace(method=method) if method != self.settings.method else self.settings
+
+    def frame_key(self, method: str) -> str:
+        """A short digest of everything in the spec that decides a frame of ``method``: seed,
+        size, settings, scenes (a mesh by its path and contents), camera and light; ``frames``
+        too with keyframes, where it spaces the views. Index records carry it, so a changed
+        spec renders its frames again instead of keeping the old ones; the output location,
+        ``png`` and ``exr`` (missing files are rendered anyway) and, without keyframes, the
+        frame count (frame i is seeded by (seed, i) alone) are not in it."""
+        settings = self._method_settings(method).as_dict()
+        text = json.dumps([self._frame_inputs, method, settings], sort_keys=True, default=_json_default)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    @cached_property
+    def _frame_inputs(self) -> dict[str, Any]:
+        scenes: list[dict[str, Any]] = []
+        for entry in self.scenes:
+            if entry.mesh is not None:
+                digest = _file_digest(entry.mesh)
+                scenes.append({"mesh": str(entry.mesh), "sha256": digest, "scale": entry.scale})
+            else:
+                scenes.append({"procedural": entry.procedural, "params": entry.params})
+        keyframed = "keyframes" in self.camera
+        return {
+            "version": 1,
+            "seed": self.seed,
+            "frames": self.frames if keyframed else None,
+            "size": list(self.size),
+            "scenes": scenes,
+            "camera": self.camera,
+            "light": self.light,
+        }
+
+
+def _json_default(value: Any) -> Any:
+    return value.tolist() if hasattr(value, "tolist") else str(value)
+
+
+def _file_digest(path: Path) -> str:
+    """sha256 of a file's contents ("missing" when it is gone: the render will say so)."""
+    digest = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+    except OSError:
+        return "missing"
+    return digest.hexdigest()
 
 
 def resolve_output(location: str | Path, base: Path) -> tuple[Path | None, str | None]:
@@ -230,6 +288,16 @@ def load_spec(source: str | Path | dict[str, Any], base_dir: Path | None = None)
         settings = Settings(**overrides)
     except (TypeError, ValueError) as exc:
         raise SpecError(f"render.settings: {exc}") from exc
+    needed = {"color"} if png else set()
+    if exr:
+        needed |= {"lit", "position", "normal", "color"}  # the EXR's channels
+    missing = sorted(needed - set(settings.outputs if settings.outputs is not None else needed))
+    if missing:
+        raise SpecError(
+            f"render.settings.outputs = {list(settings.outputs or ())} leaves out {missing}, which "
+            "the PNG (color) and EXR (lit, position, normal, color) files need: add them, or leave "
+            "outputs out (the spec then reads back what its files need)"
+        )
     if "shadow_map" in methods and settings.spp != 1:
         raise SpecError("render.methods includes shadow_map, which needs spp = 1; drop it or set spp = 1")
 
