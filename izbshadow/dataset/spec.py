@@ -291,10 +291,10 @@ def load_spec(source: str | Path | dict[str, Any], base_dir: Path | None = None)
     needed = {"color"} if png else set()
     if exr:
         needed |= {"lit", "position", "normal", "color"}  # the EXR's channels
-    missing = sorted(needed - set(settings.outputs if settings.outputs is not None else needed))
-    if missing:
+    unread = sorted(needed - set(settings.outputs if settings.outputs is not None else needed))
+    if unread:
         raise SpecError(
-            f"render.settings.outputs = {list(settings.outputs or ())} leaves out {missing}, which "
+            f"render.settings.outputs = {list(settings.outputs or ())} leaves out {unread}, which "
             "the PNG (color) and EXR (lit, position, normal, color) files need: add them, or leave "
             "outputs out (the spec then reads back what its files need)"
         )
