@@ -154,17 +154,14 @@ def render_with_rays(
     check_embreex()
     caster = caster_for(renderer)
     embree, built = caster.bvh(scene)  # before the frame: a missing embreex draws nothing
-    # Like an IZB render: the caller's framebuffer and viewport kept, and the settings the
-    # renderer's last (its sample_offsets).
-    with renderer._callers_state_kept():
-        plan = plan_rays(renderer.pipeline, renderer.width, renderer.height, settings, light)
-        renderer._last_settings = plan.settings
-        result = render_rays(
-            renderer.pipeline, plan, scene, camera, lambda surface: caster.cast(scene, light, surface)
-        )
+    # Registered on_pipeline: the renderer keeps the caller's GL state around this.
+    plan = plan_rays(renderer.pipeline, renderer.width, renderer.height, settings, light)
+    result = render_rays(
+        renderer.pipeline, plan, scene, camera, lambda surface: caster.cast(scene, light, surface)
+    )
     if built:
         result.extra["bvh_build_ms"] = embree.build_seconds * 1e3
     return result
 
 
-register_comparison_method(METHOD, render_with_rays)
+register_comparison_method(METHOD, render_with_rays, on_pipeline=True)

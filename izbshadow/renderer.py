@@ -26,12 +26,16 @@ from izbshadow.settings import Settings
 # Renders the same view by another library, for comparisons (Settings.method); each is
 # registered by the module that brings the library in (izbshadow.interop).
 ComparisonRender = Callable[["ShadowRenderer", Scene, Camera, Light, Settings], RenderResult]
-_COMPARISON_METHODS: dict[str, ComparisonRender] = {}
+# Each method's render, and whether it draws with the renderer's own pipeline.
+_COMPARISON_METHODS: dict[str, tuple[ComparisonRender, bool]] = {}
 
 
-def register_comparison_method(method: str, render: ComparisonRender) -> None:
-    """Make ``Settings(method=method)`` render through ``render`` (used by izbshadow.interop)."""
-    _COMPARISON_METHODS[method] = render
+def register_comparison_method(method: str, render: ComparisonRender, *, on_pipeline: bool = False) -> None:
+    """Make ``Settings(method=method)`` render through ``render`` (used by izbshadow.interop and
+    izbshadow.rays). With ``on_pipeline`` it draws with the renderer's pipeline, so it runs as
+    an IZB render does: the renderer's context current, the caller's framebuffer and viewport
+    kept, and its settings the ones ``sample_offsets`` reports."""
+    _COMPARISON_METHODS[method] = (render, on_pipeline)
 
 
 class ShadowRenderer:
@@ -142,8 +146,14 @@ class ShadowRenderer:
         check_render_arguments(scene, camera, light, settings)
         comparison = _COMPARISON_METHODS.get(settings.method)
         if comparison is not None:
+            method_render, on_pipeline = comparison
             resolved = settings.for_image(self.width, self.height, self.pipeline.device_class)
-            return comparison(self, scene, camera, light, resolved)
+            if not on_pipeline:
+                return method_render(self, scene, camera, light, resolved)
+            with self._callers_state_kept():
+                result = method_render(self, scene, camera, light, resolved)
+                self._last_settings = result.settings
+                return result
         with self._callers_state_kept():
             plan = self.pipeline.plan(self.width, self.height, settings, light, scene)
             self._last_settings = plan.settings
