@@ -4,15 +4,28 @@
     python bench/dataset_throughput.py --frames 8 --no-docs
 
 Writes bench/results/dataset_throughput.json and the "dataset_throughput" section of
-docs/benchmarks.md (docs/datasets.md points there).
+docs/benchmarks.md (docs/datasets.md points there). The JSON's ``steps`` say where one
+process's time goes, step by step in one thread (wall and CPU ms): once per process (the
+renderer, each scene, the first two renders, the image writers' first import) and per frame
+(render, PNG, EXR, index line); they are measured after the runners, so the in-process
+local runner still pays its own imports.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
+import json
+import statistics
+import subprocess
 import sys
 import tempfile
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -28,7 +41,8 @@ from _common import (
 )
 
 import izbshadow as izb
-from izbshadow.dataset import generate, generate_on_ray, load_spec
+from izbshadow.dataset import SceneCache, generate, generate_on_ray, load_spec
+from izbshadow.dataset.frames import frame_view, render_views, write_views
 
 SPEC = """\
 seed = 5
@@ -66,6 +80,80 @@ def write_docs(payload: dict) -> None:
             f"already uses both, so more workers add little here.\n\n{table}\n"
         ),
     )
+
+
+FIRST_IMPORT = """\
+import time
+wall, cpu = time.perf_counter(), time.process_time()
+import numpy as np
+from izbshadow import image_io
+image_io.linear_to_srgb8(np.zeros((1, 1, 3), np.float32))
+print((time.perf_counter() - wall) * 1e3, (time.process_time() - cpu) * 1e3)
+"""
+
+
+def first_import_ms() -> dict[str, float]:
+    """What a fresh process (izbshadow already imported) spends on its first sRGB encoding:
+    importing OpenImageIO and colour-science, which every worker pays before its first PNG."""
+    code = "import izbshadow\n" + FIRST_IMPORT
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    wall, cpu = (float(v) for v in out.stdout.split()[-2:])
+    return {"wall_ms": wall, "cpu_ms": cpu}
+
+
+def measure_steps(spec: Any, frames: int) -> dict[str, Any]:
+    """Wall and CPU milliseconds of each step of a dataset run, one thread, no overlap:
+    ``once`` per process, ``per_frame`` medians over the frames after the first two."""
+    from izbshadow import image_io
+
+    once: dict[str, dict[str, float]] = {}
+    steps: dict[str, list[tuple[float, float]]] = {}
+
+    @contextmanager
+    def step(name: str, first: bool = False) -> Iterator[None]:
+        wall, cpu = time.perf_counter(), time.process_time()
+        yield
+        ms = ((time.perf_counter() - wall) * 1e3, (time.process_time() - cpu) * 1e3)
+        if first:
+            once[name] = {"wall_ms": ms[0], "cpu_ms": ms[1]}
+        else:
+            steps.setdefault(name, []).append(ms)
+
+    storage = spec.storage()
+    storage.makedirs("frames")
+    bare = dataclasses.replace(spec, png=False, exr=False)  # records without files
+    once["image writers' first import"] = first_import_ms()
+    with step("renderer", first=True):
+        renderer = izb.ShadowRenderer(*spec.size)
+    cache = SceneCache()
+    try:
+        for i in range(frames):
+            if i < len(spec.scenes):
+                with step(f"scene {spec.scenes[i].label}", first=True):
+                    frame_view(spec, i, cache)
+            with step(f"render {i}" if i < 2 else "render", first=i < 2):
+                views = render_views(renderer, spec, i, cache)
+            res, name = views[0].result, f"frames/{i:06d}"
+            with step("png"):
+                storage.write(f"{name}.png", partial(image_io.write_png, rgb_linear=res.color), synced=True)
+            with step("exr"):
+                metadata = {"dataset": views[0].inputs}
+                storage.write(
+                    f"{name}.exr", partial(image_io.write_exr, result=res, metadata=metadata), synced=True
+                )
+            with step("record + index line"):
+                records = write_views(bare, i, views, storage)
+                storage.append_lines("index.jsonl", [json.dumps(r) for r in records])
+    finally:
+        renderer.release()
+    per_frame = {
+        name: {
+            "wall_ms": statistics.median(w for w, _ in values),
+            "cpu_ms": statistics.median(c for _, c in values),
+        }
+        for name, values in steps.items()
+    }
+    return {"once": once, "per_frame": per_frame}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -109,6 +197,17 @@ def main(argv: list[str] | None = None) -> int:
                 f"{report.frames_per_second:.2f} frames/s",
                 flush=True,
             )
+        (Path(tmp) / "steps.toml").write_text(
+            SPEC.format(frames=args.frames, width=width, height=height, spp=args.spp).replace(
+                '"out"', '"steps"'
+            )
+        )
+        steps = measure_steps(load_spec(Path(tmp) / "steps.toml"), args.frames)
+    for kind, table in steps.items():
+        print(
+            f"{kind}: "
+            + ", ".join(f"{k} {v['wall_ms']:.1f} ms ({v['cpu_ms']:.1f} CPU)" for k, v in table.items())
+        )
     with izb.ShadowRenderer(16, 16) as r:
         device = device_summary(r.device_info)
     payload = make_payload(
@@ -118,6 +217,7 @@ def main(argv: list[str] | None = None) -> int:
         size=[width, height],
         spp=args.spp,
         rows=rows,
+        steps=steps,
     )
     return publish("dataset_throughput", payload, args.no_docs, None, write_docs)
 

@@ -476,6 +476,18 @@ def test_a_second_write_replaces_the_file(storage) -> None:
     assert storage.files("frames") == {"frames/a.png"} and storage.read_text("frames/a.png") == "replaced"
 
 
+def test_a_local_write_syncs_once(tmp_path, monkeypatch) -> None:
+    synced: list[int] = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(fd) or real(fd))
+    storage = LocalStorage(tmp_path)
+    storage.write("a.png", lambda path: path.write_bytes(b"whole"))
+    assert len(synced) == 1
+    # A writer that syncs its file itself (image_io's do) is not synced again.
+    storage.write("b.png", lambda path: path.write_bytes(b"whole"), synced=True)
+    assert len(synced) == 1 and (tmp_path / "b.png").read_bytes() == b"whole"
+
+
 def test_reading_a_missing_file_gives_none(storage) -> None:
     assert storage.read_text("frames/missing.png") is None
 

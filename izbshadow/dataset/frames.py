@@ -158,10 +158,12 @@ def write_views(
     for view in views:
         res, inputs = view.result, view.inputs
         files = frame_files(spec, index, view.method)
+        # image_io syncs each file before renaming it onto the path it is given.
         if "png" in files:
-            storage.write(files["png"], partial(image_io.write_png, rgb_linear=res.color))
+            storage.write(files["png"], partial(image_io.write_png, rgb_linear=res.color), synced=True)
         if "exr" in files:
-            storage.write(files["exr"], partial(image_io.write_exr, result=res, metadata={"dataset": inputs}))
+            exr = partial(image_io.write_exr, result=res, metadata={"dataset": inputs})
+            storage.write(files["exr"], exr, synced=True)
         records.append(
             {
                 **inputs,

@@ -4,8 +4,8 @@
 Both kinds keep the same guarantee: no file ever appears truncated under its final name.
 
 - :class:`LocalStorage` writes each file to a hidden temporary name in the same folder,
-  syncs it and ``os.replace``-s it onto the target; ``index.jsonl`` is appended and synced
-  one frame at a time.
+  syncs it (unless its writer did) and ``os.replace``-s it onto the target; ``index.jsonl``
+  is appended and synced one frame at a time.
 - :class:`FsspecStorage` writes each file locally, uploads it under a hidden temporary name
   ``.<name>.tmp-<pid>-<id>`` next to the target and moves it onto the final name. (On an
   object store a single upload is already all-or-nothing; the temporary name keeps the rule
@@ -79,9 +79,10 @@ class Storage(ABC):
     def makedirs(self, folder: str) -> None: ...
 
     @abstractmethod
-    def write(self, rel: str, writer: Writer) -> None:
+    def write(self, rel: str, writer: Writer, *, synced: bool = False) -> None:
         """Call ``writer(path)`` to write a complete file at a local ``path`` with ``rel``'s
-        suffix, then put it at ``rel`` atomically."""
+        suffix, then put it at ``rel`` atomically. ``synced``: the writer has already synced
+        the file's contents to disk itself (so syncing them again is left out)."""
 
     @abstractmethod
     def read_text(self, rel: str) -> str | None:
@@ -122,14 +123,15 @@ class LocalStorage(Storage):
     def makedirs(self, folder: str) -> None:
         (self.root / folder).mkdir(parents=True, exist_ok=True)
 
-    def write(self, rel: str, writer: Writer) -> None:
+    def write(self, rel: str, writer: Writer, *, synced: bool = False) -> None:
         target = self.root / rel
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = target.with_name(temp_name(target.name))
         try:
             writer(tmp)
-            with open(tmp, "rb+") as handle:
-                os.fsync(handle.fileno())
+            if not synced:
+                with open(tmp, "rb+") as handle:
+                    os.fsync(handle.fileno())
             os.replace(tmp, target)
         finally:
             tmp.unlink(missing_ok=True)
@@ -191,7 +193,7 @@ class FsspecStorage(Storage):
     def makedirs(self, folder: str) -> None:
         self.fs.makedirs(self._path(folder), exist_ok=True)
 
-    def write(self, rel: str, writer: Writer) -> None:
+    def write(self, rel: str, writer: Writer, *, synced: bool = False) -> None:
         folder, _, name = rel.rpartition("/")
         tmp = self._path(join(folder, temp_name(name)))
         with tempfile.TemporaryDirectory(prefix="izbshadow-") as scratch:
