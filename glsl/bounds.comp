@@ -165,8 +165,9 @@ void main() {
             ivec2 pix = base + ivec2(i, j) * STRIDE;
             if (any(greaterThanEqual(pix, u_screen))) continue;
             vec4 gp = texelFetch(u_gposition, pix, 0);
-            vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
-            if (gp.w == 0.0 || !faces_light(gp.xyz, n)) continue;
+            if (gp.w == 0.0) continue;
+            vec3 n = surface_normal(gp);
+            if (!faces_light(gp.xyz, n)) continue;
             vec3 raised = ray_origin(gp.xyz, n);
 #if BOUNDS_MODE == 0
             // The cascade splits need only where the pixels are: a footprint's corners can

@@ -63,7 +63,7 @@ void main() {
                 samples[pixel] = vec4(0.0, 0.0, 0.0, SAMPLE_BACKGROUND);
                 continue;
             }
-            vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
+            vec3 n = surface_normal(gp);
             bool valid = faces_light(gp.xyz, n);
             vec3 o = ray_origin(gp.xyz, n);
             samples[pixel] = vec4(o, valid ? SAMPLE_VALID : SAMPLE_AWAY);

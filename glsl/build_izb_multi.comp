@@ -245,7 +245,7 @@ bool store_sample(ivec2 pix, uint pixel, out vec3 d0, out vec4 frame, out bool v
         samples[pixel] = vec4(d0, SAMPLE_BACKGROUND);
         return false;
     }
-    vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
+    vec3 n = surface_normal(gp);
     valid = faces_light(gp.xyz, n);
     vec3 raised = ray_origin(gp.xyz, n);
     frame = vec4(dot(n, d0), dot(n, u_ray_dx), dot(n, u_ray_dy), dot(n, raised - u_eye_local));

@@ -11,6 +11,9 @@
 #ifndef SHADE_COLOR
 #error "SHADE_COLOR must be defined (0: the masks only, when Settings.outputs leaves out color)"
 #endif
+#ifndef SHADE_NORMAL
+#error "SHADE_NORMAL must be defined (1: also the normal image, when Settings.outputs reads it)"
+#endif
 
 SAMPLES_BUFFER(readonly);
 OCCLUDED_BUFFER(readonly);
@@ -21,11 +24,17 @@ uniform vec3 u_background;
 
 layout(location = 0) out vec4 out_color;    // linear RGB
 layout(location = 1) out uvec2 out_mask;    // (visibility mask, flags: 1 surface, 2 valid)
+#if SHADE_NORMAL
+layout(location = 2) out vec4 out_normal;   // RenderResult.normal (common/gbuffer.glsl)
+#endif
 
 void main() {
     ivec2 pix = ivec2(gl_FragCoord.xy);
     uint node = uint(pix.y * u_screen.x + pix.x);
     vec4 gp = texelFetch(u_gposition, pix, 0);
+#if SHADE_NORMAL
+    out_normal = normal_output(gp);
+#endif
     if (gp.w == 0.0) {
         out_color = vec4(u_background, 1.0);
         out_mask = uvec2(FULL_MASK, 0u);
@@ -43,9 +52,9 @@ void main() {
 #else
     float lit = float(bitCount(visibility)) / float(SPP);
 #endif
-    vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
+    vec3 n = surface_normal(gp);
     float n_dot_l = max(dot(n, to_light(gp.xyz)), 0.0) * spot_factor(gp.xyz);
-    vec3 albedo = texelFetch(u_galbedo, pix, 0).rgb;
+    vec3 albedo = surface_albedo(gp);
     vec3 direct = u_light_color * (n_dot_l * lit * (1.0 - u_ambient));
     out_color = vec4(albedo * (vec3(u_ambient) + direct), 1.0);
 }

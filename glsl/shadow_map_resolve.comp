@@ -31,7 +31,7 @@ void main() {
         return;
     }
     vec4 lc = light_transform(s.xyz);
-    vec3 n = texelFetch(u_gnormal, pix, 0).xyz;
+    vec3 n = surface_normal(texelFetch(u_gposition, pix, 0));
     float cos_theta = clamp(dot(n, to_light(s.xyz)), 1e-3, 1.0);
     float tan_theta = min(sqrt(1.0 - cos_theta * cos_theta) / cos_theta, 10.0);
 #if LIGHT_POSITIONAL

@@ -64,6 +64,21 @@ def test_each_output_read_is_the_full_reads_bit_for_bit(renderer) -> None:
         assert np.array_equal(part.visibility, full.visibility)
 
 
+def test_the_normal_image_is_drawn_only_when_read(renderer) -> None:
+    """Pass 1 writes positions and faces only; the normal image (drawn from them) is drawn
+    only for a render that reads normals back."""
+    full = _frame(renderer)
+    screen = renderer.pipeline.targets.screen
+    with renderer.ctx:
+        screen.normals.clear(7.0, 7.0, 7.0, 7.0)
+    _frame(renderer, outputs=("lit", "position", "color"))
+    with renderer.ctx:
+        untouched = np.frombuffer(screen.normal.read(), np.float32)
+    assert (untouched == 7.0).all()
+    again = _frame(renderer, outputs=("normal",))
+    assert np.array_equal(again.normal, full.normal, equal_nan=True)
+
+
 def test_outputs_name_fields_and_refuse_unknown_ones() -> None:
     assert izb.Settings(outputs=["color", "visibility", "position_local"]).outputs == ("position", "color")
     for bad in ["color", ("colour",), 3]:

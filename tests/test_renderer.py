@@ -343,21 +343,52 @@ def test_limits_are_checked_before_allocating(renderer) -> None:
     renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256))  # still fine
 
 
-def test_scenes_larger_than_a_storage_block_draw_in_chunks(renderer, monkeypatch) -> None:
-    """Per-face colours and normals are storage blocks; a scene with more faces than one block
-    holds (11 M on llvmpipe) is drawn in chunks with their own buffer ranges. Shrinking the
-    block to 2,048 faces must give the very same frame."""
-    renderer.resize(96, 64)
-    ps = scenes.get("hairball", triangles=9000)
-    settings = izb.Settings(light_resolution=256)
-    whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
-    monkeypatch.setattr(renderer.pipeline.gbuffer, "max_block_bytes", 2048 * 12)  # 5 chunks
-    chunked = renderer.render(ps.scene, ps.camera, ps.light, settings)
-    for name in ("visibility", "valid"):
-        assert np.array_equal(getattr(chunked, name), getattr(whole, name)), name
-    for name in ("normal", "color", "position_local"):  # NaN where no surface is
-        assert np.array_equal(getattr(chunked, name), getattr(whole, name), equal_nan=True), name
-    assert ((whole.visibility & 1) == 0)[whole.valid].sum() > 0
+def test_the_gbuffer_face_gives_each_pixel_its_normal_and_colour(renderer) -> None:
+    """Pass 1 stores only position and the face seen (w holds the bits FACE_BITS_BIAS + face,
+    0 where no surface is); the later passes fetch that face's normal and colour. The scene has
+    more faces than one row of the per-face textures, so rows past the first are read too, and
+    is drawn in one call: gl_PrimitiveID is the scene's face."""
+    from izbshadow.pipeline.layout import FACE_BITS_BIAS, FACE_TEXTURE_WIDTH
+    from izbshadow.pipeline.scene_buffers import face_normals, pack_rgba8
+
+    renderer.resize(W, H)
+    ps = scenes.get("hairball", triangles=40000)
+    scene = ps.scene
+    assert scene.triangle_count > 2 * FACE_TEXTURE_WIDTH
+    # Ambient 1: the final colour is the base colour itself.
+    res = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=256, ambient=1.0))
+    with renderer.ctx:
+        raw = np.frombuffer(renderer.pipeline.targets.screen.position.read(), np.float32)
+    w_bits = raw.reshape(H, W, 4)[::-1, :, 3].view(np.uint32)
+    surface = res.surface
+    assert (w_bits[~surface] == 0).all() and (w_bits[surface] >= FACE_BITS_BIAS).all()
+    face = (w_bits[surface] - FACE_BITS_BIAS).astype(np.int64)
+    assert face.max() < scene.triangle_count and (face >= FACE_TEXTURE_WIDTH).sum() > 100
+
+    # The face seen holds the pixel's position: inside its triangle, on its plane.
+    tri = scene.triangles_local().astype(np.float64)[face]
+    p = res.position_local[surface].astype(np.float64)
+    e1, e2, d = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0], p - tri[:, 0]
+    g = np.stack([np.einsum("ij,ij->i", a, b) for a, b in ((e1, e1), (e1, e2), (e2, e2))], axis=1)
+    de1, de2 = np.einsum("ij,ij->i", d, e1), np.einsum("ij,ij->i", d, e2)
+    det = g[:, 0] * g[:, 2] - g[:, 1] ** 2
+    u, v = (g[:, 2] * de1 - g[:, 1] * de2) / det, (g[:, 0] * de2 - g[:, 1] * de1) / det
+    inside = (u >= -1e-2) & (v >= -1e-2) & (u + v <= 1 + 1e-2)
+    assert inside.mean() > 0.999, inside.mean()
+
+    # The normal is the face's, exactly, turned to the camera.
+    n = face_normals(scene)[face]
+    normal = res.normal[surface]
+    same, flipped = (normal == n).all(axis=1), (normal == -n).all(axis=1)
+    assert (same | flipped).all()
+    facing = np.einsum("ij,ij->i", n.astype(np.float64), ps.camera.eye - scene.origin - p)
+    clear = np.abs(facing) > 1e-4
+    assert np.array_equal(flipped[clear], facing[clear] < 0)
+    assert np.isnan(res.normal[~surface]).all()
+
+    # The colour is the face's base colour (RGBA8: as bytes, exactly).
+    rgba = pack_rgba8(scene.face_colors)[face].view(np.uint8).reshape(-1, 4)[:, :3]
+    assert np.array_equal(np.round(res.color[surface] * 255.0), rgba.astype(np.float32))
 
 
 def test_speed_of_light_refuses_a_scene_its_plane_block_cannot_hold() -> None:

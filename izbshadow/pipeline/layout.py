@@ -38,10 +38,8 @@ class Binding(IntEnum):
     CULL_KEPT = 18
     CULL_TRIANGLES = 19
     CULL_GROUPS = 20
-    # Bound by passes of their own: the bounds reduction and the G-buffer's per-face data.
+    # Bound by a pass of its own: the bounds reduction.
     BOUNDS = 0
-    FACE_COLORS = 0
-    FACE_NORMALS = 1
 
 
 # The GLSL block name at each binding (glsl/common/buffers.glsl and the passes' shaders).
@@ -68,27 +66,32 @@ STORAGE_BLOCKS: dict[str, Binding] = {
     "KeptTriangles": Binding.CULL_TRIANGLES,
     "CullGroups": Binding.CULL_GROUPS,
     "Bounds": Binding.BOUNDS,
-    "FaceColors": Binding.FACE_COLORS,
-    "FaceNormals": Binding.FACE_NORMALS,
 }
 
 
 class Unit(IntEnum):
-    """Texture units of the G-buffer and shadow-map samplers."""
+    """Texture units of the G-buffer, the scene's per-face data and the shadow map."""
 
     GPOSITION = 0
-    GNORMAL = 1
-    GALBEDO = 2
+    FACE_NORMALS = 1
+    FACE_COLORS = 2
     SHADOW_DEPTH = 3
 
 
 # The GLSL sampler uniform at each unit.
 SAMPLERS: dict[str, Unit] = {
     "u_gposition": Unit.GPOSITION,
-    "u_gnormal": Unit.GNORMAL,
-    "u_galbedo": Unit.GALBEDO,
+    "u_face_normals": Unit.FACE_NORMALS,
+    "u_face_colors": Unit.FACE_COLORS,
     "u_shadow_depth": Unit.SHADOW_DEPTH,
 }
+
+# The G-buffer's position texel holds the face seen in w, as the float whose bits are
+# FACE_BITS_BIAS + face (the least normal float and up: no flush of denormals can turn a face into
+# "no surface", w = 0). The scene's per-face normals and colours are textures FACE_TEXTURE_WIDTH
+# texels wide (GL 4.3's least GL_MAX_TEXTURE_SIZE), face f at (f % width, f / width).
+FACE_BITS_BIAS = 0x00800000
+FACE_TEXTURE_WIDTH = 16384
 
 # Counter slots of the counters block, in slot order: the public counters
 # (RenderResult.counters) first, then the ones the host reads for itself.
@@ -161,6 +164,8 @@ def glsl_defines() -> dict[str, int | str]:
             "SLOT_VALUES": SLOT_VALUES,
             "SLOT_BOX_VALUE": SLOT_BOX.start,
             "WALK_TILE_SIDE": WALK_TILE_SIDE,
+            "FACE_BITS_BIAS": f"{FACE_BITS_BIAS:#010x}u",
+            "FACE_TEXTURE_WIDTH": f"{FACE_TEXTURE_WIDTH}u",
         }
     )
     return defines

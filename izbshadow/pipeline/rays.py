@@ -155,6 +155,7 @@ def surface_pass(pipeline: Pipeline, frame: Frame, timer: PassTimer) -> None:
     frame.uniforms["u_light_res"] = frame.light_resolution
     with timer.measure("gbuffer"):
         pipeline.gbuffer.execute(frame)
+        pipeline.gbuffer.write_normals(frame)  # read back before the shade pass runs
         pipeline.build_izb.execute(frame)  # no lists: method != "izb"
 
 

@@ -1,5 +1,6 @@
-"""A scene's triangles on the GPU: positions, indices and packed per-face colours, uploaded
-once and kept for the last few scenes; and the chunks compute passes bind them in."""
+"""A scene's triangles on the GPU: positions and indices, and per-face normals and colours as
+textures, uploaded once and kept for the last few scenes; and the chunks compute passes bind
+the indices in."""
 
 from __future__ import annotations
 
@@ -9,19 +10,14 @@ from collections.abc import Iterator
 import moderngl
 import numpy as np
 
-from izbshadow.pipeline.layout import INDEX_BYTES, Binding
+from izbshadow.errors import IzbLimitError
+from izbshadow.pipeline.layout import FACE_TEXTURE_WIDTH, INDEX_BYTES, Binding, Unit
 from izbshadow.scene import Scene
 
 # Compute passes bind the indices a chunk of triangles at a time (one storage block each;
 # glsl/common/scene_triangles.glsl). Chunks start at multiples of this many triangles, so
 # their offsets stay far above any storage-offset alignment.
 CHUNK_ALIGN = 1024
-
-# A chunk of faces drawn with its own storage-block ranges starts at a multiple of this many
-# faces, so its byte offsets (4 and 12 bytes per face) are multiples of 4 KiB: far more than
-# any GL_SHADER_STORAGE_BUFFER_OFFSET_ALIGNMENT.
-FACE_CHUNK_ALIGN = 1024
-FACE_NORMAL_BYTES = 12  # three float32: the largest per-face record a storage block holds
 
 
 def pack_rgba8(colors: np.ndarray) -> np.ndarray:
@@ -45,6 +41,19 @@ def triangles_per_chunk(max_block_bytes: int) -> int:
     return max(CHUNK_ALIGN, max_block_bytes // INDEX_BYTES // CHUNK_ALIGN * CHUNK_ALIGN)
 
 
+def face_texture_rows(faces: int) -> int:
+    """Rows of the per-face textures: face f is texel (f % FACE_TEXTURE_WIDTH, f // width)."""
+    return max(1, -(-faces // FACE_TEXTURE_WIDTH))
+
+
+def face_texture_data(per_face: np.ndarray) -> bytes:
+    """(M, ...) per-face values padded to whole rows of the per-face textures, as bytes."""
+    rows = face_texture_rows(len(per_face))
+    padded = np.zeros((rows * FACE_TEXTURE_WIDTH, *per_face.shape[1:]), per_face.dtype)
+    padded[: len(per_face)] = per_face
+    return padded.tobytes()
+
+
 def bind_index_chunks(indices: moderngl.Buffer, triangles: int, per_chunk: int) -> Iterator[tuple[int, int]]:
     """Bind each chunk's indices at Binding.SCENE_INDICES in turn, yielding (first triangle,
     triangles) while it is bound."""
@@ -62,31 +71,49 @@ class SceneBuffers:
     def __init__(self, ctx: moderngl.Context, scene: Scene) -> None:
         self.scene = scene
         self.triangle_count = scene.triangle_count
+        rows = face_texture_rows(scene.triangle_count)
+        max_rows = int(ctx.info["GL_MAX_TEXTURE_SIZE"])
+        if rows > max_rows:
+            raise IzbLimitError(
+                f"the scene's {scene.triangle_count:,} triangles need per-face textures of {rows:,} "
+                f"rows, over this GL's {max_rows:,}-texel limit (GL_MAX_TEXTURE_SIZE): render a "
+                f"smaller scene (at most {max_rows * FACE_TEXTURE_WIDTH:,} triangles)"
+            )
         faces = scene.faces if len(scene.faces) else np.zeros((1, 3), np.uint32)
         contents = [
             np.ascontiguousarray(scene.vertices_local, np.float32)
             if len(scene.vertices_local)
             else np.zeros(3, np.float32),
             np.ascontiguousarray(faces, np.uint32),
-            pack_rgba8(scene.face_colors) if len(scene.faces) else np.zeros(1, np.uint32),
-            face_normals(scene),
         ]
-        made: list[moderngl.Buffer] = []
+        colors = pack_rgba8(scene.face_colors) if len(scene.faces) else np.zeros(1, np.uint32)
+        size = (FACE_TEXTURE_WIDTH, rows)
+        buffers: list[moderngl.Buffer] = []
+        textures: list[moderngl.Texture] = []
         try:
             for data in contents:
-                made.append(ctx.buffer(data.tobytes()))
+                buffers.append(ctx.buffer(data.tobytes()))
+            # RGB32F normals and RGBA8 colours (the bytes of pack_rgba8, red first).
+            textures.append(ctx.texture(size, 3, face_texture_data(face_normals(scene)), dtype="f4"))
+            textures.append(ctx.texture(size, 4, face_texture_data(colors), dtype="f1"))
         except Exception:
             # Out of GPU memory part-way (a huge scene): give back what was made.
-            for buffer in made:
+            for buffer in buffers:
                 buffer.release()
+            for texture in textures:
+                texture.release()
             raise
-        self.vertices, self.indices, self.face_colors, self.face_normals = made
+        self.vertices, self.indices = buffers
+        self.face_normals, self.face_colors = textures
+        for tex in textures:
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self._vaos: dict[int, moderngl.VertexArray] = {}
         self._ctx = ctx
 
     @property
     def nbytes(self) -> int:
-        return self.vertices.size + self.indices.size + self.face_colors.size + self.face_normals.size
+        texels = FACE_TEXTURE_WIDTH * face_texture_rows(self.triangle_count)
+        return self.vertices.size + self.indices.size + texels * (12 + 4)
 
     def vertex_array(self, program: moderngl.Program) -> moderngl.VertexArray:
         """A VAO binding ``in_position`` of ``program`` to the positions (cached per program)."""
@@ -105,30 +132,10 @@ class SceneBuffers:
         if self.triangle_count:
             self.vertex_array(program).render(moderngl.TRIANGLES, vertices=3 * self.triangle_count)
 
-    def draw_with_faces(
-        self, program: moderngl.Program, colors_binding: int, normals_binding: int, max_block_bytes: int
-    ) -> None:
-        """Draw every triangle with its per-face colour and normal bound as storage blocks.
-
-        One block may hold at most ``max_block_bytes`` (GL_MAX_SHADER_STORAGE_BLOCK_SIZE), so a
-        larger scene is drawn in chunks, each with its own ranges of the two buffers;
-        ``gl_PrimitiveID`` restarts at every draw, so the shader indexes its chunk as it would
-        the whole scene.
-        """
-        count = self.triangle_count
-        if not count:
-            return
-        step = max(
-            FACE_CHUNK_ALIGN, max_block_bytes // FACE_NORMAL_BYTES // FACE_CHUNK_ALIGN * FACE_CHUNK_ALIGN
-        )
-        vao = self.vertex_array(program)
-        for first in range(0, count, step):
-            faces = min(step, count - first)
-            self.face_colors.bind_to_storage_buffer(colors_binding, offset=4 * first, size=4 * faces)
-            self.face_normals.bind_to_storage_buffer(
-                normals_binding, offset=FACE_NORMAL_BYTES * first, size=FACE_NORMAL_BYTES * faces
-            )
-            vao.render(moderngl.TRIANGLES, vertices=3 * faces, first=3 * first)
+    def use_face_textures(self) -> None:
+        """Bind the per-face normals and colours to their texture units (common/gbuffer.glsl)."""
+        self.face_normals.use(Unit.FACE_NORMALS)
+        self.face_colors.use(Unit.FACE_COLORS)
 
     def release(self) -> None:
         for vao in self._vaos.values():

@@ -18,17 +18,18 @@ class ScreenTargets:
         self.multisample = multisample
         pixels = width * height
         self.nodes_per_pixel = NODES_PER_PIXEL if multisample else 1
+        # The G-buffer: position and face (glsl/gbuffer.frag); and the normal image drawn from
+        # them only when a render reads normals back, by the shade pass (or for the rays
+        # method by the G-buffer pass: passes/gbuffer.py).
         self.position = ctx.texture(self.size, 4, dtype="f4")
         self.normal = ctx.texture(self.size, 4, dtype="f4")
-        self.albedo = ctx.texture(self.size, 4, dtype="f1")
         self.depth = ctx.depth_texture(self.size)
-        for tex in (self.position, self.normal, self.albedo):
+        for tex in (self.position, self.normal):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self.gbuffer = ctx.framebuffer([self.position, self.normal, self.albedo], self.depth)
-        # Clears the G-buffer in two parts: position and normal to NaN (what RenderResult
-        # reports where no surface is, so the readback copies them as they are), the rest to 0.
+        self.gbuffer = ctx.framebuffer([self.position], self.depth)
+        self.normals = ctx.framebuffer([self.normal])
+        # Both images at once, as the readback reads them.
         self.surface_attributes = ctx.framebuffer([self.position, self.normal])
-        self.albedo_depth = ctx.framebuffer([self.albedo], self.depth)
         self.samples = ctx.buffer(reserve=pixels * 16)  # ray origin xyz, pixel kind w
         self.next_nodes = ctx.buffer(reserve=pixels * 4 * self.nodes_per_pixel)
         # Multi-sample footprint frames (N.D0, N.Dx, N.Dy, h); a stub for 1 spp.
@@ -38,31 +39,30 @@ class ScreenTargets:
         self.color = ctx.texture(self.size, 4, dtype="f4")
         self.mask = ctx.texture(self.size, 2, dtype="u4")
         self.output = ctx.framebuffer([self.color, self.mask])
+        self.output_with_normal = ctx.framebuffer([self.color, self.mask, self.normal])
 
     def clear_gbuffer(self) -> None:
-        """Position and normal to (NaN, NaN, NaN, 0): w = 0 says no surface; albedo to 0;
-        depth to the far plane."""
+        """Position to (NaN, NaN, NaN, 0), what RenderResult reports where no surface is (w = 0
+        says no face); depth to the far plane."""
         nan = float("nan")
-        self.surface_attributes.clear(nan, nan, nan, 0.0)
-        self.albedo_depth.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        self.gbuffer.clear(nan, nan, nan, 0.0, depth=1.0)
 
     @property
     def nbytes(self) -> int:
-        objects = (self.position, self.normal, self.albedo, self.depth, self.color, self.mask)
-        textures = sum(t.width * t.height * t.components * 4 for t in objects if t is not self.albedo)
-        textures += self.albedo.width * self.albedo.height * 4
+        objects = (self.position, self.normal, self.depth, self.color, self.mask)
+        textures = sum(t.width * t.height * t.components * 4 for t in objects)
         buffers = (self.samples, self.next_nodes, self.occluded, self.pcf_lit, self.frames)
         return textures + sum(b.size for b in buffers)
 
     def release(self) -> None:
         for obj in (
             self.gbuffer,
+            self.normals,
             self.surface_attributes,
-            self.albedo_depth,
             self.output,
+            self.output_with_normal,
             self.position,
             self.normal,
-            self.albedo,
             self.depth,
             self.samples,
             self.next_nodes,

@@ -12,7 +12,7 @@ from izbshadow.gl.dispatch import dispatch_2d, groups_for, set_uniforms
 from izbshadow.gl.shaders import ShaderLibrary
 from izbshadow.lights import DirectionalLight, PointLight
 from izbshadow.pipeline.frame import Frame
-from izbshadow.pipeline.layout import MAX_FRUSTA, SLOT_BOX, SLOT_UINTS, SLOT_VALUES, Binding, Unit
+from izbshadow.pipeline.layout import MAX_FRUSTA, SLOT_BOX, SLOT_UINTS, SLOT_VALUES, Binding
 from izbshadow.pipeline.light_fit import (
     FrustumPlan,
     clamp_to_scene,
@@ -22,6 +22,7 @@ from izbshadow.pipeline.light_fit import (
     turned_view,
     widen_sparse_extents,
 )
+from izbshadow.pipeline.passes.gbuffer import use_gbuffer
 from izbshadow.result import LightFrustum
 
 # Where each direction of light_fit.FIT_ANGLES sits among a slot's 12 values: x, y, then the
@@ -70,9 +71,9 @@ def frustum_uniforms(plan: FrustumPlan | None, matrices: list[np.ndarray] | None
 class BoundsPass:
     """Reduce the valid samples on the GPU, plan the light frusta and fit each to its samples.
 
-    Reads: G-buffer position and normal. Writes: ``frame.frustum_plan`` and ``frame.frusta`` (one
-    fitted frustum per planned one, ``None`` where it holds no sample; empty when no pixel
-    faces the light).
+    Reads: the G-buffer (positions, faces and their normals). Writes: ``frame.frustum_plan``
+    and ``frame.frusta`` (one fitted frustum per planned one, ``None`` where it holds no
+    sample; empty when no pixel faces the light).
     """
 
     name = "bounds"
@@ -103,8 +104,7 @@ class BoundsPass:
         fixed = frame.fixed
         fixed.bounds.write(np.tile(_EMPTY_SLOT, MAX_FRUSTA).tobytes())
         fixed.bounds.bind_to_storage_buffer(Binding.BOUNDS)
-        frame.screen.position.use(Unit.GPOSITION)
-        frame.screen.normal.use(Unit.GNORMAL)
+        use_gbuffer(frame)
         # 8x8 invocations of PIXELS_PER_SIDE-square pixel blocks, times the stride
         # (glsl/bounds.comp).
         side = 8 * PIXELS_PER_SIDE * stride

@@ -7,7 +7,8 @@ import moderngl
 from izbshadow.gl.dispatch import dispatch_2d, groups_for, set_uniforms
 from izbshadow.gl.shaders import ShaderLibrary
 from izbshadow.pipeline.frame import Frame
-from izbshadow.pipeline.layout import Binding, Unit
+from izbshadow.pipeline.layout import Binding
+from izbshadow.pipeline.passes.gbuffer import use_gbuffer
 
 #: Pixels a side that one build invocation inserts, its counters summed in registers before
 #: the shared atomics (more would leave a GPU few threads to hide their latency with).
@@ -18,9 +19,10 @@ class BuildIzbPass:
     """Clear the light grid and lists, then insert every valid pixel into its texel's list
     (one node per pixel at 1 spp; up to eight per pixel footprint at 8-32 spp).
 
-    Reads: G-buffer position and normal, ``frame.frusta``. Writes: the sample image (ray
-    origins and pixel kinds), list heads and next pointers, per-texel furthest-node depth
-    and list length, cleared occlusion masks, and the pixel and node counters.
+    Reads: the G-buffer (positions, faces and their normals), ``frame.frusta``. Writes: the
+    sample image (ray origins and pixel kinds), list heads and next pointers, per-texel
+    furthest-node depth and list length, cleared occlusion masks, and the pixel and node
+    counters.
     """
 
     name = "build_izb"
@@ -66,8 +68,7 @@ class BuildIzbPass:
         # Approximate insertion counts the footprints the raster's dilation cannot cover.
         set_uniforms(build, {**frame.uniforms, "u_raster_dilation": settings.effective_dilation})
         screen = frame.screen
-        screen.position.use(Unit.GPOSITION)
-        screen.normal.use(Unit.GNORMAL)
+        use_gbuffer(frame)
         screen.samples.bind_to_storage_buffer(Binding.SAMPLES)
         grids.heads.bind_to_storage_buffer(Binding.HEADS)
         grids.furthest_depth.bind_to_storage_buffer(Binding.FURTHEST_DEPTH)

@@ -7,15 +7,17 @@ import moderngl
 from izbshadow.gl.dispatch import FullscreenTriangle, set_uniforms
 from izbshadow.gl.shaders import ShaderLibrary
 from izbshadow.pipeline.frame import Frame
-from izbshadow.pipeline.layout import Binding, Unit
+from izbshadow.pipeline.layout import Binding
+from izbshadow.pipeline.passes.gbuffer import shade_writes_normals, use_gbuffer
 
 
 class ShadePass:
     """Lambert shading times visibility (unless ``Settings.outputs`` leaves out color); also
-    writes the final masks and pixel flags.
+    writes the final masks and pixel flags, and the normal image when it is read back.
 
     Reads: G-buffer, sample kinds, occlusion masks (or the baseline's PCF fractions).
-    Writes: ``frame.screen.color`` and ``frame.screen.mask`` (visibility, flags).
+    Writes: ``frame.screen.color``, ``frame.screen.mask`` (visibility, flags) and
+    ``frame.screen.normal`` (see :func:`shade_writes_normals`).
     """
 
     name = "shade"
@@ -29,13 +31,16 @@ class ShadePass:
         settings = frame.settings
         # The shadow-map baseline's lit fractions where it ran (something faces the light).
         pcf = settings.method != "izb" and frame.lit_at_all
-        # Without color in the outputs only the masks and flags are written.
+        # Without color in the outputs only the masks and flags are written; the normal image
+        # only when it is read back.
         color = settings.outputs is None or "color" in settings.outputs
+        normal = shade_writes_normals(settings)
         defines = {
             **frame.light_defines,
             "SPP": settings.spp,
             "SHADOW_SOURCE_PCF": int(pcf),
             "SHADE_COLOR": int(color),
+            "SHADE_NORMAL": int(normal),
         }
         program = self.shaders.program("fullscreen.vert", "shade.frag", defines=defines, label="izb.shade")
         set_uniforms(
@@ -50,13 +55,11 @@ class ShadePass:
         if program.glo not in self._triangles:
             self._triangles[program.glo] = FullscreenTriangle(self.ctx, program)
         screen = frame.screen
-        screen.output.use()
+        (screen.output_with_normal if normal else screen.output).use()
         self.ctx.viewport = (0, 0, frame.width, frame.height)
         self.ctx.disable(moderngl.DEPTH_TEST)
         self.ctx.disable(moderngl.BLEND)
-        screen.position.use(Unit.GPOSITION)
-        screen.normal.use(Unit.GNORMAL)
-        screen.albedo.use(Unit.GALBEDO)
+        use_gbuffer(frame)
         screen.samples.bind_to_storage_buffer(Binding.SAMPLES)
         screen.occluded.bind_to_storage_buffer(Binding.OCCLUDED)
         screen.pcf_lit.bind_to_storage_buffer(Binding.PCF_LIT)

@@ -8,6 +8,7 @@ from izbshadow.gl.dispatch import dispatch_2d, groups_for, set_uniforms
 from izbshadow.gl.shaders import ShaderLibrary
 from izbshadow.pipeline.frame import Frame
 from izbshadow.pipeline.layout import Binding, Unit
+from izbshadow.pipeline.passes.gbuffer import use_gbuffer
 
 
 class ShadowMapTargets:
@@ -32,8 +33,8 @@ class ShadowMapTargets:
 class ShadowMapPass:
     """Render a depth map from the light, then resolve each pixel with bias and PCF.
 
-    Reads: the scene, sample image, G-buffer normal, ``frame.frusta``. Writes: occlusion
-    masks (lit fraction < 0.5 = occluded) and per-pixel PCF lit fractions.
+    Reads: the scene, sample image, the G-buffer (faces and their normals), ``frame.frusta``.
+    Writes: occlusion masks (lit fraction < 0.5 = occluded) and per-pixel PCF lit fractions.
     """
 
     name = "shadow_map"
@@ -83,7 +84,7 @@ class ShadowMapPass:
                 "u_texel_depth": fitted.texel_depth(resolution),
             },
         )
-        frame.screen.normal.use(Unit.GNORMAL)
+        use_gbuffer(frame)
         targets.depth.use(Unit.SHADOW_DEPTH)
         frame.screen.samples.bind_to_storage_buffer(Binding.SAMPLES)
         frame.screen.occluded.bind_to_storage_buffer(Binding.OCCLUDED)
