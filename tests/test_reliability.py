@@ -222,22 +222,27 @@ def test_walks_the_drivers_loop_budget_cuts_short_are_rendered_again(gl_context,
 
 def test_scene_upload_that_fails_part_way_releases_what_it_made(gl_context, monkeypatch) -> None:
     """An upload that fails (say, out of GPU memory on a huge scene) must not leak the buffers
-    it had already made."""
+    and textures it had already made."""
     from izbshadow.pipeline.scene_buffers import SceneBuffers
 
     ctx = gl_context.ctx
-    made, real = [], ctx.buffer
+    made, real_buffer, real_texture = [], ctx.buffer, ctx.texture
 
-    def failing_buffer(*args, **kwargs):
-        if len(made) == 2:
-            raise MemoryError("out of GPU memory (simulated)")
-        made.append(real(*args, **kwargs))
+    def buffer(*args, **kwargs):
+        made.append(real_buffer(*args, **kwargs))
         return made[-1]
 
-    monkeypatch.setattr(ctx, "buffer", failing_buffer)
+    def failing_texture(*args, **kwargs):
+        if len(made) == 3:  # positions, indices and per-face normals made: fail the colours
+            raise MemoryError("out of GPU memory (simulated)")
+        made.append(real_texture(*args, **kwargs))
+        return made[-1]
+
+    monkeypatch.setattr(ctx, "buffer", buffer)
+    monkeypatch.setattr(ctx, "texture", failing_texture)
     with ctx, pytest.raises(MemoryError):
         SceneBuffers(ctx, scenes.get("ground_sphere", triangles=500).scene)
-    assert len(made) == 2 and all(isinstance(b.mglo, moderngl.InvalidObject) for b in made)
+    assert len(made) == 3 and all(isinstance(obj.mglo, moderngl.InvalidObject) for obj in made)
 
 
 # -- the finer grid for long lists (no GL) ------------------------------------------------------
