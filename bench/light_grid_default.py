@@ -42,8 +42,10 @@ SCENES = ["wires", "grass", "sunset_city", "terrain", "ground_sphere", "hairball
 def compare(renderer: izb.ShadowRenderer, ps: scenes.ProceduralScene, spp: int, repeats: int) -> dict:
     """Interleaved frames with the default grid and the fixed one: times and agreement."""
     # The fixed grid as given: without the texels-per-pixel cap that would widen it at 32 spp.
-    fixed = izb.Settings(spp=spp, light_resolution=FIXED, texels_per_pixel=None)
-    grids = {"default": izb.Settings(spp=spp), "fixed": fixed}
+    # The grids alone differ: both with the paper's 4 cascades and the raster walk.
+    paper = izb.Settings(spp=spp, cascades=4, light_walk="raster")
+    fixed = paper.replace(light_resolution=FIXED, texels_per_pixel=None)
+    grids = {"default": paper, "fixed": fixed}
     times, last = measure_interleaved(renderer, ps, grids, repeats)
     row = {"spp": spp, "grid": last["default"].settings.light_resolution}
     for key, res in last.items():

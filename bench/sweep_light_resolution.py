@@ -44,11 +44,13 @@ PARSER = {  # bench_parser options
 
 
 def settings_for(r: izb.ShadowRenderer, spp: int, res: int, light) -> izb.Settings:
-    """4 cascades when the grids fit the storage-block limit, else 1; grids as given (no
+    """The raster walk, with 4 cascades when the grids fit the storage-block limit, else 1; grids as given (no
     ``texels_per_pixel`` cap, which would widen the finest ones at 32 spp)."""
     limit = r.device_info["limits"]["max_ssbo_block_size"]
     cascades = 4 if 4 * res * res * 4 <= limit else 1
-    return izb.Settings(spp=spp, light_resolution=res, cascades=cascades, texels_per_pixel=None)
+    return izb.Settings(
+        spp=spp, light_resolution=res, cascades=cascades, light_walk="raster", texels_per_pixel=None
+    )
 
 
 def _spread(rows: list[dict], key: str) -> str:

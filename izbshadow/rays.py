@@ -114,7 +114,9 @@ _pool: ThreadPoolExecutor | None = None
 
 
 def threads() -> int:
-    """Threads each occlusion query shares its rays over: one per core."""
+    """Threads each occlusion query shares its rays over: one per core this process may use."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
     return os.cpu_count() or 1
 
 
@@ -131,6 +133,12 @@ def caster_for(renderer: ShadowRenderer) -> RayCaster:
     caster = _casters.get(renderer.pipeline)
     if caster is None:
         caster = _casters[renderer.pipeline] = RayCaster(shared_pool(), threads())
+        pipeline = renderer.pipeline
+
+        def drop() -> None:
+            _casters.pop(pipeline, None)  # its BVHs and scenes go too
+
+        renderer.on_release(drop)
     return caster
 
 

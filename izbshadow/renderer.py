@@ -74,6 +74,7 @@ class ShadowRenderer:
         with self.ctx:
             self.pipeline = Pipeline(self.ctx)
         self._last_settings: Settings | None = None
+        self._on_release: list[Callable[[], None]] = []
 
     # -- lifecycle ---------------------------------------------------------------------------
     def __enter__(self) -> ShadowRenderer:
@@ -87,9 +88,18 @@ class ShadowRenderer:
         if self._released:
             return
         self._released = True
+        for callback in self._on_release:
+            callback()
+        self._on_release.clear()
         with self.ctx:
             self.pipeline.release()
         self._gl.release()
+
+    def on_release(self, callback: Callable[[], None]) -> None:
+        """Call ``callback()`` when the renderer is released: for comparison methods that
+        hold something per renderer (``method="rays"``'s BVHs)."""
+        self._alive()
+        self._on_release.append(callback)
 
     @property
     def released(self) -> bool:

@@ -2,26 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from izbshadow.errors import OutputNotReadError
-from izbshadow.settings import Settings
+from izbshadow.errors import IzbValueError, OutputNotReadError
+from izbshadow.settings import OPTIONAL_OUTPUTS, Settings
 
 # Passed for a RenderResult image that ``Settings.outputs`` left out: the result then has no
 # such attribute, and reading it raises OutputNotReadError naming the output to add.
 NOT_READ: np.ndarray = np.empty(0, np.float32)
 NOT_READ.setflags(write=False)
 # The images Settings.outputs chooses, by field: the output name that reads each.
-OPTIONAL_FIELDS = {
-    "lit": "lit",
-    "position": "position",
-    "position_local": "position",
-    "normal": "normal",
-    "color": "color",
-}
+OPTIONAL_FIELDS = {**{name: name for name in OPTIONAL_OUTPUTS}, "position_local": "position"}
 
 # The counters of the public contract (RenderResult.counters; the public contract, docs/api.md).
 COUNTER_NAMES = (
@@ -181,7 +176,7 @@ class RenderResult:
     def __post_init__(self) -> None:
         if self.surface is NOT_READ:
             if self.position is NOT_READ:
-                raise ValueError("RenderResult needs surface where position is not read")
+                raise IzbValueError("RenderResult needs surface where position is not read")
             object.__setattr__(self, "surface", ~np.isnan(self.position[..., 0]))
         for name in OPTIONAL_FIELDS:
             if getattr(self, name) is NOT_READ:
@@ -205,12 +200,18 @@ class RenderResult:
             f"method={self.settings.method!r}, outputs=({images}), clock={self.clock!r})"
         )
 
+    def replace(self, **changes: Any) -> RenderResult:
+        """A copy with some fields changed; the images this result lacks stay absent unless
+        ``changes`` gives them (``dataclasses.replace`` would read them, and raise)."""
+        absent = {name: NOT_READ for name in OPTIONAL_FIELDS if name not in self.__dict__}
+        return dataclasses.replace(self, **{**absent, **changes})
+
     @property
     def outputs(self) -> tuple[str, ...]:
         """The images this result holds, as ``Settings.outputs`` names them (``visibility``
         and ``valid`` always)."""
         held = {OPTIONAL_FIELDS[name] for name in OPTIONAL_FIELDS if name in self.__dict__}
-        return ("visibility", "valid", *(n for n in ("lit", "position", "normal", "color") if n in held))
+        return ("visibility", "valid", *(n for n in OPTIONAL_OUTPUTS if n in held))
 
     @property
     def width(self) -> int:

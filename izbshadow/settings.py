@@ -196,8 +196,7 @@ class Settings:
         ``"normal"`` and ``"color"``; ``visibility`` and ``valid`` are always read. ``None``
         (the default) reads them all. A field left out is not read (and ``"color"`` left out
         skips the shade pass), and reading it from the result raises
-        :class:`~izbshadow.errors.IzbValueError` naming the field to add. At 1920x1080 each of
-        position, normal and color is a 33 MB copy.
+        :class:`~izbshadow.errors.OutputNotReadError` naming the field to add.
     statistics
         Also read back every list's length and report per-frustum list statistics in
         ``RenderResult.statistics`` (needs ``counters``; costs a readback of the light grids).
@@ -350,7 +349,7 @@ class Settings:
             return self.shadow_map_resolution
         return self.light_resolution if self.light_resolution is not None else AUTO_LIGHT_RESOLUTION[1]
 
-    def for_image(self, width: int, height: int, device: DeviceClass = "gpu") -> Settings:
+    def for_image(self, width: int, height: int, device: DeviceClass) -> Settings:
         """These settings with every automatic field resolved for a ``width`` x ``height``
         image on a ``device``: ``light_resolution`` (:func:`auto_light_resolution`), and with
         it the baseline's ``shadow_map_resolution`` (2048 unless given), then ``cascades`` and
@@ -378,7 +377,7 @@ class Settings:
     def resolved_cascades(self) -> int:
         """``cascades``, which :meth:`for_image` resolves first."""
         if self.cascades is None:
-            raise ValueError("Settings.cascades is resolved by Settings.for_image first")
+            raise IzbValueError("Settings.cascades is resolved by Settings.for_image first")
         return self.cascades
 
     def replace(self, **changes: Any) -> Settings:

@@ -165,7 +165,10 @@ def assert_matches_golden(
     Parameters
     ----------
     mask_tolerance
-        Largest fraction of (pixel, sample) pairs whose visibility bit may differ.
+        Largest fraction of (pixel, sample) pairs whose visibility bit may differ. A golden
+        made on one device class and checked on another (llvmpipe CI, a GPU) should pin
+        ``Settings(cascades=..., light_walk=...)``: left to the device they differ, and at
+        8-32 spp approximate insertion then moves a few samples (the mask at 1 spp does not).
     color_tolerance
         Largest mean absolute difference of the linear colour.
     golden_dir

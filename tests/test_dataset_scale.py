@@ -68,7 +68,7 @@ def test_index_params_record_scale(tmp_path, tetra) -> None:
                 counters={},
                 timings_ms={},
                 clock={},
-                settings=settings.for_image(8, 8),
+                settings=settings.for_image(8, 8, "gpu"),
             )
 
     fake = FakeRenderer()

@@ -132,7 +132,7 @@ def test_settings_defaults_are_unchanged() -> None:
         1,
     )
     assert s.light_walk is None  # cascades and the walk are chosen per device (device_defaults)
-    assert s.for_image(1920, 1080).light_resolution == 2048 == s.effective_shadow_map_resolution
+    assert s.for_image(1920, 1080, "gpu").light_resolution == 2048 == s.effective_shadow_map_resolution
     assert (s.shadow_map_bias, s.ray_offset, s.ambient, s.background) == ((1.0, 2.0), 0.1, 0.08, (0.0,) * 3)
     assert s.as_dict()["shadow_map_resolution"] is None and s.dilation is None
 

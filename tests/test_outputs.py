@@ -100,7 +100,8 @@ def test_bands_stitch_only_what_was_read(renderer, monkeypatch) -> None:
     ps = scenes.get("ground_sphere", triangles=4000)
     settings = izb.Settings(light_resolution=64, cascades=1, outputs=("normal",))
     whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
-    per_pixel = max(size for _, size, _ in storage_blocks(W, H, settings.for_image(W, H), ps.light)[:2])
+    resolved = settings.for_image(W, H, renderer.pipeline.device_class)
+    per_pixel = max(size for _, size, _ in storage_blocks(W, H, resolved, ps.light)[:2])
     pipeline = renderer.pipeline
     monkeypatch.setattr(
         pipeline, "limits", dataclasses.replace(pipeline.limits, max_block_bytes=per_pixel // 3 + 1)
@@ -111,3 +112,19 @@ def test_bands_stitch_only_what_was_read(renderer, monkeypatch) -> None:
     assert np.array_equal(banded.visibility, whole.visibility)
     assert np.array_equal(banded.normal, whole.normal, equal_nan=True)
     assert np.array_equal(banded.surface, whole.surface)
+
+
+def test_a_one_row_image_is_a_copy_the_next_render_leaves_alone(renderer) -> None:
+    """Read-back images are the result's own arrays, even one row high (where a flipped view
+    is already contiguous and numpy would not copy it)."""
+    renderer.resize(16, 1)
+    ps = scenes.get("ground_sphere", triangles=2000)
+    first = renderer.render(ps.scene, ps.camera, ps.light, izb.Settings(light_resolution=64))
+    kept = {name: np.array(getattr(first, name)) for name in ("position_local", "normal", "color")}
+    renderer.resize(16, 1)
+    other = scenes.get("wires", triangles=2000)  # other positions, normals and colours
+    renderer.render(other.scene, other.camera, other.light, izb.Settings(light_resolution=64))
+    for name, before in kept.items():
+        assert np.shares_memory(getattr(first, name), before) is False
+        assert np.array_equal(getattr(first, name), before, equal_nan=True), name
+    renderer.resize(W, H)

@@ -260,7 +260,7 @@ def _finer_light_grid(max_block_bytes: int, width: int, height: int, settings: i
 
 
 def test_a_finer_grid_for_four_cascades_is_the_finest_that_fits() -> None:
-    settings = izb.Settings().for_image(1920, 1080)
+    settings = izb.Settings().for_image(1920, 1080, "gpu")
     four = _finer_light_grid(128 * 2**20, 1920, 1080, settings)
     assert four is not None and four.light_resolution == 2896  # 4 x 2896^2 x 4 bytes fit, 2897^2 not
 

@@ -73,12 +73,20 @@ class FrameWriter:
     def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
         try:
             if exc_type is None:
-                self.drain()
+                try:
+                    self.drain()
+                except BaseException:
+                    self._record_written()  # the frames after a failed one may be on disk
+                    raise
                 return
-            # Already failing: keep what was written, report the first error only.
-            while self._pending:
-                future = self._pending.popleft()
-                if future.exception() is None:
-                    self.done(future.result())
+            self._record_written()
         finally:
             self._pool.shutdown(wait=True)
+
+    def _record_written(self) -> None:
+        """Already failing: record the pending frames that were written; the first error is
+        the one reported."""
+        while self._pending:
+            future = self._pending.popleft()
+            if future.exception() is None:
+                self.done(future.result())

@@ -8,7 +8,6 @@ before pyrender is first used, so user code needs none of it.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import time
 from typing import Any
@@ -171,11 +170,11 @@ def render_with_pyrender(
     visibility = np.where(base.valid, (lit >= 0.5).astype(np.uint32), np.uint32(1)).astype(np.uint32)
     for arr in (lit, color, visibility):
         arr.setflags(write=False)
-    return dataclasses.replace(
-        base,
+    # The images the settings' outputs name, as an IZB render would hold them.
+    images = {name: image for name, image in (("lit", lit), ("color", color)) if name in base.outputs}
+    return base.replace(
         visibility=visibility,
-        lit=lit,
-        color=color,
+        **images,
         settings=settings,
         timings_ms={"pyrender": seconds * 1e3, "total": seconds * 1e3},
         clock="wall",

@@ -15,12 +15,11 @@ they stay background (no samples, nothing counted), and are cropped.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
 
-from izbshadow.result import NOT_READ, OPTIONAL_FIELDS, RenderResult
+from izbshadow.result import OPTIONAL_FIELDS, RenderResult
 
 # Counters that are a property of the frame, not a sum over its bands.
 _MAX_COUNTERS = ("max_list_length", "light_resolution")
@@ -37,8 +36,6 @@ def stitch(bands: list[RenderResult], height: int) -> RenderResult:
     first = bands[0]
 
     def stack(name: str) -> np.ndarray:
-        if name in OPTIONAL_FIELDS and name not in first.__dict__:
-            return NOT_READ  # Settings.outputs left it out
         out = np.concatenate([getattr(b, name) for b in bands], axis=0)[:height]
         out.setflags(write=False)
         return out
@@ -66,15 +63,12 @@ def stitch(bands: list[RenderResult], height: int) -> RenderResult:
             "frusta": [f for b in bands for f in b.statistics["frusta"]],
             "nodes_per_pixel": counters.get("izb_nodes", 0) / max(counters.get("valid_pixels", 0), 1),
         }
-    return dataclasses.replace(
-        first,
+    # The images Settings.outputs left out stay absent.
+    images = {name: stack(name) for name in OPTIONAL_FIELDS if name in first.__dict__}
+    return first.replace(
+        **images,
         visibility=stack("visibility"),
-        lit=stack("lit"),
         valid=stack("valid"),
-        position=stack("position"),
-        position_local=stack("position_local"),
-        normal=stack("normal"),
-        color=stack("color"),
         surface=stack("surface"),
         counters=counters,
         timings_ms=timings,

@@ -65,4 +65,7 @@ def walk_budget_advice(settings: Settings, light: Light) -> str:
         changes.append("use mask_test='table' (the exact test loops over every sample of every node)")
     if settings.light_walk == "raster":
         changes.append("try light_walk='compute'")
+    elif settings.light_walk == "hybrid":
+        # Its invocations each walk up to 256 lists; a raster fragment walks one.
+        changes.append("try light_walk='raster'")
     return ", ".join(changes[:-1]) + (" or " if len(changes) > 1 else "") + changes[-1]

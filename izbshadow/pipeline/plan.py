@@ -85,7 +85,7 @@ def plan_frame(
     settings: Settings,
     light: Light,
     walk_limit: int | None,
-    device: DeviceClass = "gpu",
+    device: DeviceClass,
     scene_vertex_bytes: int = 0,
 ) -> FramePlan:
     """The plan of a ``width`` x ``height`` render on a ``device``, with the fields
@@ -104,7 +104,8 @@ def plan_frame(
             "a comparison method is registered by the module that brings its library in"
         )
     resolved = settings.for_image(width, height, device)
-    walk = resolved.light_walk or "raster"
+    walk = resolved.light_walk
+    assert walk is not None  # for_image resolves it
     chosen_walk = settings.light_walk is None and walk != "raster"
     if chosen_walk and compute_walk_unavailable(limits, scene_vertex_bytes, walk) is not None:
         resolved = resolved.replace(light_walk="raster")

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from izbshadow.camera import Camera
-from izbshadow.errors import IzbError
+from izbshadow.errors import IzbError, IzbValueError
 from izbshadow.gl.timing import PassTimer
 from izbshadow.lights import Light
 from izbshadow.pipeline.bands import stitch
@@ -83,8 +83,8 @@ def plan_rays(pipeline: Pipeline, width: int, height: int, settings: Settings, l
     """The plan of a rays frame: the IZB's (bands where the image's buffers pass a storage
     block), with no light-space pass to cap."""
     if settings.method != METHOD:
-        raise ValueError(f"plan_rays plans method={METHOD!r} frames, got {settings.method!r}")
-    settings = settings.for_image(width, height)
+        raise IzbValueError(f"plan_rays plans method={METHOD!r} frames, got {settings.method!r}")
+    settings = settings.for_image(width, height, pipeline.device_class)
     rows = band_rows(pipeline.limits, width, height, settings, light)
     bands = None if rows >= height else tuple(band_windows(height, rows))
     return FramePlan(settings, light, width, height, bands, None)

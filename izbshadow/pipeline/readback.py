@@ -43,7 +43,8 @@ class Staging:
         width, height = fbo.size
         buf = self._buffer(("rgb", str(attachment)), (height, width, 3), np.float32)
         fbo.read_into(buf, components=3, attachment=attachment, dtype="f4")
-        return np.ascontiguousarray(buf[::-1])
+        rows: np.ndarray = buf[::-1].copy()  # always a copy (ascontiguousarray keeps a one-row view)
+        return rows
 
     def read_buffer(self, buffer: moderngl.Buffer, dtype: type, height: int, width: int) -> np.ndarray:
         """(H, W) view of a per-pixel storage buffer, row 0 = top."""

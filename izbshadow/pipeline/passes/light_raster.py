@@ -70,6 +70,11 @@ class LightRasterPass:
         frustum = frame.frustum_index
         mode = conservative_mode(settings.conservative, set(self.ctx.extensions))
         hybrid = settings.light_walk == "hybrid"
+        if hybrid and self.profile_stage != "full":
+            raise IzbValueError(
+                f"profile_stage={self.profile_stage!r} profiles the raster walk; the hybrid walk's "
+                "compute part would still walk: render with light_walk='raster'"
+            )
         no_culling = None if hybrid else culling_unavailable(frame, self.cull.limits)
         frame.counts.frustum_culling = "by the hybrid walk" if hybrid else no_culling or "on"
         defines = {

@@ -83,7 +83,8 @@ class LightWalkPass:
         limits = replace(
             self.limits, storage_bindings=self.max_bindings, max_block_bytes=self.max_block_bytes
         )
-        walk = frame.settings.light_walk or "compute"
+        walk = frame.settings.light_walk
+        assert walk is not None  # the plan resolves it
         why = compute_walk_unavailable(limits, frame.scene_buffers.vertices.size, walk)
         if why is not None:
             raise IzbLimitError(why)
