@@ -302,3 +302,30 @@ def scene_from_spec(spec: str) -> Any:
         except ValueError:
             params[key] = value
     return scenes.get(name, **params)
+
+
+def sweep(
+    sizes: str,
+    scene_names: str,
+    spps: str,
+    case: Callable[[Any, Any, int], dict[str, Any]],
+    line: Callable[[dict[str, Any]], str],
+) -> tuple[list[dict[str, Any]], dict[str, Any] | None]:
+    """Every (size, scene, spp) of the comma-separated lists, one renderer per size: the row
+    ``case(renderer, scene, spp)`` gives, with its size and scene, printed by ``line``.
+    Returns the rows and the device (None when nothing ran)."""
+    import izbshadow as izb
+    from izbshadow import scenes
+
+    rows: list[dict[str, Any]] = []
+    device = None
+    for size in (parse_size(s) for s in sizes.split(",")):
+        with izb.ShadowRenderer(*size) as r:
+            device = device or device_summary(r.device_info)
+            for name in scene_names.split(","):
+                ps = scenes.get(name)
+                for spp in (int(s) for s in spps.split(",")):
+                    row = {"size": f"{size[0]}x{size[1]}", "scene": name, **case(r, ps, spp)}
+                    rows.append(row)
+                    print(line(row), flush=True)
+    return rows, device

@@ -26,18 +26,17 @@ import numpy as np
 from _common import (
     bench_parser,
     device_line,
-    device_summary,
     make_payload,
     markdown_table,
     measure_interleaved,
-    parse_size,
     publish,
     republish,
+    sweep,
     update_docs_section,
 )
 
 import izbshadow as izb
-from izbshadow import reference, scenes
+from izbshadow import reference
 from izbshadow.settings import device_defaults
 
 SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain"]
@@ -130,21 +129,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.docs_only:
         return republish("device_defaults", None, write_docs)
-    rows, device = [], None
-    for size in (parse_size(s) for s in args.sizes.split(",")):
-        with izb.ShadowRenderer(*size) as r:
-            device = device or device_summary(r.device_info)
-            for name in args.scenes.split(","):
-                ps = scenes.get(name)
-                for spp in (int(s) for s in args.spps.split(",")):
-                    row = {"size": f"{size[0]}x{size[1]}", "scene": name, **compare(r, ps, spp, args.repeats)}
-                    rows.append(row)
-                    times = ", ".join(f"{k} {v['ms']:.0f}" for k, v in row["choices"].items())
-                    print(
-                        f"{row['size']:>9s} {name:13s} {spp:2d} spp grid {row['grid']:4d}: {times} ms; "
-                        f"fastest {row['fastest']}, default {row['default']}",
-                        flush=True,
-                    )
+
+    def line(row: dict[str, Any]) -> str:
+        times = ", ".join(f"{k} {v['ms']:.0f}" for k, v in row["choices"].items())
+        return (
+            f"{row['size']:>9s} {row['scene']:13s} {row['spp']:2d} spp grid {row['grid']:4d}: {times} ms; "
+            f"fastest {row['fastest']}, default {row['default']}"
+        )
+
+    rows, device = sweep(
+        args.sizes, args.scenes, args.spps, lambda r, ps, spp: compare(r, ps, spp, args.repeats), line
+    )
     payload = make_payload("device_defaults", argv, device, repeats=args.repeats, rows=rows)
     return publish("device_defaults", payload, args.no_docs, None, write_docs)
 

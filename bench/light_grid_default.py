@@ -22,13 +22,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import (
     bench_parser,
     device_line,
-    device_summary,
     make_payload,
     markdown_table,
     measure_interleaved,
-    parse_size,
     publish,
     republish,
+    sweep,
     update_docs_section,
 )
 
@@ -104,21 +103,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.docs_only:
         return republish("light_grid_default", None, write_docs)
-    rows, device = [], None
-    for size in (parse_size(s) for s in args.sizes.split(",")):
-        with izb.ShadowRenderer(*size) as r:
-            device = device or device_summary(r.device_info)
-            for name in args.scenes.split(","):
-                ps = scenes.get(name)
-                for spp in (int(s) for s in args.spps.split(",")):
-                    row = {"size": f"{size[0]}x{size[1]}", "scene": name, **compare(r, ps, spp, args.repeats)}
-                    rows.append(row)
-                    print(
-                        f"{row['size']:>9s} {name:13s} {spp:2d} spp grid {row['grid']:4d}: "
-                        f"{row['ratio']:.2f}x, agree {row['fixed_agreement'] * 100:.3f} -> "
-                        f"{row['default_agreement'] * 100:.3f} %",
-                        flush=True,
-                    )
+
+    def line(row: dict) -> str:
+        return (
+            f"{row['size']:>9s} {row['scene']:13s} {row['spp']:2d} spp grid {row['grid']:4d}: "
+            f"{row['ratio']:.2f}x, agree {row['fixed_agreement'] * 100:.3f} -> "
+            f"{row['default_agreement'] * 100:.3f} %"
+        )
+
+    rows, device = sweep(
+        args.sizes, args.scenes, args.spps, lambda r, ps, spp: compare(r, ps, spp, args.repeats), line
+    )
     payload = make_payload("light_grid_default", argv, device, repeats=args.repeats, rows=rows)
     return publish("light_grid_default", payload, args.no_docs, None, write_docs)
 
