@@ -86,7 +86,7 @@ void main() {
             bool on_grid = valid || all(lessThanEqual(abs(uv), vec2(1.0)));
             if (INSERT_NODES == 1 && (valid || NL_CULLING == 0) && lc.w > 0.0 && on_grid) {
                 ivec2 texel2 = light_texel(lc);
-                uint texel = uint(f * u_light_res * u_light_res + texel2.y * u_light_res + texel2.x);
+                uint texel = grid_texel(uint(f) * grid_texels(), texel2);
 #if PREPASS
                 // Only a sample inside the grid: one clamped onto a border texel is not in it.
                 if (valid && all(lessThan(abs(uv), vec2(1.0)))) {

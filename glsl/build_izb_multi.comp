@@ -95,7 +95,7 @@ uvec2 prove_samples(vec3 d0, vec4 frame) {
         // Off the grid (or behind a positional light) no texel holds its bounds: no proof.
         if (!(lc.w > 0.0) || any(lessThan(uv, vec2(0.0))) || any(greaterThanEqual(uv, vec2(1.0)))) continue;
         ivec2 t = ivec2(floor(uv * float(u_light_res)));
-        int proof = prepass_proof(uint((f * u_light_res + t.y) * u_light_res + t.x), lc.z);
+        int proof = prepass_proof(grid_texel(uint(f) * grid_texels(), t), lc.z);
         if (proof == PROVEN_LIT) proven.x |= 1u << uint(i);
         if (proof == PROVEN_SHADOWED) proven.y |= 1u << uint(i);
     }
@@ -196,7 +196,7 @@ void insert_segment(
     for (int k = 0; k < count; ++k) {
         vec2 p = clamp(centre + ((float(k) + 0.5) / float(count) - 0.5) * axis, vec2(0.0), vec2(res - 1.0));
         ivec2 t = ivec2(floor(p));
-        insert(pixel, grid + uint(t.y * u_light_res + t.x), depth);
+        insert(pixel, grid_texel(grid, t), depth);
     }
 }
 
@@ -340,7 +340,6 @@ void insert_exact(uint pixel, vec2 q[4], float depth, float res, uint grid, uvec
             ordinal += span;        // the whole row belongs to an earlier dispatch
             continue;
         }
-        uint first = grid + uint(row * u_light_res);
         uint skip = ordinal < u_first_ordinal ? u_first_ordinal - ordinal : 0u;
         ordinal += skip;
         for (int x = x0 + int(skip); x <= x1 && ordinal < u_end_ordinal; ++x, ++ordinal) {
@@ -348,7 +347,7 @@ void insert_exact(uint pixel, vec2 q[4], float depth, float res, uint grid, uvec
                 ++overflow;
                 continue;
             }
-            link_node(range.x + ordinal, first + uint(x), depth);
+            link_node(range.x + ordinal, grid_texel(grid, ivec2(x, row)), depth);
             node_pixels[range.x + ordinal] = pixel;
             ++inserted_count;
         }
@@ -441,7 +440,7 @@ void insert_footprint(uint pixel, vec3 d0, vec4 frame, float res) {
         if ((frusta & (1u << uint(f))) == 0u) continue;
         // The slots still free, shared fairly among this and the remaining frusta.
         uint budget = (NODES_PER_PIXEL - inserted_count) / frusta_left--;
-        uint grid = uint(f * u_light_res * u_light_res);
+        uint grid = uint(f) * grid_texels();
         vec2 q[4];
         float depth;
         if (!footprint_in_frustum(f, corners, res, q, depth)) continue;

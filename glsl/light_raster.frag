@@ -29,7 +29,7 @@ void main() {
     vec2 ndc = gl_FragCoord.xy * (2.0 / float(u_light_res)) - 1.0;
     if (any(lessThan(ndc, g_bounds.xy)) || any(greaterThan(ndc, g_bounds.zw))) discard;
     ivec2 t = ivec2(gl_FragCoord.xy);
-    uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
+    uint texel = grid_texel(u_grid_offset, t);
     Occluder occluder = make_occluder(g_edge0, g_edge1, g_edge2, g_plane);
     WalkCounts counts = WalkCounts(0u, 0u, 0u, 0u);
 #if PROFILE_STAGE != 1     // profiling (1): the fragments run, no list is walked

@@ -98,7 +98,7 @@ bool may_shadow(float depth, uint furthest) {
 void visit(Footprint fp, Occluder occluder, uint triangle, ivec2 t, inout WalkCounts counts) {
     vec2 x = (vec2(t) + 0.5) * (2.0 / float(u_light_res)) - 1.0;
     if (!in_footprint(fp, x, SNAP_TEXELS * 2.0 / float(u_light_res))) return;
-    uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
+    uint texel = grid_texel(u_grid_offset, t);
 #if ZCULL
     if (!may_shadow(footprint_depth(fp, x), furthest_depth[texel])) return;  // the raster's
 #endif
@@ -254,8 +254,9 @@ void run_stage() {
     ivec2 last = min(first + TILE, ivec2(u_light_res)) - 1;
     uint furthest = 0u;     // positive float bits order as the floats do
     for (int y = first.y; y <= last.y; ++y) {
-        uint row = u_grid_offset + uint(y * u_light_res);
-        for (int x = first.x; x <= last.x; ++x) furthest = max(furthest, furthest_depth[row + uint(x)]);
+        for (int x = first.x; x <= last.x; ++x) {
+            furthest = max(furthest, furthest_depth[grid_texel(u_grid_offset, ivec2(x, y))]);
+        }
     }
     tile_furthest[tile] = furthest;
 }

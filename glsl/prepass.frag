@@ -46,7 +46,7 @@ void main() {
     vec2 ndc = gl_FragCoord.xy * (2.0 / float(u_light_res)) - 1.0;
     if (any(lessThan(ndc, g_bounds.xy)) || any(greaterThan(ndc, g_bounds.zw))) discard;
     ivec2 t = ivec2(gl_FragCoord.xy);
-    uint texel = u_grid_offset + uint(t.y * u_light_res + t.x);
+    uint texel = grid_texel(u_grid_offset, t);
     float half_side = (0.5 + MARGIN) * 2.0 / float(u_light_res);
     // The occluder's nearest vertex depth: what a fragment carries (flat; SLOPED_ZCULL off).
     float nearest = gl_FragCoord.z;

@@ -9,6 +9,6 @@ FURTHEST_DEPTH_BUFFER(readonly);
 
 void main() {
     ivec2 t = ivec2(gl_FragCoord.xy);
-    uint furthest = furthest_depth[u_grid_offset + uint(t.y * u_light_res + t.x)];
+    uint furthest = furthest_depth[grid_texel(u_grid_offset, t)];
     gl_FragDepth = furthest == 0u ? 0.0 : min(uintBitsToFloat(furthest) + 1e-6, 1.0);
 }

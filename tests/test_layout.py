@@ -160,6 +160,48 @@ def test_struct_strides_on_the_gpu_are_the_layouts(gl_context, file, name, nbyte
     assert stride_words * 4 == nbytes, f"struct {name}: GPU stride {stride_words * 4} bytes"
 
 
+@pytest.mark.parametrize("resolution", [16, 123])
+def test_grid_texels_on_the_gpu_are_the_hosts(gl_context, resolution) -> None:
+    """glsl/common/light_space.glsl's tiled grid_texel and the host's grid_images agree: each
+    texel (x, y) of two grids stores its row-major number there, and the host reads it back
+    at row y, column x; the tiles' padding stays untouched."""
+    source = "\n".join(
+        [
+            "#version 430",
+            *define_lines(layout.glsl_defines()),
+            "layout(local_size_x = 1) in;",
+            (GLSL / "common" / "light_space.glsl").read_text(),
+            "layout(std430, binding = 0) buffer Probe { uint values[]; };",
+            "void main() {",
+            "    ivec2 t = ivec2(gl_WorkGroupID.xy);",
+            "    uint grid = gl_WorkGroupID.z * grid_texels();",
+            "    int number = (int(gl_WorkGroupID.z) * u_light_res + t.y) * u_light_res + t.x;",
+            "    values[grid_texel(grid, t)] = uint(number) + 1u;",
+            "}",
+        ]
+    )
+    texels = layout.grid_texels(resolution)
+    assert texels % 64 == 0 and texels >= resolution**2
+    ctx = gl_context.ctx
+    with ctx:
+        buffer = ctx.buffer(reserve=2 * texels * 4)
+        buffer.clear()
+        shader = ctx.compute_shader(source)
+        try:
+            shader["u_light_res"] = resolution
+            buffer.bind_to_storage_buffer(0)
+            shader.run(resolution, resolution, 2)
+            ctx.finish()
+            stored = np.frombuffer(buffer.read(), np.uint32)
+        finally:
+            shader.release()
+            buffer.release()
+    images = layout.grid_images(stored, resolution)
+    expected = np.arange(1, 2 * resolution**2 + 1, dtype=np.uint32).reshape(2, resolution, resolution)
+    np.testing.assert_array_equal(images, expected)
+    assert np.count_nonzero(stored) == 2 * resolution**2
+
+
 def test_no_shader_restates_a_binding_or_unit() -> None:
     literal = re.compile(r"binding\s*=\s*\d")
     found = [

@@ -25,16 +25,20 @@ def _host_lengths(res: izb.RenderResult, resolution: int) -> np.ndarray:
     return lengths
 
 
-def test_list_lengths_match_host_bucketing_at_1spp(renderer, report_rate) -> None:
+# 123: the grids are stored in 8 x 8 tiles (pipeline/layout.py), and this one ends mid-tile.
+@pytest.mark.parametrize("grid", [RES, 123])
+def test_list_lengths_match_host_bucketing_at_1spp(renderer, report_rate, grid: int) -> None:
     ps = scenes.get("wires")
     renderer.resize(*SIZE)
-    settings = izb.Settings(cascades=1, light_resolution=RES, statistics=True)
+    settings = izb.Settings(cascades=1, light_resolution=grid, statistics=True)
     res = renderer.render(ps.scene, ps.camera, ps.light, settings)
     lengths = res.extra["list_lengths"]
-    assert lengths.shape == (1, RES, RES) and lengths.dtype == np.uint32
-    host = _host_lengths(res, RES)
+    assert lengths.shape == (1, grid, grid) and lengths.dtype == np.uint32
+    host = _host_lengths(res, grid)
     moved = int(np.abs(host - lengths[0]).sum()) // 2  # a node in a neighbouring texel counts twice
-    report_rate(f"wires 1 spp: {moved} of {int(res.valid.sum())} pixels listed in a neighbouring texel")
+    report_rate(
+        f"wires 1 spp, {grid}^2 grid: {moved} of {int(res.valid.sum())} pixels listed in a neighbouring texel"
+    )
     assert lengths.sum() == res.counters["izb_nodes"] == res.valid.sum()
     assert moved <= 0.001 * res.valid.sum()  # float32 ties on texel borders only
     stats = res.statistics["frusta"][0]

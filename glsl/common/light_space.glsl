@@ -6,6 +6,20 @@ uniform mat4 u_light_matrix;
 uniform int u_light_res;        // side of each frustum's light grid, texels
 uniform uint u_grid_offset;     // first texel of this frustum's grid in the per-texel buffers
 
+// The per-texel buffers hold each grid in GRID_TILE_SIDE^2 tiles, row-major within a tile and
+// tiles row-major (izbshadow/pipeline/layout.py): a raster block's or a footprint's texels
+// share cache lines. A grid takes whole tiles, grid_texels() of them.
+uint grid_tiles_per_row() { return (uint(u_light_res) + GRID_TILE_SIDE - 1u) / GRID_TILE_SIDE; }
+uint grid_texels() {
+    uint tiles = grid_tiles_per_row();
+    return tiles * tiles * (GRID_TILE_SIDE * GRID_TILE_SIDE);
+}
+// Texel t (x, y; inside the grid) of the grid starting at `grid`.
+uint grid_texel(uint grid, ivec2 t) {
+    uvec2 tile = uvec2(t) / GRID_TILE_SIDE, within = uvec2(t) % GRID_TILE_SIDE;
+    return grid + ((tile.y * grid_tiles_per_row() + tile.x) * GRID_TILE_SIDE + within.y) * GRID_TILE_SIDE + within.x;
+}
+
 vec4 light_transform(vec3 p) {
     return u_light_matrix * vec4(p, 1.0);
 }

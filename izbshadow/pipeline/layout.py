@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from enum import IntEnum
 
+import numpy as np
+
 from izbshadow.result import COUNTER_NAMES
 
 
@@ -150,6 +152,28 @@ LARGE_FOOTPRINT_BYTES = 144
 TILE_RECORD_BYTES = 8
 WALK_TILE_SIDE = 16  # texels a side of the compute walk's tiles, a multiple of 8
 
+# The light grids' per-texel buffers (heads, furthest depths, list lengths, prepass depths) hold
+# each grid in tiles of GRID_TILE_SIDE^2 texels, row-major within a tile and tiles row-major
+# (glsl/common/light_space.glsl's grid_texel): the texels a raster block or a pixel's
+# footprint touches then share cache lines, which llvmpipe's scalar atomics and gathers feel.
+GRID_TILE_SIDE = 8
+
+
+def grid_texels(resolution: int) -> int:
+    """Texels one light grid of side ``resolution`` takes in the per-texel buffers: whole tiles."""
+    tiles = -(-resolution // GRID_TILE_SIDE)
+    return tiles * tiles * GRID_TILE_SIDE * GRID_TILE_SIDE
+
+
+def grid_images(values: np.ndarray, resolution: int) -> np.ndarray:
+    """Per-texel values of whole grids as stored (``grids * grid_texels(resolution)``, any
+    dtype) -> ``(grids, resolution, resolution)``, row ``y`` holding texels ``(x, y)``."""
+    tiles = -(-resolution // GRID_TILE_SIDE)
+    side = GRID_TILE_SIDE
+    tiled = values.reshape(-1, tiles, tiles, side, side)  # grid, tile row, tile column, y, x
+    rows = tiled.transpose(0, 1, 3, 2, 4).reshape(-1, tiles * side, tiles * side)
+    return np.ascontiguousarray(rows[:, :resolution, :resolution])
+
 
 class WalkStage(IntEnum):
     """glsl/light_walk.comp's stages (its STAGE define), in the order they run."""
@@ -192,6 +216,7 @@ def glsl_defines() -> dict[str, int | str]:
             "SLOT_VALUES": SLOT_VALUES,
             "SLOT_BOX_VALUE": SLOT_BOX.start,
             "WALK_TILE_SIDE": WALK_TILE_SIDE,
+            "GRID_TILE_SIDE": f"{GRID_TILE_SIDE}u",
             "FACE_BITS_BIAS": f"{FACE_BITS_BIAS:#010x}u",
             "FACE_TEXTURE_WIDTH": f"{FACE_TEXTURE_WIDTH}u",
         }

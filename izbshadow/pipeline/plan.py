@@ -20,6 +20,7 @@ from izbshadow.pipeline.layout import (
     MAX_HOT_SPOTS,
     NODES_PER_PIXEL,
     Binding,
+    grid_texels,
 )
 from izbshadow.settings import GRID_SIDE_RANGE, DeviceClass, Settings
 
@@ -200,7 +201,7 @@ def storage_blocks(width: int, height: int, settings: Settings, light: Light) ->
         (f"the sample records of {size}", pixels * 16, "lower width/height"),
         (
             f"the light grids ({frusta} x {settings.light_resolution}^2)",
-            frusta * grid_side(settings) ** 2 * 4,
+            frusta * grid_texels(grid_side(settings)) * 4,
             "lower light_resolution" + (" or cascades" if frusta > 1 and frusta != 6 else ""),
         ),
     ]
@@ -208,7 +209,7 @@ def storage_blocks(width: int, height: int, settings: Settings, light: Light) ->
         blocks.append(
             (
                 f"the conservative prepass's depths ({frusta} x {settings.light_resolution}^2)",
-                frusta * grid_side(settings) ** 2 * 8,
+                frusta * grid_texels(grid_side(settings)) * 8,
                 "lower light_resolution" + (" or cascades" if frusta > 1 and frusta != 6 else ""),
             )
         )

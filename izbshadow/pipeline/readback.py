@@ -11,7 +11,7 @@ import numpy as np
 from izbshadow.attribution import pixel_occluders
 from izbshadow.errors import IzbOverflowError, IzbOverflowWarning, warn_caller
 from izbshadow.pipeline.frame import Frame
-from izbshadow.pipeline.layout import COUNTER_SLOTS
+from izbshadow.pipeline.layout import COUNTER_SLOTS, grid_images
 from izbshadow.pipeline.list_statistics import list_statistics
 from izbshadow.pipeline.passes.gbuffer import shade_writes_normals
 from izbshadow.pipeline.passes.hot_spots import hot_spots_run
@@ -152,9 +152,8 @@ def assemble_result(
     if settings.statistics and settings.method == "izb":
         grids = frame.grids
         # The frame's frusta only: the grids may hold room for hot spots it did not place.
-        lengths = np.frombuffer(grids.list_length.read(), np.uint32).reshape(
-            grids.frusta, grids.resolution, grids.resolution
-        )[: max(len(frame.frusta), 1)]
+        lengths = grid_images(np.frombuffer(grids.list_length.read(), np.uint32), grids.resolution)
+        lengths = lengths[: max(len(frame.frusta), 1)]
         statistics = list_statistics(lengths, all_counters["izb_nodes"], all_counters["valid_pixels"])
     frustum = next((f for f in frame.frusta if f is not None), None)
     for arr in (

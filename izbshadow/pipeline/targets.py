@@ -7,7 +7,14 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from izbshadow.pipeline.layout import COUNTER_CAPACITY, MAX_FRUSTA, NODES_PER_PIXEL, SLOT_UINTS, counter_slot
+from izbshadow.pipeline.layout import (
+    COUNTER_CAPACITY,
+    MAX_FRUSTA,
+    NODES_PER_PIXEL,
+    SLOT_UINTS,
+    counter_slot,
+    grid_texels,
+)
 
 
 def read_counter(counters: moderngl.Buffer, name: str) -> int:
@@ -185,14 +192,15 @@ class ScreenTargets:
 
 class LightGrids:
     """Everything sized by the light grids: list heads, furthest-node depth and list length per
-    texel of every frustum (frustum f's grid starts at texel f * resolution^2), and one z-cull
-    depth buffer per frustum."""
+    texel of every frustum (frustum f's grid starts at texel f * grid_texels(resolution), in
+    tiles: pipeline/layout.py), and one z-cull depth buffer per frustum."""
 
     def __init__(self, ctx: moderngl.Context, resolution: int, frusta: int) -> None:
         self.resolution = resolution
         self.frusta = frusta
         size = (resolution, resolution)
-        texels = resolution * resolution * frusta
+        self.grid_texels = grid_texels(resolution)
+        texels = self.grid_texels * frusta
         self.heads = ctx.buffer(reserve=texels * 4)
         self.furthest_depth = ctx.buffer(reserve=texels * 4)
         self.list_length = ctx.buffer(reserve=texels * 4)
@@ -206,17 +214,18 @@ class LightGrids:
         """The conservative z-prepass's two depths a texel (glsl/prepass.frag): made on
         first use."""
         if self._prepass is None:
-            self._prepass = self._ctx.buffer(reserve=self.resolution**2 * self.frusta * 8)
+            self._prepass = self._ctx.buffer(reserve=self.grid_texels * self.frusta * 8)
         return self._prepass
 
     def grid_offset(self, frustum: int) -> int:
         """First texel of a frustum's grid in the per-texel buffers."""
-        return frustum * self.resolution * self.resolution
+        return frustum * self.grid_texels
 
     @property
     def nbytes(self) -> int:
         prepass = self._prepass.size if self._prepass is not None else 0
-        return self.resolution**2 * 16 * self.frusta + prepass  # heads, furthest depth, length, z-cull
+        # heads, furthest depth, list length; z-cull depth
+        return (self.grid_texels * 12 + self.resolution**2 * 4) * self.frusta + prepass
 
     def release(self) -> None:
         if self._prepass is not None:
