@@ -62,9 +62,17 @@ uniform float u_ambient;
 uniform float u_ambient_term;   // 1, or 0 for the lights after a frame's first (they add light)
 uniform vec3 u_background;
 
-layout(location = 0) out vec4 out_color;    // linear RGB
+// With no image to write, the masks alone, into a framebuffer of the mask target only (passes/
+// shade.py): an unused colour target would still be written at every pixel.
+#define MASKS_ONLY (!SHADE_COLOR && !SHADE_NORMAL && !SHADE_SHADOW_FREE)
 // (visibility mask, flags: 1 surface, 2 valid, and (face + 1) << 2: RenderResult.object_id)
+#if MASKS_ONLY
+layout(location = 0) out uvec2 out_mask;
+vec4 out_color;     // no target: what the colour code below writes here is dropped
+#else
+layout(location = 0) out vec4 out_color;    // linear RGB
 layout(location = 1) out uvec2 out_mask;
+#endif
 #if SHADE_NORMAL
 layout(location = 2) out vec4 out_normal;   // RenderResult.normal (common/gbuffer.glsl)
 #endif

@@ -52,6 +52,7 @@ class ScreenTargets:
         self.color = ctx.texture(self.size, 4, dtype="f4")
         self.mask = ctx.texture(self.size, 2, dtype="u4")
         self.output = ctx.framebuffer([self.color, self.mask])
+        self.masks_only = ctx.framebuffer([self.mask])
         self.output_with_normal = ctx.framebuffer([self.color, self.mask, self.normal])
         self._ctx = ctx
         self._shading: tuple[moderngl.Texture, moderngl.Framebuffer] | None = None
@@ -93,9 +94,12 @@ class ScreenTargets:
             self._shadow_free = self._ctx.texture(self.size, 4, dtype="f4")
         return self._shadow_free
 
-    def output_for(self, normal: bool, shadow_free: bool) -> moderngl.Framebuffer:
+    def output_for(self, normal: bool, shadow_free: bool, color: bool = True) -> moderngl.Framebuffer:
         """The shade pass's targets: colour and mask, then the normal image and the
-        shadow-free colour where asked, in that order (glsl/shade.frag's locations)."""
+        shadow-free colour where asked, in that order (glsl/shade.frag's locations); the
+        mask alone when none of them is written."""
+        if not (color or normal or shadow_free):
+            return self.masks_only
         if not shadow_free:
             return self.output_with_normal if normal else self.output
         if normal not in self._outputs:
@@ -176,6 +180,7 @@ class ScreenTargets:
             self.surface_attributes,
             self.output,
             self.output_with_normal,
+            self.masks_only,
             self.position,
             self.normal,
             self.depth,

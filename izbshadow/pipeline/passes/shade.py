@@ -84,7 +84,7 @@ class ShadePass:
         if program.glo not in self._triangles:
             self._triangles[program.glo] = FullscreenTriangle(self.ctx, program)
         screen = frame.screen
-        screen.output_for(normal, shadow_free).use()
+        screen.output_for(normal, shadow_free, color).use()
         self.ctx.viewport = (0, 0, frame.width, frame.height)
         self.ctx.disable(moderngl.DEPTH_TEST)
         self.ctx.disable(moderngl.BLEND)
