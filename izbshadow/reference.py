@@ -550,13 +550,33 @@ def _lit_bits(spp: int) -> int:
     return (1 << spp) - 1
 
 
+def _finite_points(points: np.ndarray) -> np.ndarray:
+    """(..., 3) -> (...) bool, ``np.isfinite(points).all(-1)`` without a reduction over the
+    short last axis."""
+    x, y, z = (points[..., axis] for axis in range(3))
+    finite: np.ndarray = np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
+    return finite
+
+
+def _lit_masks(lit: np.ndarray) -> np.ndarray:
+    """(..., spp) bool -> (...) uint32 with bit i set where sample i is lit: packed 8 samples
+    a byte (a reduction over the short last axis would cost several times as long)."""
+    packed = np.packbits(lit, axis=-1, bitorder="little")  # (..., spp / 8) uint8
+    words = np.zeros((*lit.shape[:-1], 4), np.uint8)
+    words[..., : packed.shape[-1]] = packed
+    masks: np.ndarray = words.view("<u4")[..., 0]
+    return masks
+
+
 def _eye_local(res: Any) -> np.ndarray:
     view = np.asarray(res.view, np.float64)
     eye: np.ndarray = -view[:3, :3].T @ view[:3, 3] - np.asarray(res.origin, np.float64)
     return eye
 
 
-def sample_origins(res: Any, pattern: np.ndarray, rows: slice = slice(None)) -> np.ndarray:
+def sample_origins(
+    res: Any, pattern: np.ndarray, rows: slice = slice(None), *, raised: np.ndarray | None = None
+) -> np.ndarray:
     """(h, W, spp, 3) float64 scene-local shadow-ray origins of multi-sample pixels.
 
     Sample i of pixel (x, y) starts where the eye ray through image point
@@ -566,10 +586,12 @@ def sample_origins(res: Any, pattern: np.ndarray, rows: slice = slice(None)) -> 
 
     (``E`` the eye, ``D_i`` the unnormalised eye ray; the GPU's frustum test is exact for
     these points). NaN where background, or where a sample's eye ray misses the plane.
+    ``raised``: ``ray_origins(res)`` when the caller has it (whole image, (H, W, 3)), so a
+    loop over row chunks computes it once.
     """
     from izbshadow.camera import pixel_ray_steps
 
-    raised = ray_origins(res)[rows]
+    raised = (ray_origins(res) if raised is None else raised)[rows]
     nrm = np.asarray(res.normal, np.float64)[rows]
     height, width = np.asarray(res.position_local).shape[:2]
     base, dx, dy = pixel_ray_steps(
@@ -635,20 +657,25 @@ def visibility(
         return mask
     assert pattern is not None  # checked above
     mask = np.full(valid.shape, _lit_bits(spp), dtype=np.uint32)
-    bits = np.uint32(1) << np.arange(spp, dtype=np.uint32)
     height, width = valid.shape
+    raised = ray_origins(res)
     rows_per_chunk = max(1, (1 << 20) // max(width * spp, 1))
     for top in range(0, height, rows_per_chunk):
         rows = slice(top, min(height, top + rows_per_chunk))
         if not valid[rows].any():
             continue
-        origins = sample_origins(res, pattern, rows)  # (h, W, spp, 3)
-        dirs, tfar = shadow_rays(res, light, origins)
-        cast = valid[rows][..., None] & np.isfinite(origins).all(-1)
+        origins = sample_origins(res, pattern, rows, raised=raised)  # (h, W, spp, 3)
+        cast = valid[rows][..., None] & _finite_points(origins)
         occ = np.zeros(cast.shape, bool)
-        occ[cast] = embree.occluded(origins[cast] + shift, dirs[cast], tfar[cast])
-        lit = np.where(occ, np.uint32(0), bits).astype(np.uint32)
-        mask[rows] = np.where(valid[rows], np.bitwise_or.reduce(lit, axis=-1), mask[rows])
+        starts = origins[cast] + shift
+        if isinstance(light, DirectionalLight):
+            # shadow_rays' values without its arrays: one direction, no end.
+            towards = np.broadcast_to(-np.asarray(light.direction, np.float64), starts.shape)
+            occ[cast] = embree.occluded(starts, towards, np.inf)
+        else:
+            dirs, tfar = shadow_rays(res, light, origins)
+            occ[cast] = embree.occluded(starts, dirs[cast], tfar[cast])
+        mask[rows] = np.where(valid[rows], _lit_masks(~occ), mask[rows])
     return mask
 
 
