@@ -59,7 +59,13 @@ void walk_list(uint texel, Occluder occluder, uint triangle, inout WalkCounts co
 #else
         SampleRecord record = load_sample(pixel);
 #endif
+#if SPP == 1 && NODE_REMOVAL && !ATTRIBUTION
+        // A 1-spp pixel's one node sits in one list, and the walk that shadows it unlinks it:
+        // reached, its mask is still 0 (bar a race, which only tests it once more). No load.
+        const uint mask = 0u;
+#else
         uint mask = occluded[pixel];
+#endif
         bool unlink = false;
 #if NODE_REMOVAL
         unlink = mask == FULL_MASK;     // fully shadowed by earlier triangles: drop it (6.6)
