@@ -18,6 +18,7 @@ render raises :class:`RaysUnavailableError`. Never chosen for you: the IZB is th
 
 from __future__ import annotations
 
+import hashlib
 import os
 import weakref
 from collections import OrderedDict
@@ -29,7 +30,7 @@ import numpy as np
 from izbshadow import reference
 from izbshadow.camera import Camera
 from izbshadow.errors import IzbError
-from izbshadow.lights import Light
+from izbshadow.lights import DirectionalLight, Light, PointLight, SpotLight
 from izbshadow.pipeline.pipeline import Pipeline
 from izbshadow.pipeline.rays import METHOD, Surface, plan_rays, render_rays
 from izbshadow.renderer import ShadowRenderer, register_comparison_method
@@ -62,8 +63,9 @@ class ThreadedEmbreeScene(reference.EmbreeScene):
         threads: int,
         *,
         max_skipped_hits: int = reference.MAX_SKIPPED_HITS,
+        exclude_faces: np.ndarray | None = None,
     ) -> None:
-        super().__init__(scene, max_skipped_hits=max_skipped_hits)
+        super().__init__(scene, max_skipped_hits=max_skipped_hits, exclude_faces=exclude_faces)
         self.pool = pool
         self.threads = max(1, int(threads))
         self.rays = 0
@@ -82,25 +84,57 @@ class ThreadedEmbreeScene(reference.EmbreeScene):
         return np.concatenate(list(self.pool.map(lambda s: query(org[s], dirs[s], far[s]), parts)))
 
 
+def _light_key(light: Light) -> bytes:
+    """What :func:`izbshadow.reference.edge_on_faces` reads of a light."""
+    if isinstance(light, DirectionalLight):
+        return b"d" + np.asarray(light.direction, np.float32).tobytes()
+    if isinstance(light, (PointLight, SpotLight)):
+        return b"p" + np.asarray(light.position, np.float64).tobytes()
+    return b"?" + repr(light).encode()  # edge_on_faces refuses it, with a typed error
+
+
 class RayCaster:
-    """The BVHs of one renderer's scenes and the threads their queries run on."""
+    """The BVHs of one renderer's scenes and the threads their queries run on.
+
+    A light in the plane of some faces (:func:`izbshadow.reference.edge_on_faces`) gets a BVH
+    without them, kept like the others; which faces those are is kept per scene and light, so
+    a frame of a known scene and light builds and computes nothing before its rays."""
 
     def __init__(self, pool: ThreadPoolExecutor, threads: int, size: int = BVH_CACHE_SIZE) -> None:
         self.pool = pool
         self.threads = threads
         self.size = size
-        self._bvhs: OrderedDict[int, tuple[Scene, ThreadedEmbreeScene]] = OrderedDict()
+        # Keyed by (scene id, the left-out faces' digest); each scene is kept beside what was
+        # made for it, so its id cannot be reused while cached.
+        self._bvhs: OrderedDict[tuple[int, bytes], tuple[Scene, ThreadedEmbreeScene]] = OrderedDict()
+        self._edge_on: OrderedDict[tuple[int, bytes], tuple[Scene, np.ndarray]] = OrderedDict()
 
-    def bvh(self, scene: Scene) -> tuple[ThreadedEmbreeScene, bool]:
-        """The scene's BVH, and whether it was built by this call."""
-        key = id(scene)
-        # The scene is kept beside its BVH, so its id cannot be reused while cached.
+    def edge_on(self, scene: Scene, light: Light) -> np.ndarray:
+        """:func:`izbshadow.reference.edge_on_faces` of the scene and light, kept."""
+        key = (id(scene), _light_key(light))
+        entry = self._edge_on.get(key)
+        if entry is not None and entry[0] is scene:
+            self._edge_on.move_to_end(key)
+            return entry[1]
+        faces = reference.edge_on_faces(scene, light)
+        faces.setflags(write=False)
+        self._edge_on[key] = (scene, faces)
+        while len(self._edge_on) > 4 * self.size:
+            self._edge_on.popitem(last=False)
+        return faces
+
+    def bvh(self, scene: Scene, edge_on: np.ndarray | None = None) -> tuple[ThreadedEmbreeScene, bool]:
+        """The scene's BVH without the faces ``edge_on`` marks (none by default), and whether
+        it was built by this call."""
+        left_out = edge_on if edge_on is not None and edge_on.any() else None
+        digest = b"" if left_out is None else hashlib.sha1(np.packbits(left_out).tobytes()).digest()
+        key = (id(scene), digest)
         entry = self._bvhs.get(key)
         if entry is not None and entry[0] is scene:
             self._bvhs.move_to_end(key)
             return entry[1], False
         try:
-            built = ThreadedEmbreeScene(scene, self.pool, self.threads)
+            built = ThreadedEmbreeScene(scene, self.pool, self.threads, exclude_faces=left_out)
         except ImportError as exc:
             raise RaysUnavailableError(f"{INSTALL_HINT} ({exc})") from exc
         self._bvhs[key] = (scene, built)
@@ -113,9 +147,10 @@ class RayCaster:
 
     def cast(self, scene: Scene, light: Light, surface: Surface) -> tuple[np.ndarray, int]:
         """The surface's masks (:func:`izbshadow.reference.visibility`) and the rays cast."""
-        embree, _ = self.bvh(scene)
+        edge_on = self.edge_on(scene, light)
+        embree, _ = self.bvh(scene, edge_on)
         before = embree.rays
-        mask = reference.visibility(scene, surface, light, embree=embree)
+        mask = reference.visibility(scene, surface, light, embree=embree, edge_on=edge_on)
         return mask, embree.rays - before
 
 
@@ -171,7 +206,8 @@ def render_with_rays(
     """
     check_embreex()
     caster = caster_for(renderer)
-    embree, built = caster.bvh(scene)  # before the frame: a missing embreex draws nothing
+    # Before the frame: a missing embreex draws nothing.
+    embree, built = caster.bvh(scene, caster.edge_on(scene, light))
     # Registered on_pipeline: the renderer keeps the caller's GL state around this.
     plan = plan_rays(renderer.pipeline, renderer.width, renderer.height, settings, light)
     result = render_rays(

@@ -148,11 +148,14 @@ class EmbreeScene:
         tested = scene.alpha_tested_faces()
         single_sided = ~np.array([m.double_sided for m in scene.materials], bool)[face_material]
         kept = np.ones(len(tested), bool)
+        #: The faces left out (``exclude_faces``, copied), or None.
+        self.excluded_faces: np.ndarray | None = None
         if exclude_faces is not None:
-            excluded = np.asarray(exclude_faces, bool)
+            excluded = np.array(exclude_faces, bool)
             if excluded.shape != kept.shape:
                 raise IzbValueError(f"exclude_faces must be ({len(kept)},) bool, got {excluded.shape}")
             kept = ~excluded
+            self.excluded_faces = excluded
         opaque_faces = np.flatnonzero(~tested & kept)
         alpha_faces = np.flatnonzero(tested & kept)
         #: Faces in the alpha-tested BVH (the see-through kind).
@@ -499,12 +502,29 @@ def edge_on_faces(scene: Scene, light: Light) -> np.ndarray:
     return checks.edge_on_to_point(tri, position.astype(np.float32).astype(np.float64))
 
 
-def _for_light(scene: Scene, light: Light, embree: EmbreeScene | None) -> EmbreeScene:
-    """A BVH for ``light``'s shadow rays: ``embree`` (or a new one), rebuilt without the faces
-    edge-on to the light where there are any."""
-    edge_on = edge_on_faces(scene, light)
+def leaves_out_exactly(embree: EmbreeScene, faces: np.ndarray) -> bool:
+    """Whether ``embree`` leaves out exactly ``faces`` ((M,) bool; none when none is set)."""
+    excluded = embree.excluded_faces
+    if excluded is None or not excluded.any():
+        return not faces.any()
+    return bool(np.array_equal(excluded, faces))
+
+
+def _for_light(
+    scene: Scene, light: Light, embree: EmbreeScene | None, edge_on: np.ndarray | None = None
+) -> EmbreeScene:
+    """A BVH for ``light``'s shadow rays: ``embree`` where it leaves out just the faces edge-on
+    to the light (``edge_on``: :func:`edge_on_faces`, computed when not given), else a new one
+    that does."""
+    edge_on = edge_on_faces(scene, light) if edge_on is None else edge_on
+    if embree is not None and leaves_out_exactly(embree, edge_on):
+        return embree
     if not edge_on.any():
-        return embree if embree is not None else EmbreeScene(scene)
+        return (
+            EmbreeScene(scene)
+            if embree is None
+            else EmbreeScene(scene, chunk_size=embree.chunk_size, max_skipped_hits=embree.max_skipped_hits)
+        )
     if embree is None:
         return EmbreeScene(scene, exclude_faces=edge_on)
     return EmbreeScene(
@@ -621,6 +641,7 @@ def visibility(
     *,
     embree: EmbreeScene | None = None,
     pattern: np.ndarray | None = None,
+    edge_on: np.ndarray | None = None,
 ) -> np.ndarray:
     """(H, W) uint32 reference mask, laid out like the GPU's: bit i set = sample i lit.
 
@@ -629,7 +650,9 @@ def visibility(
     Only ``res.valid`` pixels are cast; the others (and background) are fully lit.
     Alpha-tested faces block only where their alpha passes (:class:`EmbreeScene`), and faces
     edge-on to the light never block (:func:`edge_on_faces`).
-    Pass ``embree`` to reuse a BVH across calls.
+    Pass ``embree`` to reuse a BVH across calls (one built with ``exclude_faces`` set to the
+    light's edge-on faces serves that light), and ``edge_on`` (:func:`edge_on_faces` of this
+    scene and light) when you have it.
     """
     if np.ndim(res.valid) != 2:
         raise IzbValueError(
@@ -641,7 +664,7 @@ def visibility(
         pattern = res.settings.pattern if pattern is None else np.asarray(pattern, np.float32)
         if pattern.shape != (spp, 2):
             raise IzbValueError(f"pattern must be ({spp}, 2), got {pattern.shape}")
-    embree = _for_light(scene, light, embree)
+    embree = _for_light(scene, light, embree, edge_on)
     valid = np.asarray(res.valid, bool)
     # Rays are generated relative to res.origin; the BVH is relative to the scene's.
     shift = np.asarray(res.origin, np.float64) - embree.origin

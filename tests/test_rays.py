@@ -153,6 +153,30 @@ def test_one_bvh_per_scene_and_a_fresh_one_when_the_scene_changes(renderer) -> N
     assert not np.array_equal(res_moved.visibility, res.visibility)
 
 
+def test_a_light_in_some_faces_planes_gets_its_own_kept_bvh(renderer) -> None:
+    """An overhead sun lies in the plane of the city's walls: their BVH leaves the walls out
+    (they cast no shadow, reference.edge_on_faces), is built once and kept, and a frame with
+    the scene's own sun uses the BVH of every face."""
+    renderer.resize(*SIZE)
+    ps = preset("sunset_city")
+    overhead = izb.DirectionalLight(direction=(0.0, -1.0, 0.0))
+    edge_on = reference.edge_on_faces(ps.scene, overhead)
+    assert edge_on.sum() > 1000 and not reference.edge_on_faces(ps.scene, ps.light).any()
+    settings = izb.Settings(method="rays")
+    res = renderer.render(ps.scene, ps.camera, overhead, settings)
+    again = renderer.render(ps.scene, ps.camera, overhead, settings)
+    assert "bvh_build_ms" in res.extra and "bvh_build_ms" not in again.extra
+    caster = rays.caster_for(renderer)
+    walls_out, built = caster.bvh(ps.scene, caster.edge_on(ps.scene, overhead))
+    assert not built and reference.leaves_out_exactly(walls_out, edge_on)
+    for frame in (res, again):
+        assert np.array_equal(frame.visibility, reference.visibility(ps.scene, frame, overhead))
+    own = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    every_face, _ = caster.bvh(ps.scene)
+    assert every_face is not walls_out and every_face.excluded_faces is None
+    assert np.array_equal(own.visibility, reference.visibility(ps.scene, own, ps.light))
+
+
 @pytest.mark.reference
 def test_bvhs_of_the_last_scenes_are_kept(renderer) -> None:
     renderer.resize(32, 24)
