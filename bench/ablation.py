@@ -65,7 +65,7 @@ SWITCHES = [
     ("raster walk -> hybrid walk (5.5)", {"light_walk": "hybrid"}, "(not in the paper)"),
     # What Settings() picks for this device (izbshadow.settings.device_defaults) against the
     # paper's choices: negative = the device's defaults are faster.
-    ("paper's choices -> device defaults", {"cascades": None, "light_walk": None}, "-"),
+    ("paper's choices -> device defaults", {"cascades": None, "light_walk": None, "pipelining": None}, "-"),
     # Off by default: the conservative z-prepass (Tokuyoshi and Mizokuchi 2018; 1 spp here,
     # bench/prepass.py has 32 spp): positive = the frame is faster without it.
     ("conservative z-prepass, off -> on", {"conservative_prepass": True}, "2.4x at 4K (T&M 2018)"),
@@ -74,8 +74,9 @@ SWITCHES = [
     # Settings.outputs=(): the shade pass writes the masks only (readback is not in "total").
     ("every output -> masks only", {"outputs": ()}, "-"),
 ]
-# The paper's system, every switch on: 4 cascades and the raster walk on every device.
-BASE = {"cascades": 4, "light_walk": "raster"}
+# The paper's system, every switch on: 4 cascades, the raster walk and software pipelining on
+# every device.
+BASE = {"cascades": 4, "light_walk": "raster", "pipelining": True}
 
 
 PARSER = {"scenes": SCENES}  # bench_parser options

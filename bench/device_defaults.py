@@ -1,8 +1,9 @@
-"""What ``Settings(cascades=None, light_walk=None)`` should pick on this device.
+"""What ``Settings(cascades=None, light_walk=None, pipelining=None)`` should pick on this device.
 
 For each size, scene and spp: the frame ``total`` of the paper's choices (4 cascades, the raster
-walk), and of one frustum with the raster, the compute walk and the hybrid walk (medians of
-interleaved frames, so all see the same machine), and the samples whose masks differ from the
+walk, software pipelining), and of one frustum with the raster, the compute walk and the hybrid
+walk, without pipelining and (raster, hybrid) with it (medians of interleaved frames, so all
+see the same machine), and the samples whose masks differ from the
 paper's choices' (0 at 1 spp; approximate 32-spp insertion moves a few, docs/quality.md) with
 each one's agreement with Embree shadow rays from the very sample points. The defaults in
 izbshadow.settings.device_defaults come from this table: run it on a GPU before changing the
@@ -40,12 +41,23 @@ from izbshadow import reference
 from izbshadow.settings import device_defaults
 
 SCENES = ["ground_sphere", "wires", "hairball", "grass", "sunset_city", "terrain"]
-CHOICES = {
-    "4 raster": {"cascades": 4, "light_walk": "raster"},
-    "1 raster": {"cascades": 1, "light_walk": "raster"},
-    "1 compute": {"cascades": 1, "light_walk": "compute"},
-    "1 hybrid": {"cascades": 1, "light_walk": "hybrid"},
+# "+p": with software pipelining (paper 6.8); the paper's choices have it.
+CHOICES: dict[str, dict[str, Any]] = {
+    "4 raster+p": {"cascades": 4, "light_walk": "raster", "pipelining": True},
+    "1 raster": {"cascades": 1, "light_walk": "raster", "pipelining": False},
+    "1 raster+p": {"cascades": 1, "light_walk": "raster", "pipelining": True},
+    "1 compute": {"cascades": 1, "light_walk": "compute", "pipelining": False},
+    "1 hybrid": {"cascades": 1, "light_walk": "hybrid", "pipelining": False},
+    "1 hybrid+p": {"cascades": 1, "light_walk": "hybrid", "pipelining": True},
 }
+PAPER = "4 raster+p"
+
+
+def label_of(cascades: int, light_walk: str, pipelining: bool) -> str:
+    """The CHOICES label of these values (or a new one, where the table has none)."""
+    wanted = {"cascades": cascades, "light_walk": light_walk, "pipelining": pipelining}
+    found = [label for label, fields in CHOICES.items() if fields == wanted]
+    return found[0] if found else f"{cascades} {light_walk}{'+p' if pipelining else ''}"
 
 
 def differing_samples(a: np.ndarray, b: np.ndarray) -> int:
@@ -56,7 +68,7 @@ def compare(renderer: izb.ShadowRenderer, ps: Any, spp: int, repeats: int) -> di
     """Interleaved frames of each choice: times, mask differences and agreement with Embree."""
     choices = {label: izb.Settings(spp=spp, **fields) for label, fields in CHOICES.items()}
     times, last = measure_interleaved(renderer, ps, choices, repeats)
-    paper = last["4 raster"]
+    paper = last[PAPER]
     embree = reference.EmbreeScene(ps.scene)
     row: dict[str, Any] = {"spp": spp, "grid": paper.settings.light_resolution, "choices": {}}
     for label, res in last.items():
@@ -70,15 +82,16 @@ def compare(renderer: izb.ShadowRenderer, ps: Any, spp: int, repeats: int) -> di
     best = min(row["choices"], key=lambda k: row["choices"][k]["ms"])
     row["fastest"] = best
     default = device_defaults(renderer.pipeline.device_class, row["grid"])
-    row["default"] = f"{default.cascades} {default.light_walk}"
+    row["default"] = label_of(default.cascades, default.light_walk, default.pipelining)
     return row
 
 
 def write_docs(payload: dict[str, Any]) -> None:
-    labels = list(CHOICES)
+    # The run's own choices (older runs had fewer), the paper's first.
+    labels = list(payload["rows"][0]["choices"]) if payload["rows"] else list(CHOICES)
     rows = []
     for r in payload["rows"]:
-        paper_ms = r["choices"]["4 raster"]["ms"]
+        paper_ms = r["choices"][labels[0]]["ms"]
         cells = [f"{r['choices'][k]['ms']:,.0f}" for k in labels]
         moved = max(r["choices"][k]["differing_samples"] for k in labels)
         worst = min(r["choices"][k]["agreement"] for k in labels)
@@ -109,10 +122,11 @@ def write_docs(payload: dict[str, Any]) -> None:
     update_docs_section(
         "device_defaults",
         (
-            "## Device defaults: cascades and light walk\n\n"
+            "## Device defaults: cascades, light walk and pipelining\n\n"
             f"{device_line(payload['device'])}\nCommand: `{payload['command']}`. Frame `total` (ms, "
             f"median of {payload['repeats']} interleaved frames) of 4 cascades with the raster walk "
-            "(the paper's choices), and one frustum with the raster, the compute and the hybrid walk; "
+            "and software pipelining (`+p`: the paper's choices), and one frustum with the raster, "
+            "the compute and the hybrid walk, without pipelining and (`+p`) with it; "
             "*default* is what `Settings()` picks on this device "
             "(`izbshadow.settings.device_defaults`); *samples moved*: the most samples any choice's "
             "mask differs from the paper's choices' by; *agree*: valid (pixel, sample) pairs "

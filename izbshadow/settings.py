@@ -152,7 +152,11 @@ class Settings:
     skip_unchanged_masks
         Only write a pixel's mask when a test adds occluded samples (paper 6.7).
     pipelining
-        Load the next list node before testing the current one (paper 6.8).
+        Load the next list node before testing the current one (paper 6.8). ``None`` (the
+        default): per device (:func:`device_defaults`): on a GPU, where it hides memory
+        latency; off on a CPU rasteriser, whose SIMD lanes run the extra loads for every
+        lane and walk 10-20 % faster without them (docs/benchmarks.md). The masks are the
+        same either way.
     frustum_culling
         Before each light frustum's raster, a compute pass keeps only the triangles whose
         conservative footprint's box reaches its grid (the first part of the geometry stage's
@@ -248,7 +252,7 @@ class Settings:
     hot_spots: bool = False
     node_removal: bool = True
     skip_unchanged_masks: bool = True
-    pipelining: bool = True
+    pipelining: bool | None = None
     frustum_culling: bool = True
     plane_culling: bool = True
     light_walk: LightWalk | None = None
@@ -311,6 +315,8 @@ class Settings:
             set_field("light_resolution", side)
         if self.cascades is not None:
             set_field("cascades", check.int_range("cascades", self.cascades, 1, 4))
+        if self.pipelining is not None:
+            set_field("pipelining", check.boolean("pipelining", self.pipelining))
         if self.cascade_splits is not None:
             set_field("cascade_splits", check.split_fractions(self.cascade_splits, self.cascades))
         if self.texels_per_pixel is not None:
@@ -384,15 +390,15 @@ class Settings:
     def for_image(self, width: int, height: int, device: DeviceClass) -> Settings:
         """These settings with every automatic field resolved for a ``width`` x ``height``
         image on a ``device``: ``light_resolution`` (:func:`auto_light_resolution`), and with
-        it the baseline's ``shadow_map_resolution`` (2048 unless given), then ``cascades`` and
-        ``light_walk`` (:func:`device_defaults`)."""
+        it the baseline's ``shadow_map_resolution`` (2048 unless given), then ``cascades``,
+        ``light_walk`` and ``pipelining`` (:func:`device_defaults`)."""
         resolved = self
         if resolved.light_resolution is None:
             resolved = resolved.replace(
                 light_resolution=auto_light_resolution(width, height),
                 shadow_map_resolution=self.effective_shadow_map_resolution,
             )
-        if resolved.cascades is None or resolved.light_walk is None:
+        if resolved.cascades is None or resolved.light_walk is None or resolved.pipelining is None:
             assert resolved.light_resolution is not None
             chosen = device_defaults(device, resolved.light_resolution)
             changes: dict[str, Any] = {}
@@ -402,6 +408,8 @@ class Settings:
             if resolved.light_walk is None:
                 # The compute walk has no NV conservative raster to use.
                 changes["light_walk"] = "raster" if self.conservative == "nv" else chosen.light_walk
+            if resolved.pipelining is None:
+                changes["pipelining"] = chosen.pipelining
             resolved = resolved.replace(**changes)
         return resolved
 
@@ -427,6 +435,7 @@ class DeviceDefaults:
 
     cascades: int
     light_walk: LightWalk
+    pipelining: bool
 
 
 # On a CPU rasteriser the hybrid walk beats the raster up to this light grid side, past which
@@ -435,15 +444,15 @@ CPU_HYBRID_WALK_MAX_GRID = 1024
 
 
 def device_defaults(device: DeviceClass, light_resolution: int) -> DeviceDefaults:
-    """The cascades and light walk ``Settings`` leaves to the device, for a light grid of
-    ``light_resolution`` texels a side: on a GPU the paper's (4 cascades, the raster); on a
-    CPU rasteriser one frustum, and the hybrid walk over grids up to
-    :data:`CPU_HYBRID_WALK_MAX_GRID` texels a side. Measured by bench/device_defaults.py
-    (docs/benchmarks.md, device defaults)."""
+    """The cascades, light walk and pipelining ``Settings`` leaves to the device, for a light
+    grid of ``light_resolution`` texels a side: on a GPU the paper's (4 cascades, the raster,
+    software pipelining); on a CPU rasteriser one frustum, the hybrid walk over grids up to
+    :data:`CPU_HYBRID_WALK_MAX_GRID` texels a side, and no pipelining. Measured by
+    bench/device_defaults.py (docs/benchmarks.md, device defaults)."""
     if device == "gpu":
-        return DeviceDefaults(cascades=4, light_walk="raster")
+        return DeviceDefaults(cascades=4, light_walk="raster", pipelining=True)
     walk: LightWalk = "hybrid" if light_resolution <= CPU_HYBRID_WALK_MAX_GRID else "raster"
-    return DeviceDefaults(cascades=1, light_walk=walk)
+    return DeviceDefaults(cascades=1, light_walk=walk, pipelining=False)
 
 
 # (pixels, grid side): the light grid of a 1920x1080 image, which smaller images scale down.

@@ -111,6 +111,7 @@ def test_walks_and_switches_leave_alpha_masks_unchanged(renderer, scene, spp, li
     assert 0.05 < 1.0 - base.lit[base.valid].mean() < 0.9  # there are shadows to move
     variants = [izb.Settings(**fixed, **walk) for walk in walks[1:]]
     variants += [izb.Settings(**fixed, **{name: False}) for name in SWITCHES]  # type: ignore[arg-type]
+    variants.append(izb.Settings(**fixed, pipelining=True))  # left to the device: off on a CPU
     moved = {}
     for settings in variants:
         res = renderer.render(scene, CAMERA, light, settings)

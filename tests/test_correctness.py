@@ -153,7 +153,8 @@ SWITCHES = [
     {"sloped_zcull": False},
     {"node_removal": False},
     {"skip_unchanged_masks": False},
-    {"pipelining": False},
+    {"pipelining": False},  # left to the device (off on a CPU): both ways
+    {"pipelining": True},
     {"frustum_culling": False},
     {"plane_culling": False},
     {"nl_culling": False},

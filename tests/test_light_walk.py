@@ -110,6 +110,7 @@ def test_switches_change_the_compute_walk_speed_not_mask(renderer) -> None:
         {"node_removal": False},
         {"skip_unchanged_masks": False},
         {"pipelining": False},
+        {"pipelining": True},
         {"counters": False},
         {"cascades": 1},
     ):

@@ -208,7 +208,8 @@ MULTI_SWITCHES = [
     {"zcull": False},
     {"node_removal": False},
     {"skip_unchanged_masks": False},
-    {"pipelining": False},
+    {"pipelining": False},  # left to the device (off on a CPU): both ways
+    {"pipelining": True},
     {"frustum_culling": False},
     {"plane_culling": False},
     {"nl_culling": False},

@@ -42,6 +42,7 @@ def bind_surface(program: Program, frame: Frame) -> None:
 def walk_defines(frame: Frame) -> dict[str, int]:
     """The list walk's switches."""
     settings = frame.settings
+    assert settings.pipelining is not None  # the plan resolves it (Settings.for_image)
     defines = {
         **frame.light_defines,
         # Attribution tests every blocker of a pixel: no node may be dropped.
