@@ -109,7 +109,8 @@ run() {
     # Exact insertion's pool: overflow 0 and its cost (no .git here: no baseline worktree).
     step gpu_exact_insertion.log bench/exact_insertion.py --baseline "" --size 1920x1080 \
         --sweep-sizes 1920x1080 --check-size 1x1
-    # What Settings() should pick on a GPU (cascades, light walk): today the paper's choices.
+    # What Settings() should pick on a GPU (cascades, light walk, pipelining: "+p" columns):
+    # today the paper's choices.
     step gpu_device_defaults.log bench/device_defaults.py --sizes 320x240,1920x1080 --scenes sunset_city,terrain --repeats 2
     # Last: where cascades cut the longest list most (the city from the ground), whether the
     # frame follows on a GPU, where divergence costs.
