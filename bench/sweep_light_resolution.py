@@ -34,6 +34,7 @@ from _common import (
 import izbshadow as izb
 from izbshadow import scenes
 from izbshadow.errors import IzbLimitError
+from izbshadow.pipeline.layout import grid_texels
 
 RESOLUTIONS = "256,512,1024,1400,2048,2500,4096"
 
@@ -47,7 +48,7 @@ def settings_for(r: izb.ShadowRenderer, spp: int, res: int, light) -> izb.Settin
     """The raster walk, with 4 cascades when the grids fit the storage-block limit, else 1; grids as given (no
     ``texels_per_pixel`` cap, which would widen the finest ones at 32 spp)."""
     limit = r.device_info["limits"]["max_ssbo_block_size"]
-    cascades = 4 if 4 * res * res * 4 <= limit else 1
+    cascades = 4 if 4 * grid_texels(res) * 4 <= limit else 1
     return izb.Settings(
         spp=spp, light_resolution=res, cascades=cascades, light_walk="raster", texels_per_pixel=None
     )

@@ -46,7 +46,8 @@ def run(r: izb.ShadowRenderer, name: str, repeats: int) -> dict:
     ps = scenes.get(name)
     row = {"scene": name, "triangles": ps.scene.triangle_count}
     for spp in (32, 1):
-        settings = izb.Settings(spp=spp, cascades=4, light_walk="raster")  # the paper's system
+        # The paper's system, on every device.
+        settings = izb.Settings(spp=spp, cascades=4, light_walk="raster", pipelining=True)
         times, res = measure(r, ps, settings, repeats)
         # The list statistics read every texel's length back: from one more frame, untimed.
         stats = r.render(ps.scene, ps.camera, ps.light, settings.replace(statistics=True)).statistics

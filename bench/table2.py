@@ -175,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.scenes.split(","):
             ps = scenes.get(name)
             for spp in (32, 1):
-                settings = izb.Settings(spp=spp, cascades=4, light_walk=args.light_walk)
+                settings = izb.Settings(spp=spp, cascades=4, light_walk=args.light_walk, pipelining=True)
                 out = r.speed_of_light(ps.scene, ps.camera, ps.light, settings, repeats=args.repeats)
                 if args.light_walk == "raster":  # the profiling stages are the raster's
                     out.update(raster_without_walk(r, ps, settings, args.repeats))

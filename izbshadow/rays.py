@@ -119,7 +119,7 @@ class RayCaster:
         faces = reference.edge_on_faces(scene, light)
         faces.setflags(write=False)
         self._edge_on[key] = (scene, faces)
-        while len(self._edge_on) > 4 * self.size:
+        while len(self._edge_on) > self.size:  # as many as the BVHs: scenes are kept alive
             self._edge_on.popitem(last=False)
         return faces
 

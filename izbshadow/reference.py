@@ -516,7 +516,15 @@ def _for_light(
     """A BVH for ``light``'s shadow rays: ``embree`` where it leaves out just the faces edge-on
     to the light (``edge_on``: :func:`edge_on_faces`, computed when not given), else a new one
     that does."""
-    edge_on = edge_on_faces(scene, light) if edge_on is None else edge_on
+    if edge_on is None:
+        edge_on = edge_on_faces(scene, light)
+    else:
+        edge_on = np.asarray(edge_on)
+        if edge_on.dtype != bool or edge_on.shape != (scene.triangle_count,):
+            raise IzbValueError(
+                f"edge_on must be ({scene.triangle_count},) bool, edge_on_faces(scene, light), "
+                f"got {edge_on.dtype} {edge_on.shape}"
+            )
     if embree is not None and leaves_out_exactly(embree, edge_on):
         return embree
     if not edge_on.any():

@@ -316,7 +316,12 @@ class Settings:
         if self.cascades is not None:
             set_field("cascades", check.int_range("cascades", self.cascades, 1, 4))
         if self.pipelining is not None:
-            set_field("pipelining", check.boolean("pipelining", self.pipelining))
+            if not isinstance(self.pipelining, (bool, np.bool_)):
+                raise IzbValueError(
+                    f"pipelining must be True, False or None (the device's choice), "
+                    f"got {self.pipelining!r} ({type(self.pipelining).__name__})"
+                )
+            set_field("pipelining", bool(self.pipelining))
         if self.cascade_splits is not None:
             set_field("cascade_splits", check.split_fractions(self.cascade_splits, self.cascades))
         if self.texels_per_pixel is not None:

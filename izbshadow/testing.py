@@ -167,7 +167,7 @@ def golden_path(folder: str | os.PathLike[str], name: str) -> Path:
 
 # -- comparing --------------------------------------------------------------------------------
 # Settings that never change a pixel (how the work is timed, counted or checked).
-_IGNORED_SETTINGS = ("clock", "counters", "statistics", "strict", "outputs")
+_IGNORED_SETTINGS = ("clock", "counters", "statistics", "strict", "outputs", "pipelining")
 
 
 def _plain_settings(settings: Any) -> dict[str, Any]:

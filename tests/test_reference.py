@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from izbshadow.camera import Camera
+from izbshadow.errors import IzbValueError
 from izbshadow.lights import DirectionalLight, PointLight, SpotLight
 from izbshadow.reference import (
     EmbreeScene,
@@ -336,6 +337,18 @@ def test_throughput_print(capsys):
 
 
 @pytest.mark.reference
+def test_edge_on_faces_given_to_visibility_are_checked() -> None:
+    scene = quad_scene()
+    light = DirectionalLight(direction=(0.0, -1.0, 0.0))
+
+    class Surface:  # what visibility reads before it casts
+        valid = np.zeros((2, 2), bool)
+
+    for wrong in (np.zeros(scene.triangle_count, np.int32), [False] * (scene.triangle_count + 1)):
+        with pytest.raises(IzbValueError, match="edge_on must be"):
+            visibility(scene, Surface(), light, spp=1, edge_on=wrong)
+
+
 def test_intersect_gives_the_nearest_hit_its_triangle_and_normal() -> None:
     # Two squares facing +z at z = 0 and z = 1 (two triangles each), seen from z = 3.
     square = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64)

@@ -203,6 +203,15 @@ class DatasetSpec:
     def _method_settings(self, method: str) -> Settings:
         return self.settings.replace(method=method) if method != self.settings.method else self.settings
 
+    def _digested_settings(self, method: str) -> dict[str, Any]:
+        """The settings as the frame digests take them: ``pipelining`` left to the device
+        (None) as the True it was before the device chose it, so outputs written then still
+        match (it never changes a pixel)."""
+        settings = self._method_settings(method).as_dict()
+        if settings["pipelining"] is None:
+            settings["pipelining"] = True
+        return settings
+
     def frame_key(self, method: str) -> str:
         """A short digest of everything in the spec that decides a frame of ``method``: seed,
         size, settings, scenes (a mesh by its path and contents, a composition by its keys and
@@ -212,8 +221,7 @@ class DatasetSpec:
         location, ``png`` and ``exr`` (missing files are rendered anyway) and, without
         keyframes, the frame count (frame i is seeded by (seed, i) alone: more frames extend
         the dataset) are not in it."""
-        settings = self._method_settings(method).as_dict()
-        return _digest([self._frame_inputs, method, settings])
+        return _digest([self._frame_inputs, method, self._digested_settings(method)])
 
     def frame_parts(self, method: str) -> dict[str, str]:
         """:meth:`frame_key`'s inputs digested one :data:`SPEC_PARTS` entry at a time: index
@@ -223,7 +231,7 @@ class DatasetSpec:
             "seed": inputs["seed"],
             "frames": inputs["frames"],
             "render.size": inputs["size"],
-            "render.settings": [method, self._method_settings(method).as_dict()],
+            "render.settings": [method, self._digested_settings(method)],
             "scenes": inputs["scenes"],
             "camera": inputs["camera"],
             "light": inputs["light"],
