@@ -22,7 +22,10 @@ uint edge_mask(float a, float b, float c) {
     if (dist >= 0.5) return FULL_MASK;
     if (dist <= -0.5) return 0u;
     ivec2 size = u_edge_mask_size;
-    int row = int(floor(diamond_angle(a, b, l1) * 0.25 * float(size.y))) % size.y;
+    // In [0, size.y]; the top end is angle 4, the same as 0. Not `% size.y`: a software driver
+    // divides lane by lane, and this runs four times a test.
+    int row = int(floor(diamond_angle(a, b, l1) * 0.25 * float(size.y)));
+    row = row >= size.y ? row - size.y : row;
     int column = clamp(int(floor((dist + 0.5) * float(size.x))), 0, size.x - 1);
     return edge_masks[row * size.x + column];
 }
