@@ -525,18 +525,15 @@ def _for_light(
                 f"edge_on must be ({scene.triangle_count},) bool, edge_on_faces(scene, light), "
                 f"got {edge_on.dtype} {edge_on.shape}"
             )
-    if embree is not None and leaves_out_exactly(embree, edge_on):
-        return embree
-    if not edge_on.any():
-        return (
-            EmbreeScene(scene)
-            if embree is None
-            else EmbreeScene(scene, chunk_size=embree.chunk_size, max_skipped_hits=embree.max_skipped_hits)
-        )
     if embree is None:
-        return EmbreeScene(scene, exclude_faces=edge_on)
+        return EmbreeScene(scene, exclude_faces=edge_on if edge_on.any() else None)
+    if leaves_out_exactly(embree, edge_on):
+        return embree
     return EmbreeScene(
-        scene, chunk_size=embree.chunk_size, max_skipped_hits=embree.max_skipped_hits, exclude_faces=edge_on
+        scene,
+        chunk_size=embree.chunk_size,
+        max_skipped_hits=embree.max_skipped_hits,
+        exclude_faces=edge_on if edge_on.any() else None,
     )
 
 
