@@ -109,6 +109,9 @@ run() {
     # Exact insertion's pool: overflow 0 and its cost (no .git here: no baseline worktree).
     step gpu_exact_insertion.log bench/exact_insertion.py --baseline "" --size 1920x1080 \
         --sweep-sizes 1920x1080 --check-size 1x1
+    # Exact insertion's texel rule (exact_texels): the samples' texels against the quad's, where
+    # the longest list, not the node count, should set the walk's time.
+    step gpu_exact_texels.log bench/exact_texels.py --scenes sunset_city,hairball,terrain --repeats 3
     # What Settings() should pick on a GPU (cascades, light walk, pipelining: "+p" columns):
     # today the paper's choices.
     step gpu_device_defaults.log bench/device_defaults.py --sizes 320x240,1920x1080 --scenes sunset_city,terrain --repeats 2

@@ -6,6 +6,8 @@
 //                     and counts each pixel's texels, handing out pool ranges with one atomic
 //                     per invocation; BUILD_STAGE 1 inserts. Each node names its pixel
 //                     (node_pixels), so no pixel has a budget to overflow.
+//                     SAMPLE_TEXELS 1 lists a pixel only in the texels that hold one of its
+//                     samples (at most SPP a frustum), 0 in every texel its quad touches.
 //  INSERTION_EXACT 0: 1 to 8 nodes along the footprint's long light-space axis, by its length
 //                     in texels, or a lattice of rows where it is wider than the raster's
 //                     band (the raster then dilates by a full texel), in eight preallocated
@@ -46,8 +48,12 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #if INSERTION_EXACT && !defined(BUILD_STAGE)
 #error "BUILD_STAGE must be defined with INSERTION_EXACT (0 count the texels, 1 insert)"
 #endif
+#if INSERTION_EXACT && !defined(SAMPLE_TEXELS)
+#error "SAMPLE_TEXELS must be defined with INSERTION_EXACT (1: the texels of the samples, 0: of the quad)"
+#endif
 #if !INSERTION_EXACT
 #define BUILD_STAGE 1
+#define SAMPLE_TEXELS 0
 #endif
 #ifndef PREPASS
 #error "PREPASS must be defined (1: leave out the samples glsl/prepass.frag proves lit or shadowed)"
@@ -66,11 +72,13 @@ LIST_LENGTH_BUFFER();
 NEXT_NODES_BUFFER(writeonly);
 // The stage that stores the samples (and runs the prepass's proofs).
 #define STORES_SAMPLES (!INSERTION_EXACT || BUILD_STAGE == 0)
+#if SAMPLE_TEXELS || (PREPASS && STORES_SAMPLES)
+uniform vec2 u_sample_offsets[SPP];
+#endif
 #if PREPASS && STORES_SAMPLES
 #include "common/prepass.glsl"
 #include "common/visibility_mask.glsl"
 OCCLUDED_BUFFER(writeonly);
-uniform vec2 u_sample_offsets[SPP];
 uint total_proven_lit = 0u, total_proven_shadowed = 0u, total_nodes_saved = 0u;
 
 uint footprint_corners(vec3 d0, vec4 frame, out vec3 corners[4]);
@@ -355,6 +363,155 @@ void insert_exact(uint pixel, vec2 q[4], float depth, float res, uint grid, uvec
 }
 #endif
 
+#if SAMPLE_TEXELS
+// The texels of frustum f's grid that hold one of the pixel's samples: a triangle that shadows
+// a sample covers the texel it lies in, so a node there is all the sample needs, and a texel
+// the quad only grazes between samples needs none. Every sample whose eye ray meets its plane
+// in front of the eye (far ones beyond footprint_point's clamp too), widened by a hair (one on
+// a texel border goes into both); those more than a texel off the grid are left out
+// (insert_segment). Within an 8x8-texel window (most footprints) the texels are bits of a
+// 64-bit mask; a wider spread keeps a list without repeats, in sample order. Either way the
+// count and insert stages see the same texels in the same order; every node gets the pixel's
+// furthest sample depth.
+const float SAMPLE_HAIR = 1e-3;
+uint texel_bits[2];             // window mode: bit x + 8 y of the window at texel_window
+ivec2 texel_window;
+bool texel_window_mode;
+uint sample_texels[4 * SPP];    // list mode, in sample order
+uint sample_texel_count;
+float sample_texel_depth;
+
+void add_sample_texel(uint texel) {
+    for (uint k = 0u; k < sample_texel_count; ++k) {
+        if (sample_texels[k] == texel) return;
+    }
+    sample_texels[sample_texel_count++] = texel;
+}
+
+// The window's first texel: the quad's least corner, less a hair, on the grid (NaN: texel 0).
+ivec2 quad_window(vec2 q[4], float res) {
+    vec2 least = min(min(q[0], q[1]), min(q[2], q[3])) - SAMPLE_HAIR;
+    return ivec2(floor(clamp(least, vec2(0.0), vec2(res - 1.0))));
+}
+
+void mark_window_texel(ivec2 t) {
+    int bit = (t.y - texel_window.y) * 8 + (t.x - texel_window.x);
+    if (bit < 32) texel_bits[0] |= 1u << uint(bit);
+    else texel_bits[1] |= 1u << uint(bit - 32);
+}
+
+// Sample i's light clip coordinates and texel coordinates in frustum f; false when insertion
+// leaves it out.
+bool sample_texel(vec4 at_eye, vec4 along0, vec4 along_x, vec4 along_y, vec4 frame, int i, float res,
+                  out vec2 q, out float depth) {
+    vec2 o = u_sample_offsets[i];
+    precise float facing = frame.x + o.x * frame.y + o.y * frame.z;
+    precise vec4 lc = at_eye + (along0 + o.x * along_x + o.y * along_y) * (frame.w / facing);
+    q = (lc.xy / lc.w * 0.5 + 0.5) * res;
+    depth = lc.z;
+    return facing < 0.0 && lc.w > 0.0
+        && all(greaterThanEqual(q, vec2(-1.0))) && all(lessThanEqual(q, vec2(res + 1.0)));
+}
+
+// The frusta the pixel's samples are listed in: its footprint's (frusta_of_footprint), and
+// where footprint_point clamped a corner (a footprint seen nearly edge-on, whose far samples
+// lie beyond the quad) also every cascade past the nearest listed and the parents of its hot
+// spots (a point light's cube: every face), so a far sample is listed wherever a grid holds it.
+uint sample_frusta(uint frusta, vec4 frame) {
+    bool grazing = false;
+    for (int k = 0; k < 4; ++k) {
+        vec2 o = vec2(k == 1 || k == 2 ? 0.5 : -0.5, k >= 2 ? 0.5 : -0.5);
+        grazing = grazing || !(frame.x + o.x * frame.y + o.y * frame.z <= 0.05 * frame.x);
+    }
+    if (!grazing) return frusta;
+    uint fitted = (1u << uint(u_base_frusta)) - 1u;
+#if FRUSTUM_LAYOUT == LAYOUT_CUBE
+    return frusta | fitted;
+#else
+    for (int h = 0; h < u_hot_count; ++h) {
+        if ((frusta & (1u << uint(u_base_frusta + h))) != 0u) frusta |= 1u << uint(u_hot_parents[h]);
+    }
+    uint nearest = frusta & fitted & (~(frusta & fitted) + 1u);
+    return frusta | (fitted & ~(nearest - 1u));
+#endif
+}
+
+// `window`: the texel of the footprint quad's least corner, where the window starts.
+void list_sample_texels(int f, vec3 d0, vec4 frame, float res, ivec2 window) {
+    // Light clip coordinates along the sample's eye ray, eye + ray * (h / facing), the ray
+    // affine in the offset.
+    mat4 m = u_light_matrices[f];
+    precise vec4 at_eye = m * vec4(u_eye_local, 1.0);
+    precise vec4 along0 = m * vec4(d0, 0.0), along_x = m * vec4(u_ray_dx, 0.0), along_y = m * vec4(u_ray_dy, 0.0);
+    sample_texel_depth = 0.0;
+    sample_texel_count = 0u;
+    texel_bits[0] = 0u;
+    texel_bits[1] = 0u;
+    texel_window = window;
+    texel_window_mode = true;
+    for (int i = 0; i < SPP; ++i) {
+        vec2 q;
+        float depth;
+        if (!sample_texel(at_eye, along0, along_x, along_y, frame, i, res, q, depth)) continue;
+        ivec2 lo = ivec2(floor(clamp(q - SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
+        ivec2 hi = ivec2(floor(clamp(q + SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
+        sample_texel_depth = max(sample_texel_depth, depth);
+        if (any(lessThan(lo, window)) || any(greaterThanEqual(hi, window + 8))) texel_window_mode = false;
+        if (!texel_window_mode) continue;
+        mark_window_texel(lo);
+        mark_window_texel(ivec2(hi.x, lo.y));
+        mark_window_texel(ivec2(lo.x, hi.y));
+        mark_window_texel(hi);
+    }
+    if (texel_window_mode) {
+        sample_texel_count = uint(bitCount(texel_bits[0]) + bitCount(texel_bits[1]));
+        return;
+    }
+    // Spread wider than the window: a list, again from the first sample.
+    uint grid = uint(f) * grid_texels();
+    for (int i = 0; i < SPP; ++i) {
+        vec2 q;
+        float depth;
+        if (!sample_texel(at_eye, along0, along_x, along_y, frame, i, res, q, depth)) continue;
+        ivec2 lo = ivec2(floor(clamp(q - SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
+        ivec2 hi = ivec2(floor(clamp(q + SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
+        add_sample_texel(grid_texel(grid, lo));
+        if (hi.x != lo.x) add_sample_texel(grid_texel(grid, ivec2(hi.x, lo.y)));
+        if (hi.y != lo.y) {
+            add_sample_texel(grid_texel(grid, ivec2(lo.x, hi.y)));
+            if (hi.x != lo.x) add_sample_texel(grid_texel(grid, hi));
+        }
+    }
+}
+
+// Insert stage: the listed texels in order (window bits from the lowest), the k-th in pool
+// node range.x + k (insert_exact's dispatch split and overflow rule).
+void insert_sample_texels(uint pixel, int f, uvec2 range) {
+    uint grid = uint(f) * grid_texels();
+    uint bits[2] = uint[2](texel_bits[0], texel_bits[1]);
+    for (uint k = 0u; k < sample_texel_count && ordinal < u_end_ordinal; ++k, ++ordinal) {
+        uint texel;
+        if (texel_window_mode) {
+            int word = bits[0] != 0u ? 0 : 1;
+            int bit = findLSB(bits[word]);
+            bits[word] &= bits[word] - 1u;
+            bit += 32 * word;
+            texel = grid_texel(grid, texel_window + ivec2(bit & 7, bit >> 3));
+        } else {
+            texel = sample_texels[k];
+        }
+        if (ordinal < u_first_ordinal) continue;
+        if (ordinal >= range.y) {
+            ++overflow;
+            continue;
+        }
+        link_node(range.x + ordinal, texel, sample_texel_depth);
+        node_pixels[range.x + ordinal] = pixel;
+        ++inserted_count;
+    }
+}
+#endif
+
 // The footprint's corners in frustum f's light texel coordinates (q) and their furthest light
 // depth. False when a corner is not in front of the light.
 bool footprint_in_frustum(int f, vec3 corners[4], float res, out vec2 q[4], out float depth) {
@@ -406,12 +563,21 @@ uint footprint_corners(vec3 d0, vec4 frame, out vec3 corners[4]) {
 uint count_footprint(vec3 d0, vec4 frame, float res) {
     vec3 corners[4];
     uint frusta = footprint_corners(d0, frame, corners);
+#if SAMPLE_TEXELS
+    frusta = sample_frusta(frusta, frame);
+#endif
     uint count = 0u;
     for (int f = 0; f < u_frustum_count; ++f) {
         if ((frusta & (1u << uint(f))) == 0u) continue;
         vec2 q[4];
         float depth;
+#if SAMPLE_TEXELS
+        footprint_in_frustum(f, corners, res, q, depth);
+        list_sample_texels(f, d0, frame, res, quad_window(q, res));
+        count += sample_texel_count;
+#else
         if (footprint_in_frustum(f, corners, res, q, depth)) count += count_exact(q, res);
+#endif
     }
     return count;
 }
@@ -425,6 +591,9 @@ uint total_hot = 0u;     // Settings.hot_spots: pixels listed in a hot-spot frus
 void insert_footprint(uint pixel, vec3 d0, vec4 frame, float res) {
     vec3 corners[4];
     uint frusta = footprint_corners(d0, frame, corners);
+#if SAMPLE_TEXELS
+    frusta = sample_frusta(frusta, frame);
+#endif
     inserted_count = 0u;
     overflow = 0u;
 #if INSERTION_EXACT
@@ -443,6 +612,12 @@ void insert_footprint(uint pixel, vec3 d0, vec4 frame, float res) {
         uint grid = uint(f) * grid_texels();
         vec2 q[4];
         float depth;
+#if SAMPLE_TEXELS
+        footprint_in_frustum(f, corners, res, q, depth);
+        list_sample_texels(f, d0, frame, res, quad_window(q, res));
+        insert_sample_texels(pixel, f, range);
+        continue;
+#endif
         if (!footprint_in_frustum(f, corners, res, q, depth)) continue;
 #if INSERTION_EXACT
         insert_exact(pixel, q, depth, res, grid, range);

@@ -137,13 +137,22 @@ def test_pool_bands_shrink_until_one_row_then_refuse() -> None:
 
 @pytest.mark.reference
 def test_footprints_of_thousands_of_texels_are_inserted_whole(renderer, report_rate) -> None:
-    """About 16,000 texels a pixel (a 2048² grid over 16x16 pixels, unwidened): a block of
-    sixteen such pixels passes a software driver's loop budget, so the build runs again a
-    pixel per invocation; no node is lost and the mask agrees with Embree."""
+    """About 16,000 texels a pixel (a 2048² grid over 16x16 pixels, unwidened): listed in
+    every texel of its quad, a block of sixteen such pixels passes a software driver's loop
+    budget, so the build runs again a pixel per invocation; no node is lost and the mask agrees
+    with Embree. Listed in its samples' texels, a pixel needs about 32 nodes there (four a sample
+    at most: one on a texel corner goes into all four)."""
     renderer.resize(16, 16)
     ps = scenes.get("wires")
     settings = EXACT.replace(light_resolution=2048, cascades=1, texels_per_pixel=None)
-    res, rate = _exact_agreement(renderer, ps, settings, report_rate, "16x16 over 2048²")
+    quad = settings.replace(exact_texels="footprint")
+    res, rate = _exact_agreement(renderer, ps, quad, report_rate, "16x16 over 2048², quad texels")
     assert res.counters["overflow"] == 0
     assert res.counters["izb_nodes"] > 1000 * res.counters["valid_pixels"]
     assert rate >= THRESHOLD
+    label = "16x16 over 2048², sample texels"
+    by_samples, rate = _exact_agreement(renderer, ps, settings, report_rate, label)
+    assert by_samples.counters["overflow"] == 0
+    assert by_samples.counters["izb_nodes"] <= 4 * 32 * by_samples.counters["valid_pixels"]
+    assert rate >= THRESHOLD
+    assert np.array_equal(by_samples.visibility, res.visibility)
