@@ -137,7 +137,7 @@ def write_docs(payload: dict[str, Any]) -> None:
     body = (
         f"## Exact insertion: the samples' texels, {width}×{height}\n\n"
         f"{payload['device_line']}\n\n`{payload['command']}`\n\n"
-        '32 spp, `insertion="exact"`; `exact_texels="footprint"` → `"samples"` (the default), '
+        '32 spp, `insertion="exact"`; `exact_texels="footprint"` (the default) → `"samples"`, '
         "frames interleaved, median of the repeats. Walk = z-cull and light raster. Mask bits "
         "that differ with the lookup table, and whether the masks are the same with "
         '`mask_test="exact"`:\n\n'

@@ -400,29 +400,64 @@ void mark_window_texel(ivec2 t) {
     else texel_bits[1] |= 1u << uint(bit - 32);
 }
 
-// Sample i's light clip coordinates and texel coordinates in frustum f; false when insertion
-// leaves it out.
-bool sample_texel(vec4 at_eye, vec4 along0, vec4 along_x, vec4 along_y, vec4 frame, int i, float res,
-                  out vec2 q, out float depth) {
+// Where a pixel's samples fall in frustum f's grid: a sample at offset o lies at
+// eye + ray(o) * (h / facing(o)), the ray and facing affine in o, so its light clip coordinates
+// are at_eye + along(o) * (h / facing(o)) (x, y, w; a directional light's w is 1).
+struct SampleMap {
+    vec3 at_eye, along0, along_x, along_y;
+};
+
+SampleMap sample_map(int f, vec3 d0) {
+    mat4 m = u_light_matrices[f];
+    SampleMap map;
+    precise vec4 at_eye = m * vec4(u_eye_local, 1.0);
+    precise vec4 along0 = m * vec4(d0, 0.0), along_x = m * vec4(u_ray_dx, 0.0), along_y = m * vec4(u_ray_dy, 0.0);
+    map.at_eye = at_eye.xyw;
+    map.along0 = along0.xyw;
+    map.along_x = along_x.xyw;
+    map.along_y = along_y.xyw;
+    return map;
+}
+
+// Sample i's texel coordinates; false when insertion leaves it out (its eye ray misses the
+// plane, it lies behind a positional light, or more than a texel off the grid).
+bool sample_texel(SampleMap map, vec4 frame, int i, float res, out vec2 q) {
     vec2 o = u_sample_offsets[i];
     precise float facing = frame.x + o.x * frame.y + o.y * frame.z;
-    precise vec4 lc = at_eye + (along0 + o.x * along_x + o.y * along_y) * (frame.w / facing);
-    q = (lc.xy / lc.w * 0.5 + 0.5) * res;
-    depth = lc.z;
-    return facing < 0.0 && lc.w > 0.0
+    precise vec3 lc = map.at_eye + (map.along0 + o.x * map.along_x + o.y * map.along_y) * (frame.w / facing);
+#if LIGHT_POSITIONAL
+    q = (lc.xy / lc.z * 0.5 + 0.5) * res;
+    bool in_front = lc.z > 0.0;
+#else
+    q = (lc.xy * 0.5 + 0.5) * res;
+    bool in_front = true;
+#endif
+    return facing < 0.0 && in_front
         && all(greaterThanEqual(q, vec2(-1.0))) && all(lessThanEqual(q, vec2(res + 1.0)));
+}
+
+// Sample i's light depth (only a grazing footprint's far samples pass its corners').
+float sample_depth(int f, vec3 d0, vec4 frame, int i) {
+    vec2 o = u_sample_offsets[i];
+    float facing = frame.x + o.x * frame.y + o.y * frame.z;
+    vec3 p = u_eye_local + (d0 + o.x * u_ray_dx + o.y * u_ray_dy) * (frame.w / facing);
+    return (u_light_matrices[f] * vec4(p, 1.0)).z;
 }
 
 // The frusta the pixel's samples are listed in: its footprint's (frusta_of_footprint), and
 // where footprint_point clamped a corner (a footprint seen nearly edge-on, whose far samples
 // lie beyond the quad) also every cascade past the nearest listed and the parents of its hot
 // spots (a point light's cube: every face), so a far sample is listed wherever a grid holds it.
-uint sample_frusta(uint frusta, vec4 frame) {
+bool grazing_footprint(vec4 frame) {
     bool grazing = false;
     for (int k = 0; k < 4; ++k) {
         vec2 o = vec2(k == 1 || k == 2 ? 0.5 : -0.5, k >= 2 ? 0.5 : -0.5);
         grazing = grazing || !(frame.x + o.x * frame.y + o.y * frame.z <= 0.05 * frame.x);
     }
+    return grazing;
+}
+
+uint sample_frusta(uint frusta, bool grazing) {
     if (!grazing) return frusta;
     uint fitted = (1u << uint(u_base_frusta)) - 1u;
 #if FRUSTUM_LAYOUT == LAYOUT_CUBE
@@ -436,14 +471,12 @@ uint sample_frusta(uint frusta, vec4 frame) {
 #endif
 }
 
-// `window`: the texel of the footprint quad's least corner, where the window starts.
-void list_sample_texels(int f, vec3 d0, vec4 frame, float res, ivec2 window) {
-    // Light clip coordinates along the sample's eye ray, eye + ray * (h / facing), the ray
-    // affine in the offset.
-    mat4 m = u_light_matrices[f];
-    precise vec4 at_eye = m * vec4(u_eye_local, 1.0);
-    precise vec4 along0 = m * vec4(d0, 0.0), along_x = m * vec4(u_ray_dx, 0.0), along_y = m * vec4(u_ray_dy, 0.0);
-    sample_texel_depth = 0.0;
+
+// `window`: the texel of the footprint quad's least corner, where the window starts; `depth`
+// the quad corners' furthest light depth, which bounds its samples' unless it is `grazing`.
+void list_sample_texels(int f, vec3 d0, vec4 frame, float res, ivec2 window, float depth, bool grazing) {
+    SampleMap map = sample_map(f, d0);
+    sample_texel_depth = depth;
     sample_texel_count = 0u;
     texel_bits[0] = 0u;
     texel_bits[1] = 0u;
@@ -451,14 +484,14 @@ void list_sample_texels(int f, vec3 d0, vec4 frame, float res, ivec2 window) {
     texel_window_mode = true;
     for (int i = 0; i < SPP; ++i) {
         vec2 q;
-        float depth;
-        if (!sample_texel(at_eye, along0, along_x, along_y, frame, i, res, q, depth)) continue;
+        if (!sample_texel(map, frame, i, res, q)) continue;
         ivec2 lo = ivec2(floor(clamp(q - SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
         ivec2 hi = ivec2(floor(clamp(q + SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
-        sample_texel_depth = max(sample_texel_depth, depth);
+        if (grazing) sample_texel_depth = max(sample_texel_depth, sample_depth(f, d0, frame, i));
         if (any(lessThan(lo, window)) || any(greaterThanEqual(hi, window + 8))) texel_window_mode = false;
         if (!texel_window_mode) continue;
         mark_window_texel(lo);
+        if (all(equal(lo, hi))) continue;   // a sample on a texel border: every texel it touches
         mark_window_texel(ivec2(hi.x, lo.y));
         mark_window_texel(ivec2(lo.x, hi.y));
         mark_window_texel(hi);
@@ -471,8 +504,7 @@ void list_sample_texels(int f, vec3 d0, vec4 frame, float res, ivec2 window) {
     uint grid = uint(f) * grid_texels();
     for (int i = 0; i < SPP; ++i) {
         vec2 q;
-        float depth;
-        if (!sample_texel(at_eye, along0, along_x, along_y, frame, i, res, q, depth)) continue;
+        if (!sample_texel(map, frame, i, res, q)) continue;
         ivec2 lo = ivec2(floor(clamp(q - SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
         ivec2 hi = ivec2(floor(clamp(q + SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
         add_sample_texel(grid_texel(grid, lo));
@@ -564,7 +596,8 @@ uint count_footprint(vec3 d0, vec4 frame, float res) {
     vec3 corners[4];
     uint frusta = footprint_corners(d0, frame, corners);
 #if SAMPLE_TEXELS
-    frusta = sample_frusta(frusta, frame);
+    bool grazing = grazing_footprint(frame);
+    frusta = sample_frusta(frusta, grazing);
 #endif
     uint count = 0u;
     for (int f = 0; f < u_frustum_count; ++f) {
@@ -573,7 +606,7 @@ uint count_footprint(vec3 d0, vec4 frame, float res) {
         float depth;
 #if SAMPLE_TEXELS
         footprint_in_frustum(f, corners, res, q, depth);
-        list_sample_texels(f, d0, frame, res, quad_window(q, res));
+        list_sample_texels(f, d0, frame, res, quad_window(q, res), depth, grazing);
         count += sample_texel_count;
 #else
         if (footprint_in_frustum(f, corners, res, q, depth)) count += count_exact(q, res);
@@ -592,7 +625,8 @@ void insert_footprint(uint pixel, vec3 d0, vec4 frame, float res) {
     vec3 corners[4];
     uint frusta = footprint_corners(d0, frame, corners);
 #if SAMPLE_TEXELS
-    frusta = sample_frusta(frusta, frame);
+    bool grazing = grazing_footprint(frame);
+    frusta = sample_frusta(frusta, grazing);
 #endif
     inserted_count = 0u;
     overflow = 0u;
@@ -614,7 +648,7 @@ void insert_footprint(uint pixel, vec3 d0, vec4 frame, float res) {
         float depth;
 #if SAMPLE_TEXELS
         footprint_in_frustum(f, corners, res, q, depth);
-        list_sample_texels(f, d0, frame, res, quad_window(q, res));
+        list_sample_texels(f, d0, frame, res, quad_window(q, res), depth, grazing);
         insert_sample_texels(pixel, f, range);
         continue;
 #endif

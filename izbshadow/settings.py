@@ -25,7 +25,7 @@ Conservative = Literal["auto", "geometry", "nv"]
 Clock = Literal["auto", "wall", "gpu"]
 
 Insertion = Literal["approximate", "exact"]
-ExactTexels = Literal["samples", "footprint"]
+ExactTexels = Literal["footprint", "samples"]
 MaskTest = Literal["table", "exact"]
 LightWalk = Literal["raster", "compute", "hybrid"]
 # What a renderer's GL runs on: Mesa's CPU rasterisers ("cpu") or a graphics chip ("gpu").
@@ -55,14 +55,15 @@ class Settings:
         of rows where the footprint is wider than 2 texels; ``"exact"`` inserts the pixel into
         every texel its footprint touches (the quality reference).
     exact_texels
-        Which texels exact insertion lists a pixel in: ``"samples"`` (the texels that hold one
-        of its samples, about ``spp`` at most per light frustum) or ``"footprint"`` (every texel its
-        footprint quad touches). A triangle that shadows a sample covers that sample's texel,
-        so both find every occluder; ``"samples"`` leaves out the texels a quad only grazes
-        between samples, which on grids finer than the footprints is most of them (fewer
-        nodes, shorter lists, and lists that keep shortening on finer grids). With
-        ``mask_test="exact"`` the masks are the same; the lookup table may set a few more
-        bits with ``"footprint"`` (its wrong bits near a line from the extra tests).
+        Which texels exact insertion lists a pixel in: ``"footprint"`` (every texel its
+        footprint quad touches, the paper's rule) or ``"samples"`` (only those that hold one
+        of its samples, about ``spp`` at most per light frustum). A triangle that shadows a
+        sample covers that sample's texel, so both find every occluder. ``"samples"`` leaves
+        out the texels a quad only grazes between samples (fewer nodes and tests, shorter
+        lists, most so on grids finer than the footprints) for a build that places every
+        sample. With ``mask_test="exact"`` the masks are the same; with the lookup table a few
+        bits in 10^7 may differ (its errors at a line are caught by whichever neighbouring
+        triangle is tested).
     lut_resolution
         ``(angles, distances)`` bins of the edge-mask lookup table.
     mask_test
@@ -243,7 +244,7 @@ class Settings:
     spp: int = 1
     sample_pattern: tuple[tuple[float, float], ...] | None = None
     insertion: Insertion = "approximate"
-    exact_texels: ExactTexels = "samples"
+    exact_texels: ExactTexels = "footprint"
     lut_resolution: tuple[int, int] = DEFAULT_LUT_RESOLUTION
     mask_test: MaskTest = "table"
     method: Method = "izb"
@@ -290,7 +291,7 @@ class Settings:
             pattern = validate_pattern(check.numeric_array("sample_pattern", self.sample_pattern), self.spp)
             set_field("sample_pattern", tuple(map(tuple, pattern.tolist())))
         check.choice("insertion", self.insertion, ("approximate", "exact"))
-        check.choice("exact_texels", self.exact_texels, ("samples", "footprint"))
+        check.choice("exact_texels", self.exact_texels, ("footprint", "samples"))
         check.choice("mask_test", self.mask_test, ("table", "exact"))
         lut = check.number_tuple(
             "lut_resolution",

@@ -52,6 +52,37 @@ def test_exact_insertion_never_overflows_on_built_in_scenes(renderer, name, repo
 
 
 @pytest.mark.reference
+@pytest.mark.parametrize(
+    ("name", "change"),
+    [
+        ("sunset_city", {}),
+        ("sunset_city", {"cascades": 1, "hot_spots": True, "light_resolution": 1024}),
+        ("hairball", {"cascades": 4}),
+        ("foliage", {}),
+        ("wires", {"light_resolution": 2048, "cascades": 1}),
+    ],
+)
+def test_the_samples_texels_give_the_quads_mask_with_fewer_nodes(renderer, name, change, report_rate) -> None:
+    """exact_texels="samples" lists a pixel only where its samples lie: no more nodes than the
+    quad's texels, the same mask bit for bit (each sample tested exactly), Embree's."""
+    renderer.resize(SIZE, SIZE)
+    ps = scenes.get(name)
+    settings = EXACT.replace(**change)
+    quad = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    by_samples, rate = _exact_agreement(
+        renderer, ps, settings.replace(exact_texels="samples"), report_rate, f"{name} {change}, sample texels"
+    )
+    report_rate(
+        f"{name} {change}: nodes {quad.counters['izb_nodes']:,} -> {by_samples.counters['izb_nodes']:,}, "
+        f"longest list {quad.counters['max_list_length']} -> {by_samples.counters['max_list_length']}"
+    )
+    assert by_samples.counters["overflow"] == 0
+    assert by_samples.counters["izb_nodes"] <= quad.counters["izb_nodes"]
+    assert np.array_equal(by_samples.visibility, quad.visibility)
+    assert rate >= THRESHOLD
+
+
+@pytest.mark.reference
 @pytest.mark.parametrize("path", shared_mesh_params(), ids=lambda p: getattr(p, "name", "none"))
 def test_exact_insertion_never_overflows_on_shared_meshes(renderer, path, report_rate) -> None:
     """The meshes of the issue that found 46 k to 99 k nodes overflowing 8 slots a pixel."""
@@ -145,13 +176,14 @@ def test_footprints_of_thousands_of_texels_are_inserted_whole(renderer, report_r
     renderer.resize(16, 16)
     ps = scenes.get("wires")
     settings = EXACT.replace(light_resolution=2048, cascades=1, texels_per_pixel=None)
-    quad = settings.replace(exact_texels="footprint")
-    res, rate = _exact_agreement(renderer, ps, quad, report_rate, "16x16 over 2048², quad texels")
+    res, rate = _exact_agreement(renderer, ps, settings, report_rate, "16x16 over 2048², quad texels")
     assert res.counters["overflow"] == 0
     assert res.counters["izb_nodes"] > 1000 * res.counters["valid_pixels"]
     assert rate >= THRESHOLD
     label = "16x16 over 2048², sample texels"
-    by_samples, rate = _exact_agreement(renderer, ps, settings, report_rate, label)
+    by_samples, rate = _exact_agreement(
+        renderer, ps, settings.replace(exact_texels="samples"), report_rate, label
+    )
     assert by_samples.counters["overflow"] == 0
     assert by_samples.counters["izb_nodes"] <= 4 * 32 * by_samples.counters["valid_pixels"]
     assert rate >= THRESHOLD
