@@ -221,3 +221,39 @@ def test_every_public_counter_has_a_slot() -> None:
     assert [defines[f"CTR_{name.upper()}"] for name in layout.COUNTER_SLOTS] == list(
         range(len(layout.COUNTER_SLOTS))
     )
+
+
+def test_set_uniforms_tells_a_vec4_array_of_four_from_a_mat4(gl_context) -> None:
+    """A (4, 4) numpy value is a mat4 (uploaded transposed, column-major) or a vec4[4] (row by
+    row), as the shader declares it: the hot-spot rectangles are a vec4[MAX_HOT_SPOTS]."""
+    from izbshadow.gl.dispatch import set_uniforms
+
+    source = "\n".join(
+        [
+            "#version 430",
+            "layout(local_size_x = 1) in;",
+            "uniform vec4 u_rects[4];",
+            "uniform mat4 u_matrix;",
+            "layout(std430, binding = 0) buffer Probe { vec4 values[]; };",
+            "void main() {",
+            "    for (int i = 0; i < 4; ++i) values[i] = u_rects[i];",
+            "    for (int i = 0; i < 4; ++i) values[4 + i] = u_matrix[i];",
+            "}",
+        ]
+    )
+    values = np.arange(16, dtype=np.float64).reshape(4, 4)
+    ctx = gl_context.ctx
+    with ctx:
+        buffer = ctx.buffer(reserve=8 * 16)
+        shader = ctx.compute_shader(source)
+        try:
+            set_uniforms(shader, {"u_rects": values, "u_matrix": values})
+            buffer.bind_to_storage_buffer(0)
+            shader.run(1)
+            ctx.finish()
+            data = np.frombuffer(buffer.read(), np.float32).reshape(8, 4)
+        finally:
+            shader.release()
+            buffer.release()
+    assert np.array_equal(data[:4], values)  # vec4[i] = row i
+    assert np.array_equal(data[4:], values.T)  # mat4 column i = the matrix's column i

@@ -26,7 +26,8 @@ def set_uniforms(program: Program, values: Mapping[str, object]) -> None:
         member = uniform(program, name)
         if member is None:
             continue
-        if isinstance(value, np.ndarray) and value.shape == (4, 4):
+        # A (4, 4) array is a mat4, or a vec4[4] when the shader declares that (GL's own type).
+        if isinstance(value, np.ndarray) and value.shape == (4, 4) and member.dimension == 16:
             member.write(np.ascontiguousarray(value.T, dtype=np.float32).tobytes())
         elif isinstance(value, np.ndarray) and value.ndim == 3 and value.shape[1:] == (4, 4):
             # An array of matrices, each column-major; the compiler may have trimmed the
