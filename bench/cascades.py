@@ -155,6 +155,7 @@ def plot(payload: dict) -> Path:
 
 HOT_SPOT_GRIDS = [("1 frustum", {"cascades": 1}), ("4 cascades", {"cascades": 4})]
 HOT_SPOT_GRIDS += [("4 cascades + hot spots", {"cascades": 4, "hot_spots": True})]
+HOT_SPOT_GRIDS += [("1 frustum + hot spots", {"cascades": 1, "hot_spots": True})]
 
 
 def hot_spot_cases() -> list[scenes.ProceduralScene]:
@@ -170,7 +171,11 @@ def hot_spot_rows(r: izb.ShadowRenderer, spps: list[int], repeats: int) -> list[
     for ps in hot_spot_cases():
         label = f"{ps.name} {ps.params.get('view', 'aerial')}, sun {ps.params.get('sun_elevation', 4.0)}°"
         for spp in spps:
-            base = izb.Settings(spp=spp, insertion="exact" if spp > 1 else "approximate")
+            # 8-32 spp: exact insertion in the samples' texels, whose lists keep shortening on the
+            # hot spots' finer grids (the quad's stop at the overlap of footprints).
+            base = izb.Settings(spp=spp)
+            if spp > 1:
+                base = base.replace(insertion="exact", exact_texels="samples")
             results = {}
             for name, change in HOT_SPOT_GRIDS:
                 times, res = measure(r, ps, base.replace(**change), repeats)
@@ -181,7 +186,9 @@ def hot_spot_rows(r: izb.ShadowRenderer, spps: list[int], repeats: int) -> list[
                 "spp": spp,
                 "longest": {k: v[1].counters["max_list_length"] for k, v in results.items()},
                 "ms": {k: v[0] for k, v in results.items()},
-                "hot_spot_frusta": results[HOT_SPOT_GRIDS[2][0]][1].counters.get("hot_spot_frusta", 0),
+                "hot_spot_frusta": [
+                    results[name][1].counters.get("hot_spot_frusta", 0) for name, _ in HOT_SPOT_GRIDS[2:]
+                ],
                 "same_mask": all(np.array_equal(m, masks[0]) for m in masks),
             }
             rows.append(row)
@@ -203,7 +210,7 @@ def write_hot_spot_docs(payload: dict) -> None:
                 row["spp"],
                 " / ".join(str(row["longest"][n]) for n in names),
                 " / ".join(f"{one / max(row['longest'][n], 1):.1f}×" for n in names[1:]),
-                row["hot_spot_frusta"],
+                " / ".join(str(n) for n in np.atleast_1d(row["hot_spot_frusta"])),
                 " / ".join(f"{row['ms'][n]:,.0f}" for n in names),
                 "yes" if row["same_mask"] else "**no**",
             ]
@@ -212,14 +219,16 @@ def write_hot_spot_docs(payload: dict) -> None:
     body = (
         f"## Hot-spot frusta, {width}×{height}\n\n{device_line(payload['device'])}\n"
         f"Command: `{payload['command']}`. Median of {payload['repeats']} frames; 32 spp with exact "
-        "insertion. Longest list over one frustum / four cascades / four cascades plus "
-        "`hot_spots=True`, and how much shorter than one frustum (goal: >= 4× in every view):\n\n"
+        'insertion in the samples\' texels (`exact_texels="samples"`). Longest list over one frustum '
+        "/ four cascades / four cascades plus `hot_spots=True` / one frustum plus hot spots, and "
+        "how much shorter than one frustum (goal: >= 4× in every view); hot-spot frusta and frame "
+        "times in the same order:\n\n"
         + markdown_table(
             [
                 "view",
                 "spp",
                 "longest list",
-                "÷ (4 cascades, + hot spots)",
+                "÷ (4 cascades, + hot spots, 1 + hot spots)",
                 "hot-spot frusta",
                 "frame ms",
                 "same mask",
