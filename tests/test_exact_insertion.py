@@ -82,6 +82,64 @@ def test_the_samples_texels_give_the_quads_mask_with_fewer_nodes(renderer, name,
     assert rate >= THRESHOLD
 
 
+def _point_light(ps):
+    return izb.PointLight(position=(0.5, 3.0, 1.0), intensity=40.0)
+
+
+def _spot_light(ps):
+    return izb.SpotLight(position=(1.5, 4.0, 2.0), direction=(-0.3, -1.0, -0.4), angle=80.0)
+
+
+@pytest.mark.reference
+@pytest.mark.parametrize(
+    ("name", "light", "change"),
+    [
+        ("hairball", _point_light, {}),
+        ("hairball", _spot_light, {"conservative_prepass": True}),
+        ("ground_sphere", None, {"spp": 8}),
+        ("grass", None, {"spp": 16, "cascades": 2}),
+        ("terrain", None, {"conservative_prepass": True, "cascades": 4}),
+    ],
+    ids=["point-cube", "spot-prepass", "8spp", "16spp", "prepass-cascades"],
+)
+def test_the_samples_texels_under_every_light_and_with_the_prepass(
+    renderer, name, light, change, report_rate
+) -> None:
+    """Positional lights (a point light's six cube faces), 8 and 16 spp and the conservative
+    prepass (whose proofs see every sample) with exact_texels="samples": the quad's mask."""
+    renderer.resize(SIZE, SIZE)
+    ps = scenes.get(name)
+    lamp = light(ps) if light is not None else ps.light
+    settings = EXACT.replace(**change)
+    quad = renderer.render(ps.scene, ps.camera, lamp, settings)
+    by_samples = renderer.render(ps.scene, ps.camera, lamp, settings.replace(exact_texels="samples"))
+    truth = reference.visibility(ps.scene, by_samples, lamp)
+    rate = reference.agreement(by_samples.visibility, truth, by_samples.valid, spp=settings.spp)
+    report_rate(
+        f"{name} {type(lamp).__name__} {change}, sample texels: agree {rate:.4%}, nodes "
+        f"{quad.counters['izb_nodes']:,} -> {by_samples.counters['izb_nodes']:,}"
+    )
+    assert by_samples.counters["overflow"] == 0
+    assert np.array_equal(by_samples.visibility, quad.visibility)
+    assert rate >= THRESHOLD
+
+
+def test_the_samples_texels_in_bands(renderer, monkeypatch) -> None:
+    """A pool over one storage block renders in bands with the samples' texels too."""
+    renderer.resize(SIZE, SIZE)
+    ps = scenes.get("hairball", triangles=20_000)
+    settings = EXACT.replace(light_resolution=128, cascades=4, exact_texels="samples")
+    whole = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    limit = SIZE * SIZE * 16 + 64
+    assert whole.counters["izb_nodes"] * 4 > limit
+    pipeline = renderer.pipeline
+    monkeypatch.setattr(pipeline, "limits", dataclasses.replace(pipeline.limits, max_block_bytes=limit))
+    banded = renderer.render(ps.scene, ps.camera, ps.light, settings)
+    assert len(banded.extra["bands"]) >= 2 and banded.counters["overflow"] == 0
+    truth = reference.visibility(ps.scene, banded, ps.light)
+    assert reference.agreement(banded.visibility, truth, banded.valid, spp=32) >= THRESHOLD
+
+
 @pytest.mark.reference
 @pytest.mark.parametrize("path", shared_mesh_params(), ids=lambda p: getattr(p, "name", "none"))
 def test_exact_insertion_never_overflows_on_shared_meshes(renderer, path, report_rate) -> None:
