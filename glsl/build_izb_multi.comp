@@ -129,6 +129,13 @@ bool culled_by_prepass(uint pixel, vec3 d0, vec4 frame) {
     return culled;
 }
 #endif
+#if SAMPLE_TEXELS
+// The count stage's sample texels of a pixel listed in one frustum, in window mode, for the
+// insert stage to link without placing its samples again: (window x | y << 14 | frustum << 28,
+// the window's two bit words, the nodes' depth bits); x = NO_STORED_WINDOW: place them again.
+layout(std430, binding = BINDING_SAMPLE_WINDOWS) buffer SampleWindows { uvec4 sample_windows[]; };
+const uint NO_STORED_WINDOW = 0xFFFFFFFFu;
+#endif
 #if INSERTION_EXACT
 // Each pixel's first node in the pool (the count stage's ranges; the insert stage reads them).
 layout(std430, binding = BINDING_NODE_BASES) buffer NodeBases { uint node_base[]; };
@@ -591,6 +598,7 @@ uint footprint_corners(vec3 d0, vec4 frame, out vec3 corners[4]) {
 }
 
 #if INSERTION_EXACT
+uint current_pixel;     // the count stage's pixel (count_pixel)
 // Count stage: the nodes the pixel's footprint needs, over every frustum it touches.
 uint count_footprint(vec3 d0, vec4 frame, float res) {
     vec3 corners[4];
@@ -598,6 +606,7 @@ uint count_footprint(vec3 d0, vec4 frame, float res) {
 #if SAMPLE_TEXELS
     bool grazing = grazing_footprint(frame);
     frusta = sample_frusta(frusta, grazing);
+    uvec4 stored = uvec4(NO_STORED_WINDOW, 0u, 0u, 0u);
 #endif
     uint count = 0u;
     for (int f = 0; f < u_frustum_count; ++f) {
@@ -608,10 +617,17 @@ uint count_footprint(vec3 d0, vec4 frame, float res) {
         footprint_in_frustum(f, corners, res, q, depth);
         list_sample_texels(f, d0, frame, res, quad_window(q, res), depth, grazing);
         count += sample_texel_count;
+        if (texel_window_mode && bitCount(frusta) == 1) {
+            stored = uvec4(uint(texel_window.x) | (uint(texel_window.y) << 14) | (uint(f) << 28),
+                           texel_bits[0], texel_bits[1], floatBitsToUint(sample_texel_depth));
+        }
 #else
         if (footprint_in_frustum(f, corners, res, q, depth)) count += count_exact(q, res);
 #endif
     }
+#if SAMPLE_TEXELS
+    sample_windows[current_pixel] = stored;
+#endif
     return count;
 }
 #endif
@@ -621,7 +637,33 @@ uint count_footprint(vec3 d0, vec4 frame, float res) {
 // inserted_count and overflow then hold what it got and what it missed.
 uint total_hot = 0u;     // Settings.hot_spots: pixels listed in a hot-spot frustum
 
+#if SAMPLE_TEXELS && BUILD_STAGE == 1
+// The insert stage for a pixel whose count stage stored its texels: true when it did.
+bool insert_stored(uint pixel) {
+    uvec4 stored = sample_windows[pixel];
+    if (stored.x == NO_STORED_WINDOW) return false;
+    inserted_count = 0u;
+    overflow = 0u;
+    uvec2 range = uvec2(node_base[2u * pixel], node_base[2u * pixel + 1u]);
+    if (range.y <= u_first_ordinal) return true;
+    ordinal = 0u;
+    int f = int(stored.x >> 28);
+    if (u_first_ordinal == 0u && f >= u_base_frusta) ++total_hot;
+    texel_window = ivec2(stored.x & 0x3FFFu, (stored.x >> 14) & 0x3FFFu);
+    texel_bits[0] = stored.y;
+    texel_bits[1] = stored.z;
+    texel_window_mode = true;
+    sample_texel_count = uint(bitCount(stored.y) + bitCount(stored.z));
+    sample_texel_depth = uintBitsToFloat(stored.w);
+    insert_sample_texels(pixel, f, range);
+    return true;
+}
+#endif
+
 void insert_footprint(uint pixel, vec3 d0, vec4 frame, float res) {
+#if SAMPLE_TEXELS && BUILD_STAGE == 1
+    if (insert_stored(pixel)) return;
+#endif
     vec3 corners[4];
     uint frusta = footprint_corners(d0, frame, corners);
 #if SAMPLE_TEXELS
@@ -671,6 +713,7 @@ bool listed(bool valid) {
 // Count stage, one pixel: its sample, and the nodes it will need (0 when it gets none).
 uint count_pixel(ivec2 pix, float res) {
     uint pixel = uint(pix.y * u_screen.x + pix.x);
+    current_pixel = pixel;
     vec3 d0;
     vec4 frame;
     bool valid;

@@ -46,6 +46,7 @@ class Binding(IntEnum):
     NODE_BASES = 23
     NODE_PIXELS = 24
     PREPASS = 25
+    SAMPLE_WINDOWS = 27  # exact_texels="samples": the count stage's texels for the insert stage
     # Bound by a pass of its own: the bounds reduction.
     BOUNDS = 0
 
@@ -79,6 +80,7 @@ STORAGE_BLOCKS: dict[str, Binding] = {
     "NodePixels": Binding.NODE_PIXELS,
     "PrepassDepths": Binding.PREPASS,
     "HotTiles": Binding.HOT_TILES,
+    "SampleWindows": Binding.SAMPLE_WINDOWS,
     "Bounds": Binding.BOUNDS,
 }
 

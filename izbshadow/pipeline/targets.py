@@ -60,6 +60,7 @@ class ScreenTargets:
         self._outputs: dict[bool, moderngl.Framebuffer] = {}
         self._blockers: moderngl.Buffer | None = None
         self._node_bases: moderngl.Buffer | None = None
+        self._sample_windows: moderngl.Buffer | None = None
         self._node_pool: tuple[moderngl.Buffer, moderngl.Buffer] | None = None
 
     @property
@@ -69,6 +70,14 @@ class ScreenTargets:
         if self._node_bases is None:
             self._node_bases = self._ctx.buffer(reserve=self.size[0] * self.size[1] * 8)
         return self._node_bases
+
+    @property
+    def sample_windows(self) -> moderngl.Buffer:
+        """Exact insertion in the samples' texels: each pixel's texel window from the count
+        stage, a uvec4 (glsl/build_izb_multi.comp): made on first use."""
+        if self._sample_windows is None:
+            self._sample_windows = self._ctx.buffer(reserve=self.size[0] * self.size[1] * 16)
+        return self._sample_windows
 
     def node_pool(self, nodes: int, most_bytes: int) -> tuple[moderngl.Buffer, moderngl.Buffer]:
         """Exact insertion's pool for at least ``nodes`` nodes: (next pointers, each node's
@@ -149,6 +158,7 @@ class ScreenTargets:
         objects += [self._shadow_free] if self._shadow_free else []
         extra = self._blockers.size if self._blockers is not None else 0
         extra += self._node_bases.size if self._node_bases is not None else 0
+        extra += self._sample_windows.size if self._sample_windows is not None else 0
         extra += sum(b.size for b in self._node_pool) if self._node_pool is not None else 0
         textures = sum(t.width * t.height * t.components * 4 for t in objects)
         buffers = (self.samples, self.next_nodes, self.occluded, self.pcf_lit, self.frames)
@@ -167,6 +177,9 @@ class ScreenTargets:
         if self._node_bases is not None:
             self._node_bases.release()
             self._node_bases = None
+        if self._sample_windows is not None:
+            self._sample_windows.release()
+            self._sample_windows = None
         for buffer in self._node_pool or ():
             buffer.release()
         self._node_pool = None

@@ -130,6 +130,8 @@ class BuildIzbPass:
         screen, counters = frame.screen, frame.fixed.counters
         texels = {"SAMPLE_TEXELS": int(frame.settings.exact_texels == "samples")}
         screen.node_bases.bind_to_storage_buffer(Binding.NODE_BASES)
+        if texels["SAMPLE_TEXELS"]:
+            screen.sample_windows.bind_to_storage_buffer(Binding.SAMPLE_WINDOWS)
         # Snapshots to retry from: only a software driver cuts loops short.
         before = counters.read() if frame.loop_canary else b""
         for count_side in (pixels_per_side, 1):
