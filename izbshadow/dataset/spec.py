@@ -101,6 +101,11 @@ METHODS = ("izb", "shadow_map")
 MAX_FRAMES = 2**63 - 1
 
 
+# Settings added after datasets were first keyed, with the value that renders as before they
+# existed (left out of the frame digests at that value).
+_SETTINGS_AS_BEFORE: dict[str, object] = {"exact_texels": "footprint"}
+
+
 class SpecChangedError(SpecError):
     """The output holds frames of another spec, and rendering this one there would mix them.
 
@@ -204,12 +209,16 @@ class DatasetSpec:
         return self.settings.replace(method=method) if method != self.settings.method else self.settings
 
     def _digested_settings(self, method: str) -> dict[str, Any]:
-        """The settings as the frame digests take them: ``pipelining`` left to the device
-        (None) as the True it was before the device chose it, so outputs written then still
-        match (it never changes a pixel)."""
+        """The settings as the frame digests take them, so outputs written before a setting
+        existed still match: ``pipelining`` left to the device (None) as the True it was
+        before the device chose it (it never changes a pixel), and a later setting at the
+        value that behaves as before left out."""
         settings = self._method_settings(method).as_dict()
         if settings["pipelining"] is None:
             settings["pipelining"] = True
+        for name, before in _SETTINGS_AS_BEFORE.items():
+            if settings.get(name) == before:
+                del settings[name]
         return settings
 
     def frame_key(self, method: str) -> str:
