@@ -158,9 +158,10 @@ def write_docs(payload: dict[str, Any]) -> None:
         )
         + f"\n\nFrame samples ÷ footprint: {min(ratios):.2f}–{max(ratios):.2f}"
         f" (median {median(ratios):.2f}).\n\n"
-        "On llvmpipe, placing every sample in both build stages costs more than the shorter walk "
-        "saves except on the heaviest scenes, so the quad's texels stay the default; the samples' "
-        "pay on grids finer than the footprints (hot spots: bench/cascades.py).\n\n"
+        "On llvmpipe the build's sample placement (the count stage's; the insert stage reuses its "
+        "windows) about evens out with the shorter walk at the default grids, so the quad's texels "
+        "stay the default; the samples' pay on grids finer than the footprints (hot spots: "
+        "bench/cascades.py).\n\n"
         "The sunset city from above, one frustum, by light grid (footprint → samples):\n\n"
         + markdown_table(["grid", "longest list", "nodes"], grids)
         + "\n"
