@@ -6,7 +6,8 @@ Two tables, in one run, 32 spp, exact insertion:
 * **scenes**: each scene at --size, default settings otherwise, the frames of both rules
   interleaved: nodes, visibility tests, longest list, build, light-walk and frame time, and
   whether the masks are bit for bit the same, with the lookup table (the default mask test) and
-  with ``mask_test="exact"`` (where they must be).
+  with ``mask_test="exact"`` (where they are, but for the far samples of footprints seen nearly
+  edge-on, whose shadows only the samples' texels find).
 * **grids**: the sunset city (from above, one frustum) over light grids from 1024² to 4096²:
   the longest list and the nodes of both rules, to show how each shortens on finer grids.
 

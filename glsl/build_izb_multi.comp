@@ -7,7 +7,8 @@
 //                     per invocation; BUILD_STAGE 1 inserts. Each node names its pixel
 //                     (node_pixels), so no pixel has a budget to overflow.
 //                     SAMPLE_TEXELS 1 lists a pixel only in the texels that hold one of its
-//                     samples (at most SPP a frustum), 0 in every texel its quad touches.
+//                     samples (about SPP a frustum; four a sample on a texel corner), 0 in
+//                     every texel its quad touches.
 //  INSERTION_EXACT 0: 1 to 8 nodes along the footprint's long light-space axis, by its length
 //                     in texels, or a lattice of rows where it is wider than the raster's
 //                     band (the raster then dilates by a full texel), in eight preallocated
@@ -432,13 +433,15 @@ bool sample_texel(SampleMap map, vec4 frame, int i, float res, out vec2 q) {
     vec2 o = u_sample_offsets[i];
     precise float facing = frame.x + o.x * frame.y + o.y * frame.z;
     precise vec3 lc = map.at_eye + (map.along0 + o.x * map.along_x + o.y * map.along_y) * (frame.w / facing);
+    // precise: the count and insert stages are separate programs, and must get the same texels.
 #if LIGHT_POSITIONAL
-    q = (lc.xy / lc.z * 0.5 + 0.5) * res;
+    precise vec2 texels = (lc.xy / lc.z * 0.5 + 0.5) * res;
     bool in_front = lc.z > 0.0;
 #else
-    q = (lc.xy * 0.5 + 0.5) * res;
+    precise vec2 texels = (lc.xy * 0.5 + 0.5) * res;
     bool in_front = true;
 #endif
+    q = texels;
     return facing < 0.0 && in_front
         && all(greaterThanEqual(q, vec2(-1.0))) && all(lessThanEqual(q, vec2(res + 1.0)));
 }
@@ -453,8 +456,9 @@ float sample_depth(int f, vec3 d0, vec4 frame, int i) {
 
 // The frusta the pixel's samples are listed in: its footprint's (frusta_of_footprint), and
 // where footprint_point clamped a corner (a footprint seen nearly edge-on, whose far samples
-// lie beyond the quad) also every cascade past the nearest listed and the parents of its hot
-// spots (a point light's cube: every face), so a far sample is listed wherever a grid holds it.
+// lie beyond the quad) also every fitted cascade past the nearest listed and the parents of
+// its hot spots (a point light's cube: every fitted face), so a far sample is listed wherever
+// a grid holds it.
 bool grazing_footprint(vec4 frame) {
     bool grazing = false;
     for (int k = 0; k < 4; ++k) {
@@ -466,7 +470,7 @@ bool grazing_footprint(vec4 frame) {
 
 uint sample_frusta(uint frusta, bool grazing) {
     if (!grazing) return frusta;
-    uint fitted = (1u << uint(u_base_frusta)) - 1u;
+    uint fitted = u_fitted_frusta & ((1u << uint(u_base_frusta)) - 1u);
 #if FRUSTUM_LAYOUT == LAYOUT_CUBE
     return frusta | fitted;
 #else
@@ -637,6 +641,14 @@ uint count_footprint(vec3 d0, vec4 frame, float res) {
 // inserted_count and overflow then hold what it got and what it missed.
 uint total_hot = 0u;     // Settings.hot_spots: pixels listed in a hot-spot frustum
 
+#if INSERTION_EXACT
+// After a pixel's texels: fewer than the count stage handed out (the stages disagreed) is
+// counted as overflow too, as more is: a node either way that one of them did not place.
+void count_shortfall(uvec2 range) {
+    if (ordinal < u_end_ordinal && ordinal < range.y) overflow += range.y - ordinal;
+}
+#endif
+
 #if SAMPLE_TEXELS && BUILD_STAGE == 1
 // The insert stage for a pixel whose count stage stored its texels: true when it did.
 bool insert_stored(uint pixel) {
@@ -656,6 +668,7 @@ bool insert_stored(uint pixel) {
     sample_texel_count = uint(bitCount(stored.y) + bitCount(stored.z));
     sample_texel_depth = uintBitsToFloat(stored.w);
     insert_sample_texels(pixel, f, range);
+    count_shortfall(range);
     return true;
 }
 #endif
@@ -702,6 +715,9 @@ void insert_footprint(uint pixel, vec3 d0, vec4 frame, float res) {
         insert_approximate(pixel, q, depth, res, grid, budget);
 #endif
     }
+#if INSERTION_EXACT
+    count_shortfall(range);
+#endif
 }
 
 // Whether a pixel gets nodes: INSERT_NODES, and facing the light unless NL_CULLING is off.

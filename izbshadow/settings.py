@@ -57,13 +57,15 @@ class Settings:
     exact_texels
         Which texels exact insertion lists a pixel in: ``"footprint"`` (every texel its
         footprint quad touches, the paper's rule) or ``"samples"`` (only those that hold one
-        of its samples, about ``spp`` at most per light frustum). A triangle that shadows a
-        sample covers that sample's texel, so both find every occluder. ``"samples"`` leaves
-        out the texels a quad only grazes between samples (fewer nodes and tests, shorter
-        lists, most so on grids finer than the footprints) for a build that places every
-        sample. With ``mask_test="exact"`` the masks are the same; with the lookup table a few
-        bits in 10^7 may differ (its errors at a line are caught by whichever neighbouring
-        triangle is tested).
+        of its samples: about ``spp`` per light frustum, four for a sample on a texel corner).
+        A triangle that shadows a sample covers that sample's texel, so a node there is all
+        the sample needs. ``"samples"`` leaves out the texels a quad only grazes between
+        samples (fewer nodes and tests, shorter lists, most so on grids finer than the
+        footprints) and also lists the far samples of footprints seen nearly edge-on, whose
+        clamped quad misses them; with ``mask_test="exact"`` it shadows every sample
+        ``"footprint"`` does, and those far samples' shadows besides. With the lookup table a
+        few bits in 10^7 may differ either way (its errors at a line are caught by whichever
+        neighbouring triangle is tested).
     lut_resolution
         ``(angles, distances)`` bins of the edge-mask lookup table.
     mask_test

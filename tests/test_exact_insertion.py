@@ -51,6 +51,16 @@ def test_exact_insertion_never_overflows_on_built_in_scenes(renderer, name, repo
     assert rate >= THRESHOLD
 
 
+def _no_shadow_lost(by_samples, quad, truth, spp: int = 32) -> tuple[int, int]:
+    """Every sample the quad's texels shadow, the samples' texels shadow too (bit set = lit),
+    and each bit they add is Embree's: (bits added, of them wrong)."""
+    assert not np.any(by_samples.visibility & ~quad.visibility), "a shadow the quad's texels found is lost"
+    added = quad.visibility & ~by_samples.visibility & np.uint32((1 << spp) - 1 if spp < 32 else 0xFFFFFFFF)
+    wrong = added & truth
+    count = lambda m: int(np.unpackbits(m.view(np.uint8)).sum())  # noqa: E731
+    return count(added), count(wrong)
+
+
 @pytest.mark.reference
 @pytest.mark.parametrize(
     ("name", "change"),
@@ -62,9 +72,11 @@ def test_exact_insertion_never_overflows_on_built_in_scenes(renderer, name, repo
         ("wires", {"light_resolution": 2048, "cascades": 1}),
     ],
 )
-def test_the_samples_texels_give_the_quads_mask_with_fewer_nodes(renderer, name, change, report_rate) -> None:
+def test_the_samples_texels_keep_the_quads_shadows_with_fewer_nodes(
+    renderer, name, change, report_rate
+) -> None:
     """exact_texels="samples" lists a pixel only where its samples lie: no more nodes than the
-    quad's texels, the same mask bit for bit (each sample tested exactly), Embree's."""
+    quad's texels, every shadow they find (each sample tested exactly), nothing Embree lights."""
     renderer.resize(SIZE, SIZE)
     ps = scenes.get(name)
     settings = EXACT.replace(**change)
@@ -78,7 +90,10 @@ def test_the_samples_texels_give_the_quads_mask_with_fewer_nodes(renderer, name,
     )
     assert by_samples.counters["overflow"] == 0
     assert by_samples.counters["izb_nodes"] <= quad.counters["izb_nodes"]
-    assert np.array_equal(by_samples.visibility, quad.visibility)
+    truth = reference.visibility(ps.scene, by_samples, ps.light)
+    added, wrong = _no_shadow_lost(by_samples, quad, truth)
+    report_rate(f"{name} {change}: {added} shadowed samples the quad's texels missed, {wrong} of them wrong")
+    assert wrong == 0
     assert rate >= THRESHOLD
 
 
@@ -106,7 +121,7 @@ def test_the_samples_texels_under_every_light_and_with_the_prepass(
     renderer, name, light, change, report_rate
 ) -> None:
     """Positional lights (a point light's six cube faces), 8 and 16 spp and the conservative
-    prepass (whose proofs see every sample) with exact_texels="samples": the quad's mask."""
+    prepass (whose proofs see every sample) with exact_texels="samples": the quad's shadows."""
     renderer.resize(SIZE, SIZE)
     ps = scenes.get(name)
     lamp = light(ps) if light is not None else ps.light
@@ -120,8 +135,30 @@ def test_the_samples_texels_under_every_light_and_with_the_prepass(
         f"{quad.counters['izb_nodes']:,} -> {by_samples.counters['izb_nodes']:,}"
     )
     assert by_samples.counters["overflow"] == 0
-    assert np.array_equal(by_samples.visibility, quad.visibility)
+    added, wrong = _no_shadow_lost(by_samples, quad, truth, settings.spp)
+    report_rate(f"{name} {change}: {added} shadowed samples the quad's texels missed, {wrong} of them wrong")
+    assert wrong == 0
     assert rate >= THRESHOLD
+
+
+@pytest.mark.reference
+def test_the_samples_texels_list_far_samples_the_quad_misses(renderer, report_rate) -> None:
+    """Pixels seen nearly edge-on: footprint_point clamps the quad's corners at 20x the centre
+    ray's distance, so the quad's texels miss the far samples' occluders (33 samples on this
+    view); the samples' texels list every sample where it lies, and agree with Embree."""
+    renderer.resize(96, 96)
+    ps = scenes.get("hairball")
+    lamp = izb.PointLight(position=(4.0, 9.0, 4.0))
+    quad = renderer.render(ps.scene, ps.camera, lamp, EXACT)
+    by_samples = renderer.render(ps.scene, ps.camera, lamp, EXACT.replace(exact_texels="samples"))
+    truth = reference.visibility(ps.scene, quad, lamp)
+    wrong_quad = int(np.unpackbits((quad.visibility ^ truth)[quad.valid].view(np.uint8)).sum())
+    wrong_samples = int(np.unpackbits((by_samples.visibility ^ truth)[by_samples.valid].view(np.uint8)).sum())
+    report_rate(
+        f"grazing hairball, point light: samples wrong, quad's texels {wrong_quad}, samples' {wrong_samples}"
+    )
+    assert wrong_samples < wrong_quad
+    assert _no_shadow_lost(by_samples, quad, truth)[1] == 0
 
 
 def test_the_samples_texels_in_bands(renderer, monkeypatch) -> None:
@@ -245,4 +282,5 @@ def test_footprints_of_thousands_of_texels_are_inserted_whole(renderer, report_r
     assert by_samples.counters["overflow"] == 0
     assert by_samples.counters["izb_nodes"] <= 4 * 32 * by_samples.counters["valid_pixels"]
     assert rate >= THRESHOLD
-    assert np.array_equal(by_samples.visibility, res.visibility)
+    truth = reference.visibility(ps.scene, by_samples, ps.light)
+    assert _no_shadow_lost(by_samples, res, truth)[1] == 0

@@ -14,6 +14,7 @@ uniform mat4 u_light_matrices[MAX_FRUSTA];       // per frustum, rows x, y, line
 // up to MAX_HOT_SPOTS more, each over an NDC rectangle of its parent's grid
 // (passes/hot_spots.py): a point of the parent inside the rectangle belongs to it instead.
 uniform int u_base_frusta;
+uniform uint u_fitted_frusta;   // bit f: frustum f was fitted (holds samples)
 uniform int u_hot_count;
 uniform int u_hot_parents[MAX_HOT_SPOTS];
 uniform vec4 u_hot_rects[MAX_HOT_SPOTS];    // parent NDC (lo.xy, hi.xy)

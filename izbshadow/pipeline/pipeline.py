@@ -257,7 +257,7 @@ class Pipeline:
         with timer.measure("bounds"):
             self.bounds.execute(frame)
         frame.uniforms.update(
-            frustum_uniforms(frame.frustum_plan, [f.matrix if f else np.eye(4) for f in frame.frusta])
+            frustum_uniforms(frame.frustum_plan, [f.matrix if f else None for f in frame.frusta])
         )
         frame.uniforms["u_light_res"] = frame.light_resolution
         izb = frame.settings.method == "izb"
@@ -308,7 +308,7 @@ class Pipeline:
         frame.frusta = (*frame.frusta, *added)
         frame.uniforms.update(
             frustum_uniforms(
-                frame.frustum_plan, [f.matrix if f else np.eye(4) for f in frame.frusta], frame.hot_spots
+                frame.frustum_plan, [f.matrix if f else None for f in frame.frusta], frame.hot_spots
             )
         )
         self.fixed.counters.write(counters)

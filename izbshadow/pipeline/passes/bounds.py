@@ -47,11 +47,12 @@ def ordered_to_float(keys: np.ndarray) -> np.ndarray:
 
 def frustum_uniforms(
     plan: FrustumPlan | None,
-    matrices: list[np.ndarray] | None = None,
+    matrices: list[np.ndarray | None] | None = None,
     hot_spots: list[tuple[int, np.ndarray]] | None = None,
 ) -> dict[str, Any]:
     """The uniforms of glsl/common/frusta.glsl for a plan (and, once fitted, its matrices,
-    followed by those of ``hot_spots``: (parent frustum, NDC (lo.x, lo.y, hi.x, hi.y)) each)."""
+    None where a frustum holds no sample, followed by those of ``hot_spots``: (parent
+    frustum, NDC (lo.x, lo.y, hi.x, hi.y)) each)."""
     views = np.repeat(np.eye(4)[None], MAX_FRUSTA, axis=0)
     splits = np.full(MAX_FRUSTA + 1, 3.0e38)
     splits[0] = -3.0e38
@@ -62,9 +63,13 @@ def frustum_uniforms(
         finite = np.clip(plan.splits, -3.0e38, 3.0e38)
         splits[: len(finite)] = finite
     mats = np.repeat(np.eye(4)[None], MAX_FRUSTA, axis=0)
+    fitted = (1 << MAX_FRUSTA) - 1
     if matrices is not None:
         for i, m in enumerate(matrices):
-            mats[i] = m
+            if m is None:
+                fitted &= ~(1 << i)
+            else:
+                mats[i] = m
     hot = hot_spots or []
     parents = np.zeros(MAX_HOT_SPOTS, np.int32)
     rects = np.zeros((MAX_HOT_SPOTS, 4))
@@ -76,6 +81,7 @@ def frustum_uniforms(
         "u_cascade_splits": splits,
         "u_frustum_count": count + len(hot),
         "u_base_frusta": count,
+        "u_fitted_frusta": fitted,
         "u_hot_count": len(hot),
         "u_hot_parents": parents,
         "u_hot_rects": rects,
