@@ -446,6 +446,13 @@ bool sample_texel(SampleMap map, vec4 frame, int i, float res, out vec2 q) {
         && all(greaterThanEqual(q, vec2(-1.0))) && all(lessThanEqual(q, vec2(res + 1.0)));
 }
 
+// The texels within a hair of texel coordinates q, as their least and greatest (equal but on
+// a texel border), clamped to the grid.
+void hair_texels(vec2 q, float res, out ivec2 lo, out ivec2 hi) {
+    lo = ivec2(floor(clamp(q - SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
+    hi = ivec2(floor(clamp(q + SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
+}
+
 // Sample i's light depth (only a grazing footprint's far samples pass its corners').
 float sample_depth(int f, vec3 d0, vec4 frame, int i) {
     vec2 o = u_sample_offsets[i];
@@ -496,8 +503,8 @@ void list_sample_texels(int f, vec3 d0, vec4 frame, float res, ivec2 window, flo
     for (int i = 0; i < SPP; ++i) {
         vec2 q;
         if (!sample_texel(map, frame, i, res, q)) continue;
-        ivec2 lo = ivec2(floor(clamp(q - SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
-        ivec2 hi = ivec2(floor(clamp(q + SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
+        ivec2 lo, hi;
+        hair_texels(q, res, lo, hi);
         if (grazing) sample_texel_depth = max(sample_texel_depth, sample_depth(f, d0, frame, i));
         if (any(lessThan(lo, window)) || any(greaterThanEqual(hi, window + 8))) texel_window_mode = false;
         if (!texel_window_mode) continue;
@@ -516,8 +523,8 @@ void list_sample_texels(int f, vec3 d0, vec4 frame, float res, ivec2 window, flo
     for (int i = 0; i < SPP; ++i) {
         vec2 q;
         if (!sample_texel(map, frame, i, res, q)) continue;
-        ivec2 lo = ivec2(floor(clamp(q - SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
-        ivec2 hi = ivec2(floor(clamp(q + SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
+        ivec2 lo, hi;
+        hair_texels(q, res, lo, hi);
         add_sample_texel(grid_texel(grid, lo));
         if (hi.x != lo.x) add_sample_texel(grid_texel(grid, ivec2(hi.x, lo.y)));
         if (hi.y != lo.y) {
