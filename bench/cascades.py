@@ -190,10 +190,22 @@ def hot_spot_rows(r: izb.ShadowRenderer, spps: list[int], repeats: int) -> list[
                     results[name][1].counters.get("hot_spot_frusta", 0) for name, _ in HOT_SPOT_GRIDS[2:]
                 ],
                 "same_mask": all(np.array_equal(m, masks[0]) for m in masks),
+                # Sample bits that differ from one frustum's, the most over the other columns.
+                "bits_changed": max(int(np.unpackbits((m ^ masks[0]).view(np.uint8)).sum()) for m in masks),
+                "samples": int(results[HOT_SPOT_GRIDS[0][0]][1].counters["valid_pixels"]) * spp,
             }
             rows.append(row)
             print(f"hot spots, {label}, {spp} spp: longest {row['longest']}, ms {row['ms']}", flush=True)
     return rows
+
+
+def same_mask_cell(row: dict) -> str:
+    """'yes', or how many sample bits moved (rows from before the count was kept: '**no**')."""
+    if row["same_mask"]:
+        return "yes"
+    if "bits_changed" not in row:
+        return "**no**"
+    return f"{row['bits_changed']:,} of {row['samples']:,} bits"
 
 
 def write_hot_spot_docs(payload: dict) -> None:
@@ -212,7 +224,7 @@ def write_hot_spot_docs(payload: dict) -> None:
                 " / ".join(f"{one / max(row['longest'][n], 1):.1f}×" for n in names[1:]),
                 " / ".join(str(n) for n in np.atleast_1d(row["hot_spot_frusta"])),
                 " / ".join(f"{row['ms'][n]:,.0f}" for n in names),
-                "yes" if row["same_mask"] else "**no**",
+                same_mask_cell(row),
             ]
         )
     width, height = payload["size"]
@@ -222,7 +234,10 @@ def write_hot_spot_docs(payload: dict) -> None:
         'insertion in the samples\' texels (`exact_texels="samples"`). Longest list over one frustum '
         "/ four cascades / four cascades plus `hot_spots=True` / one frustum plus hot spots, and "
         "how much shorter than one frustum (goal: >= 4× in every view); hot-spot frusta and frame "
-        "times in the same order:\n\n"
+        "times in the same order. *Same mask*: at 32 spp with the edge-mask table, which "
+        "neighbouring triangle catches the table's miss at a line depends on which pairs a grid "
+        'tests, so a few sample bits move between grids (with `mask_test="exact"` none do; '
+        "docs/experiments.md):\n\n"
         + markdown_table(
             [
                 "view",
