@@ -410,38 +410,37 @@ void mark_window_texel(ivec2 t) {
 
 // Where a pixel's samples fall in frustum f's grid: a sample at offset o lies at
 // eye + ray(o) * (h / facing(o)), the ray and facing affine in o, so its light clip coordinates
-// are at_eye + along(o) * (h / facing(o)) (x, y, w; a directional light's w is 1).
+// (x, y, linear depth, w; a directional light's w is 1) are at_eye + along(o) * (h / facing(o)).
 struct SampleMap {
-    vec3 at_eye, along0, along_x, along_y;
+    vec4 at_eye, along0, along_x, along_y;
 };
 
 SampleMap sample_map(int f, vec3 d0) {
     mat4 m = u_light_matrices[f];
     SampleMap map;
-    precise vec4 at_eye = m * vec4(u_eye_local, 1.0);
-    precise vec4 along0 = m * vec4(d0, 0.0), along_x = m * vec4(u_ray_dx, 0.0), along_y = m * vec4(u_ray_dy, 0.0);
-    map.at_eye = at_eye.xyw;
-    map.along0 = along0.xyw;
-    map.along_x = along_x.xyw;
-    map.along_y = along_y.xyw;
+    map.at_eye = m * vec4(u_eye_local, 1.0);
+    map.along0 = m * vec4(d0, 0.0);
+    map.along_x = m * vec4(u_ray_dx, 0.0);
+    map.along_y = m * vec4(u_ray_dy, 0.0);
     return map;
 }
 
-// Sample i's texel coordinates; false when insertion leaves it out (its eye ray misses the
-// plane, it lies behind a positional light, or more than a texel off the grid).
-bool sample_texel(SampleMap map, vec4 frame, int i, float res, out vec2 q) {
+// Sample i's texel coordinates and light depth; false when insertion leaves it out (its eye ray
+// misses the plane, it lies behind a positional light, or more than a texel off the grid).
+// precise: the count and insert stages are separate programs, and must get the same texels.
+bool sample_texel(SampleMap map, vec4 frame, int i, float res, out vec2 q, out float depth) {
     vec2 o = u_sample_offsets[i];
     precise float facing = frame.x + o.x * frame.y + o.y * frame.z;
-    precise vec3 lc = map.at_eye + (map.along0 + o.x * map.along_x + o.y * map.along_y) * (frame.w / facing);
-    // precise: the count and insert stages are separate programs, and must get the same texels.
+    precise vec4 lc = map.at_eye + (map.along0 + o.x * map.along_x + o.y * map.along_y) * (frame.w / facing);
 #if LIGHT_POSITIONAL
-    precise vec2 texels = (lc.xy / lc.z * 0.5 + 0.5) * res;
-    bool in_front = lc.z > 0.0;
+    precise vec2 texels = (lc.xy / lc.w * 0.5 + 0.5) * res;
+    bool in_front = lc.w > 0.0;
 #else
     precise vec2 texels = (lc.xy * 0.5 + 0.5) * res;
     bool in_front = true;
 #endif
     q = texels;
+    depth = lc.z;
     return facing < 0.0 && in_front
         && all(greaterThanEqual(q, vec2(-1.0))) && all(lessThanEqual(q, vec2(res + 1.0)));
 }
@@ -451,14 +450,6 @@ bool sample_texel(SampleMap map, vec4 frame, int i, float res, out vec2 q) {
 void hair_texels(vec2 q, float res, out ivec2 lo, out ivec2 hi) {
     lo = ivec2(floor(clamp(q - SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
     hi = ivec2(floor(clamp(q + SAMPLE_HAIR, vec2(0.0), vec2(res - 1.0))));
-}
-
-// Sample i's light depth (only a grazing footprint's far samples pass its corners').
-float sample_depth(int f, vec3 d0, vec4 frame, int i) {
-    vec2 o = u_sample_offsets[i];
-    float facing = frame.x + o.x * frame.y + o.y * frame.z;
-    vec3 p = u_eye_local + (d0 + o.x * u_ray_dx + o.y * u_ray_dy) * (frame.w / facing);
-    return (u_light_matrices[f] * vec4(p, 1.0)).z;
 }
 
 // The frusta the pixel's samples are listed in: its footprint's (frusta_of_footprint), and
@@ -502,10 +493,12 @@ void list_sample_texels(int f, vec3 d0, vec4 frame, float res, ivec2 window, flo
     texel_window_mode = true;
     for (int i = 0; i < SPP; ++i) {
         vec2 q;
-        if (!sample_texel(map, frame, i, res, q)) continue;
+        float sample_depth;
+        if (!sample_texel(map, frame, i, res, q, sample_depth)) continue;
         ivec2 lo, hi;
         hair_texels(q, res, lo, hi);
-        if (grazing) sample_texel_depth = max(sample_texel_depth, sample_depth(f, d0, frame, i));
+        // Only a grazing footprint's far samples lie deeper than its corners.
+        if (grazing) sample_texel_depth = max(sample_texel_depth, sample_depth);
         if (any(lessThan(lo, window)) || any(greaterThanEqual(hi, window + 8))) texel_window_mode = false;
         if (!texel_window_mode) continue;
         mark_window_texel(lo);
@@ -522,7 +515,8 @@ void list_sample_texels(int f, vec3 d0, vec4 frame, float res, ivec2 window, flo
     uint grid = uint(f) * grid_texels();
     for (int i = 0; i < SPP; ++i) {
         vec2 q;
-        if (!sample_texel(map, frame, i, res, q)) continue;
+        float sample_depth;
+        if (!sample_texel(map, frame, i, res, q, sample_depth)) continue;
         ivec2 lo, hi;
         hair_texels(q, res, lo, hi);
         add_sample_texel(grid_texel(grid, lo));
@@ -656,16 +650,11 @@ void count_shortfall(uvec2 range) {
 }
 #endif
 
-#if SAMPLE_TEXELS && BUILD_STAGE == 1
+#if SAMPLE_TEXELS
 // The insert stage for a pixel whose count stage stored its texels: true when it did.
-bool insert_stored(uint pixel) {
+bool insert_stored(uint pixel, uvec2 range) {
     uvec4 stored = sample_windows[pixel];
     if (stored.x == NO_STORED_WINDOW) return false;
-    inserted_count = 0u;
-    overflow = 0u;
-    uvec2 range = uvec2(node_base[2u * pixel], node_base[2u * pixel + 1u]);
-    if (range.y <= u_first_ordinal) return true;
-    ordinal = 0u;
     int f = int(stored.x >> 28);
     if (u_first_ordinal == 0u && f >= u_base_frusta) ++total_hot;
     texel_window = ivec2(stored.x & 0x3FFFu, (stored.x >> 14) & 0x3FFFu);
@@ -675,14 +664,23 @@ bool insert_stored(uint pixel) {
     sample_texel_count = uint(bitCount(stored.y) + bitCount(stored.z));
     sample_texel_depth = uintBitsToFloat(stored.w);
     insert_sample_texels(pixel, f, range);
-    count_shortfall(range);
     return true;
 }
 #endif
 
 void insert_footprint(uint pixel, vec3 d0, vec4 frame, float res) {
-#if SAMPLE_TEXELS && BUILD_STAGE == 1
-    if (insert_stored(pixel)) return;
+    inserted_count = 0u;
+    overflow = 0u;
+#if INSERTION_EXACT
+    uvec2 range = uvec2(node_base[2u * pixel], node_base[2u * pixel + 1u]);
+    if (range.y <= u_first_ordinal) return;     // all its nodes are in earlier dispatches
+    ordinal = 0u;
+#endif
+#if SAMPLE_TEXELS
+    if (insert_stored(pixel, range)) {
+        count_shortfall(range);
+        return;
+    }
 #endif
     vec3 corners[4];
     uint frusta = footprint_corners(d0, frame, corners);
@@ -690,12 +688,7 @@ void insert_footprint(uint pixel, vec3 d0, vec4 frame, float res) {
     bool grazing = grazing_footprint(frame);
     frusta = sample_frusta(frusta, grazing);
 #endif
-    inserted_count = 0u;
-    overflow = 0u;
 #if INSERTION_EXACT
-    uvec2 range = uvec2(node_base[2u * pixel], node_base[2u * pixel + 1u]);
-    if (range.y <= u_first_ordinal) return;     // all its nodes are in earlier dispatches
-    ordinal = 0u;
     if (u_first_ordinal == 0u && (frusta >> uint(u_base_frusta)) != 0u) ++total_hot;
 #else
     if ((frusta >> uint(u_base_frusta)) != 0u) ++total_hot;

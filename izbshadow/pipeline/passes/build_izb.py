@@ -128,16 +128,16 @@ class BuildIzbPass:
         invocation where it was cut, and the insert takes such footprints in several
         dispatches of at most INSERT_CHUNK texels each."""
         screen, counters = frame.screen, frame.fixed.counters
-        texels = {"SAMPLE_TEXELS": int(frame.settings.exact_texels == "samples")}
+        defines = {**defines, "SAMPLE_TEXELS": int(frame.settings.exact_texels == "samples")}
         screen.node_bases.bind_to_storage_buffer(Binding.NODE_BASES)
-        if texels["SAMPLE_TEXELS"]:
+        if defines["SAMPLE_TEXELS"]:
             screen.sample_windows.bind_to_storage_buffer(Binding.SAMPLE_WINDOWS)
         # Snapshots to retry from: only a software driver cuts loops short.
         before = counters.read() if frame.loop_canary else b""
         for count_side in (pixels_per_side, 1):
             count = self.shaders.compute(
                 "build_izb_multi.comp",
-                {**defines, "PIXELS_PER_SIDE": count_side, "INSERTION_EXACT": 1, "BUILD_STAGE": 0, **texels},
+                {**defines, "PIXELS_PER_SIDE": count_side, "INSERTION_EXACT": 1, "BUILD_STAGE": 0},
                 label="izb.build_count",
             )
             self._dispatch(count, frame, count_side)
@@ -167,7 +167,7 @@ class BuildIzbPass:
         for insert_side, chunk in plans:
             insert = self.shaders.compute(
                 "build_izb_multi.comp",
-                {**defines, "PIXELS_PER_SIDE": insert_side, "INSERTION_EXACT": 1, "BUILD_STAGE": 1, **texels},
+                {**defines, "PIXELS_PER_SIDE": insert_side, "INSERTION_EXACT": 1, "BUILD_STAGE": 1},
                 label="izb.build_insert",
             )
             for first in range(0, max(largest, 1), chunk):
