@@ -64,8 +64,8 @@ class Settings:
         footprints) and also lists the far samples of footprints seen nearly edge-on, whose
         clamped quad misses them; with ``mask_test="exact"`` it shadows every sample
         ``"footprint"`` does, and those far samples' shadows besides. With the lookup table a
-        few bits in 10^7 may differ either way (its errors at a line are caught by whichever
-        neighbouring triangle is tested).
+        rare bit may differ either way (its errors at a line are caught by whichever
+        neighbouring triangle is tested). Needs ``insertion="exact"``.
     lut_resolution
         ``(angles, distances)`` bins of the edge-mask lookup table.
     mask_test
@@ -294,6 +294,11 @@ class Settings:
             set_field("sample_pattern", tuple(map(tuple, pattern.tolist())))
         check.choice("insertion", self.insertion, ("approximate", "exact"))
         check.choice("exact_texels", self.exact_texels, ("footprint", "samples"))
+        if self.exact_texels == "samples" and self.insertion != "exact":
+            raise IzbValueError(
+                'exact_texels="samples" chooses the texels of exact insertion; add insertion="exact" '
+                "(approximate insertion places its own 1 to 8 nodes)"
+            )
         check.choice("mask_test", self.mask_test, ("table", "exact"))
         lut = check.number_tuple(
             "lut_resolution",

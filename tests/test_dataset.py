@@ -173,8 +173,12 @@ def test_the_frame_key_follows_what_decides_a_frame(tmp_path) -> None:
     # Pipelining left to the device keys as the True it was (outputs written then still match).
     assert _key(tmp_path, _spec_text(**{"cascades = 2": "cascades = 2, pipelining = true"})) == base
     # A setting added later, at the value that renders as before it existed: the same key.
-    assert _key(tmp_path, _spec_text(**{"cascades = 2": 'cascades = 2, exact_texels = "footprint"'})) == base
-    assert _key(tmp_path, _spec_text(**{"cascades = 2": 'cascades = 2, exact_texels = "samples"'})) != base
+    exact = {"cascades = 2": 'cascades = 2, insertion = "exact"'}
+    exact_key = _key(tmp_path, _spec_text(**exact))
+    footprint = {"cascades = 2": 'cascades = 2, insertion = "exact", exact_texels = "footprint"'}
+    samples = {"cascades = 2": 'cascades = 2, insertion = "exact", exact_texels = "samples"'}
+    assert _key(tmp_path, _spec_text(**footprint)) == exact_key
+    assert _key(tmp_path, _spec_text(**samples)) != exact_key
     changes = {
         "seed": {"seed = 3": "seed = 4"},
         "size": {"size = [64, 48]": "size = [64, 40]"},

@@ -74,6 +74,8 @@ SUN = izb.DirectionalLight((0.3, -1, 0.2))
         ({"zcull": 0}, r"zcull must be True or False"),
         ({"counters": "no"}, r"counters must be True or False"),
         ({"method": ["izb"]}, r"method must be one of"),
+        ({"exact_texels": "quad"}, r"exact_texels must be one of"),
+        ({"spp": 32, "exact_texels": "samples"}, r'exact_texels="samples" .*add insertion="exact"'),
         ({"sample_pattern": "ab"}, r"sample_pattern must be"),
         ({"spp": 8, "sample_pattern": [["0", "0"]] * 8}, r"sample_pattern must be"),
         ({"spp": 8, "sample_pattern": [[0, 0]] * 7 + [[0]]}, r"sample_pattern must be"),
